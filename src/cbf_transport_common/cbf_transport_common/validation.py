@@ -1,0 +1,150 @@
+"""One mechanism for checking configuration: every section of a config file is read by a
+``from_dict`` that uses these helpers, so every error names the file, the key and the fix.
+
+A :class:`ConfigError` message reads like::
+
+    config/paper.yaml: system.payload_mass: must be > 0, got -1.8 (the payload's mass in kg)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, malformed or out of range."""
+
+
+class Section:
+    """Typed, range-checked reads from one mapping of a config file.
+
+    ``Section(data, where='config/paper.yaml', path='system')``; every getter records which
+    keys were read so :meth:`finish` can reject unknown (misspelt) keys.
+    """
+
+    def __init__(self, data: Any, where: str = '<config>', path: str = ''):
+        if data is None:
+            data = {}
+        if not isinstance(data, Mapping):
+            raise ConfigError(f'{where}: {path or "<top>"}: must be a mapping of keys to values, '
+                              f'got {type(data).__name__} {data!r:.60}')
+        self.data = data
+        self.where = where
+        self.path = path
+        self._read: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f'{self.path}.{name}' if self.path else name
+
+    def error(self, name: str, msg: str) -> ConfigError:
+        return ConfigError(f'{self.where}: {self.key(name)}: {msg}')
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def _get(self, name: str, default: Any) -> Any:
+        self._read.add(name)
+        if name not in self.data:
+            if default is _REQUIRED:
+                raise self.error(name, 'is missing; add it to the file')
+            return default
+        return self.data[name]
+
+    def sub(self, name: str, required: bool = False) -> 'Section':
+        raw = self._get(name, _REQUIRED if required else {})
+        return Section(raw, self.where, self.key(name))
+
+    def float(self, name: str, default: Any = None, *, lo: float | None = None,
+              hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
+              what: str = '') -> float:
+        raw = self._get(name, _REQUIRED if default is None else default)
+        return self._check_float(name, raw, lo, hi, lo_open, hi_open, what)
+
+    def _check_float(self, name, raw, lo, hi, lo_open, hi_open, what) -> float:
+        hint = f' ({what})' if what else ''
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            raise self.error(name, f'must be a number, got {type(raw).__name__} {raw!r:.40}{hint}')
+        val = float(raw)
+        if not math.isfinite(val):
+            raise self.error(name, f'must be finite, got {val}{hint}')
+        if lo is not None and (val < lo or (lo_open and val == lo)):
+            raise self.error(name, f'must be {">" if lo_open else ">="} {lo}, got {val}{hint}')
+        if hi is not None and (val > hi or (hi_open and val == hi)):
+            raise self.error(name, f'must be {"<" if hi_open else "<="} {hi}, got {val}{hint}')
+        return val
+
+    def int(self, name: str, default: Any = None, *, lo: int | None = None,
+            hi: int | None = None, what: str = '') -> int:
+        raw = self._get(name, _REQUIRED if default is None else default)
+        hint = f' ({what})' if what else ''
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise self.error(name, f'must be an integer, got {type(raw).__name__} {raw!r:.40}{hint}')
+        if lo is not None and raw < lo:
+            raise self.error(name, f'must be >= {lo}, got {raw}{hint}')
+        if hi is not None and raw > hi:
+            raise self.error(name, f'must be <= {hi}, got {raw}{hint}')
+        return raw
+
+    def bool(self, name: str, default: Any = None, what: str = '') -> bool:
+        raw = self._get(name, _REQUIRED if default is None else default)
+        if not isinstance(raw, bool):
+            raise self.error(name, f'must be true or false, got {raw!r:.40}' + (f' ({what})' if what else ''))
+        return raw
+
+    def str(self, name: str, default: Any = None, *, choices: Iterable[str] | None = None,
+            what: str = '') -> str:
+        raw = self._get(name, _REQUIRED if default is None else default)
+        if not isinstance(raw, str):
+            raise self.error(name, f'must be a string, got {raw!r:.40}' + (f' ({what})' if what else ''))
+        if choices is not None and raw not in choices:
+            raise self.error(name, f'must be one of {", ".join(sorted(choices))}; got {raw!r}')
+        return raw
+
+    def array(self, name: str, default: Any = None, *, shape: tuple | None = None,
+              lo: float | None = None, hi: float | None = None, lo_open: bool = False,
+              what: str = '') -> np.ndarray:
+        """A list (or list of lists) of numbers; ``shape`` may hold ``None`` for any length."""
+        raw = self._get(name, _REQUIRED if default is None else default)
+        hint = f' ({what})' if what else ''
+        try:
+            arr = np.array(raw, dtype=float)
+        except (TypeError, ValueError):
+            raise self.error(name, f'must be a list of numbers, got {raw!r:.60}{hint}') from None
+        if arr.dtype == object or isinstance(raw, (str, bool)) or (
+                np.ndim(raw) > 0 and _has_bool(raw)):
+            raise self.error(name, f'must be a list of numbers, got {raw!r:.60}{hint}')
+        if shape is not None:
+            ok = arr.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, arr.shape))
+            if not ok:
+                want = ' x '.join('N' if s is None else str(s) for s in shape)
+                raise self.error(name, f'must have shape {want}, got shape '
+                                       f'{" x ".join(map(str, arr.shape)) or "scalar"}{hint}')
+        if not np.all(np.isfinite(arr)):
+            raise self.error(name, f'must hold finite numbers only, got {raw!r:.60}{hint}')
+        if lo is not None and (np.any(arr < lo) or (lo_open and np.any(arr == lo))):
+            raise self.error(name, f'every entry must be {">" if lo_open else ">="} {lo}, got {raw!r:.60}{hint}')
+        if hi is not None and np.any(arr > hi):
+            raise self.error(name, f'every entry must be <= {hi}, got {raw!r:.60}{hint}')
+        return arr
+
+    def finish(self) -> None:
+        """Reject keys that no getter read: they are misspelt or misplaced."""
+        unknown = sorted(set(map(str, self.data)) - self._read)
+        if unknown:
+            known = ', '.join(sorted(self._read)) or '(none)'
+            raise ConfigError(f'{self.where}: {self.path or "<top>"}: unknown key(s) '
+                              f'{", ".join(unknown)}; known keys here: {known}')
+
+
+def _has_bool(raw: Any) -> bool:
+    if isinstance(raw, bool):
+        return True
+    if isinstance(raw, (list, tuple)):
+        return any(_has_bool(x) for x in raw)
+    return False
+
+
+_REQUIRED = object()

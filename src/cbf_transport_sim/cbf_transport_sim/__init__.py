@@ -1,0 +1,1 @@
+"""The plant: payload-and-cable dynamics (pure Python) and the simulator node."""
