@@ -74,7 +74,7 @@ else
 fi
 
 # 3. colcon build of ../src ----------------------------------------------------------------
-src_key=$( (cd "$ROOT/src" && find . -type f \( -name '*.msg' -o -name 'CMakeLists.txt' -o -name 'package.xml' -o -name 'setup.py' -o -name 'setup.cfg' \) -print0 | sort -z | xargs -0 cat; find . -name '*.py' -path '*/cbf_transport_*/*' | sort) | sha256sum | cut -c1-16)
+src_key=$( (cd "$ROOT/src" && find . -type f \( -name '*.msg' -o -name 'CMakeLists.txt' -o -name 'package.xml' -o -name 'setup.py' -o -name 'setup.cfg' \) -print0 | sort -z | xargs -0 cat) | sha256sum | cut -c1-16)
 if [ "$FORCE" = 1 ] || [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_key" ] || [ ! -f "$WS/install/setup.bash" ]; then
   say "building the workspace with colcon"
   (

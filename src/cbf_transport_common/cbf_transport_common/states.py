@@ -1,0 +1,96 @@
+"""Plain data the plant hands to the controllers, mirroring the messages field for field.
+
+The node wrappers convert messages to and from these (``conversions.py``); the in-process
+reference run passes them directly. ``observe_*`` in the plant builds them exactly as a
+controller decodes the messages (the attitude goes through the quaternion), so the
+distributed graph and the in-process run see bit-identical inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def stamp_to_seconds(stamp_ns: int) -> float:
+    """The one conversion of a plant stamp (integer nanoseconds) to seconds used everywhere."""
+    return stamp_ns * 1e-9
+
+
+@dataclass
+class PayloadState:
+    """Payload state at one step (see ``cbf_transport_msgs/PayloadState``)."""
+
+    stamp_ns: int           # plant time [ns]
+    position: np.ndarray    # x_L [m; world]
+    velocity: np.ndarray    # v_L [m/s; world]
+    rotation: np.ndarray    # R_L, body -> world (3, 3)
+    angular_velocity: np.ndarray  # Omega_L [rad/s; body]
+
+    @property
+    def t(self) -> float:
+        return stamp_to_seconds(self.stamp_ns)
+
+
+@dataclass
+class CableState:
+    """Cable i and its UAV at one step (see ``cbf_transport_msgs/CableState``)."""
+
+    stamp_ns: int
+    uav_index: int          # 1-based
+    direction: np.ndarray   # q_i [-; world]
+    angular_velocity: np.ndarray  # omega_i [rad/s; world]
+    length: float           # l_i [m]
+    uav_position: np.ndarray  # x_i [m; world]
+    uav_velocity: np.ndarray  # v_i [m/s; world]
+    tension: float          # [N]
+
+
+@dataclass
+class AllocatorCommand:
+    """The allocator's command to UAV i (see ``cbf_transport_msgs/AllocatorCommand``)."""
+
+    stamp_ns: int
+    uav_index: int
+    desired_cable_force: np.ndarray        # mu_i^d [N; world]
+    payload_acceleration: np.ndarray       # x_L'' [m/s^2; world]
+    payload_angular_acceleration: np.ndarray  # Omega_L' [rad/s^2; body]
+    position_error: np.ndarray             # e_xL [m; world]
+    velocity_error: np.ndarray             # e_vL [m/s; world]
+    attitude_error: np.ndarray             # e_RL [-; body]
+    angular_velocity_error: np.ndarray     # e_Omega [rad/s; body]
+    hold_estimates: bool
+
+
+@dataclass
+class ThrustCommand:
+    """UAV i's thrust (see ``cbf_transport_msgs/ThrustCommand``)."""
+
+    stamp_ns: int
+    uav_index: int
+    thrust: np.ndarray                 # u_i [N; world]
+    disturbance_estimate: np.ndarray   # Delta-bar_xi for the next step [N; world]
+
+
+@dataclass
+class SafetyStatus:
+    """UAV i's CBF filter at one step (see ``cbf_transport_msgs/SafetyStatus``)."""
+
+    stamp_ns: int
+    uav_index: int
+    barrier: float
+    barrier_rate: float
+    constraint_margin: float
+    relaxation: float
+    constraint_active: bool
+    qp_status: int
+    solve_time: float
+    correction: float
+
+    QP_SOLVED = 0
+    QP_SOLVED_INACCURATE = 1
+    QP_INFEASIBLE_FALLBACK = 2
+    QP_ERROR_FALLBACK = 3
+    QP_DISABLED = 4
+    QP_SAFE_HOLD = 5
