@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import quaternion_to_rotation, rotation_to_quaternion
+
 
 def stamp_to_seconds(stamp_ns: int) -> float:
     """The one conversion of a plant stamp (integer nanoseconds) to seconds used everywhere."""
@@ -20,13 +22,31 @@ def stamp_to_seconds(stamp_ns: int) -> float:
 
 @dataclass
 class PayloadState:
-    """Payload state at one step (see ``cbf_transport_msgs/PayloadState``)."""
+    """Payload state at one step (see ``cbf_transport_msgs/PayloadState``).
+
+    The message carries the attitude as a quaternion, so the quaternion is the primary field:
+    give ``orientation`` ([x, y, z, w]) or ``rotation``; either way ``orientation`` is set and
+    ``rotation`` is recomputed from it, exactly as a receiver of the message decodes it. A
+    plant that builds this from its true R_L and a controller that builds it from the message
+    therefore hold bit-identical values.
+    """
 
     stamp_ns: int           # plant time [ns]
     position: np.ndarray    # x_L [m; world]
     velocity: np.ndarray    # v_L [m/s; world]
-    rotation: np.ndarray    # R_L, body -> world (3, 3)
-    angular_velocity: np.ndarray  # Omega_L [rad/s; body]
+    rotation: np.ndarray | None = None   # R_L, body -> world (3, 3), decoded from orientation
+    angular_velocity: np.ndarray | None = None  # Omega_L [rad/s; body]
+    orientation: np.ndarray | None = None  # R_L as a unit quaternion [x, y, z, w]
+
+    def __post_init__(self):
+        if self.orientation is None:
+            if self.rotation is None:
+                raise ValueError('PayloadState needs rotation or orientation')
+            self.orientation = rotation_to_quaternion(np.asarray(self.rotation, dtype=float))
+        self.orientation = np.asarray(self.orientation, dtype=float)
+        self.rotation = quaternion_to_rotation(self.orientation)
+        if self.angular_velocity is None:
+            raise ValueError('PayloadState needs angular_velocity')
 
     @property
     def t(self) -> float:

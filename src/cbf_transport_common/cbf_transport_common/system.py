@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .validation import ConfigError, Section
+from .validation import Section
 
 
 @dataclass(frozen=True)
@@ -92,16 +92,8 @@ class SystemParams:
 
 
 def _per_uav(sec: Section, name: str, n: int, default: float, what: str) -> np.ndarray:
-    raw = sec.data.get(name, default)
-    if isinstance(raw, (int, float)) and not isinstance(raw, bool):
-        sec._read.add(name)
-        val = sec._check_float(name, raw, 0.0, None, True, False, what)
-        return np.full(n, val)
-    arr = sec.array(name, default, shape=(None,), lo=0.0, lo_open=True, what=what)
-    if arr.shape[0] != n:
-        raise ConfigError(f'{sec.where}: {sec.key(name)}: must have one entry per UAV ({n}, as many as '
-                          f'attachment_points), got {arr.shape[0]}')
-    return arr
+    return sec.array(name, [float(default)] * n, shape=(n,), lo=0.0, lo_open=True, what=what,
+                     broadcast=n)
 
 
 def _wrench_matrix(rho: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ A :class:`ConfigError` message reads like::
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
 
 import numpy as np
@@ -25,7 +26,9 @@ class Section:
     keys were read so :meth:`finish` can reject unknown (misspelt) keys.
     """
 
-    def __init__(self, data: Any, where: str = '<config>', path: str = ''):
+    def __init__(self, data: Any, where: str = '<config>', path: str = '',
+                 trace: list | None = None):
+        self.trace: list[Param] = [] if trace is None else trace
         if data is None:
             data = {}
         if not isinstance(data, Mapping):
@@ -55,13 +58,15 @@ class Section:
 
     def sub(self, name: str, required: bool = False) -> 'Section':
         raw = self._get(name, _REQUIRED if required else {})
-        return Section(raw, self.where, self.key(name))
+        return Section(raw, self.where, self.key(name), self.trace)
 
     def float(self, name: str, default: Any = None, *, lo: float | None = None,
               hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
               what: str = '') -> float:
         raw = self._get(name, _REQUIRED if default is None else default)
-        return self._check_float(name, raw, lo, hi, lo_open, hi_open, what)
+        val = self._check_float(name, raw, lo, hi, lo_open, hi_open, what)
+        self._record(name, 'float', val, lo, hi, what)
+        return val
 
     def _check_float(self, name, raw, lo, hi, lo_open, hi_open, what) -> float:
         hint = f' ({what})' if what else ''
@@ -86,12 +91,14 @@ class Section:
             raise self.error(name, f'must be >= {lo}, got {raw}{hint}')
         if hi is not None and raw > hi:
             raise self.error(name, f'must be <= {hi}, got {raw}{hint}')
+        self._record(name, 'int', raw, lo, hi, what)
         return raw
 
     def bool(self, name: str, default: Any = None, what: str = '') -> bool:
         raw = self._get(name, _REQUIRED if default is None else default)
         if not isinstance(raw, bool):
             raise self.error(name, f'must be true or false, got {raw!r:.40}' + (f' ({what})' if what else ''))
+        self._record(name, 'bool', raw, None, None, what)
         return raw
 
     def str(self, name: str, default: Any = None, *, choices: Iterable[str] | None = None,
@@ -101,14 +108,23 @@ class Section:
             raise self.error(name, f'must be a string, got {raw!r:.40}' + (f' ({what})' if what else ''))
         if choices is not None and raw not in choices:
             raise self.error(name, f'must be one of {", ".join(sorted(choices))}; got {raw!r}')
+        self._record(name, 'str', raw, None, None, what, choices=tuple(choices or ()))
         return raw
 
     def array(self, name: str, default: Any = None, *, shape: tuple | None = None,
               lo: float | None = None, hi: float | None = None, lo_open: bool = False,
-              what: str = '') -> np.ndarray:
-        """A list (or list of lists) of numbers; ``shape`` may hold ``None`` for any length."""
+              what: str = '', broadcast: int | None = None) -> np.ndarray:
+        """A list (or list of lists) of numbers; ``shape`` may hold ``None`` for any length.
+
+        ``broadcast=n``: a single number is accepted too and repeated ``n`` times (e.g. one
+        mass for every UAV); a list must then have exactly ``n`` entries.
+        """
         raw = self._get(name, _REQUIRED if default is None else default)
         hint = f' ({what})' if what else ''
+        if broadcast is not None and isinstance(raw, (int, float)) and not isinstance(raw, bool):
+            raw = [raw] * broadcast
+        if broadcast is not None and isinstance(raw, (list, tuple)) and len(raw) != broadcast:
+            raise self.error(name, f'must have one entry per UAV ({broadcast}), got {len(raw)}{hint}')
         try:
             arr = np.array(raw, dtype=float)
         except (TypeError, ValueError):
@@ -128,7 +144,11 @@ class Section:
             raise self.error(name, f'every entry must be {">" if lo_open else ">="} {lo}, got {raw!r:.60}{hint}')
         if hi is not None and np.any(arr > hi):
             raise self.error(name, f'every entry must be <= {hi}, got {raw!r:.60}{hint}')
+        self._record(name, 'array', arr, lo, hi, what, shape=arr.shape)
         return arr
+
+    def _record(self, name, kind, value, lo, hi, what, choices=(), shape=()):
+        self.trace.append(Param(self.key(name), kind, value, lo, hi, what, choices, tuple(shape)))
 
     def finish(self) -> None:
         """Reject keys that no getter read: they are misspelt or misplaced."""
@@ -137,6 +157,25 @@ class Section:
             known = ', '.join(sorted(self._read)) or '(none)'
             raise ConfigError(f'{self.where}: {self.path or "<top>"}: unknown key(s) '
                               f'{", ".join(unknown)}; known keys here: {known}')
+
+
+@dataclass(frozen=True)
+class Param:
+    """One value read from a config section: its full key, kind, resolved value and limits.
+
+    The list of these (``Section.trace``) is the schema of a config section as its reader
+    actually applies it; the node wrappers declare their ROS parameters from it, so the YAML
+    checks and the ROS parameter descriptors cannot drift apart.
+    """
+
+    key: str
+    kind: str            # 'float' | 'int' | 'bool' | 'str' | 'array'
+    value: Any
+    lo: float | None
+    hi: float | None
+    what: str
+    choices: tuple = ()
+    shape: tuple = ()
 
 
 def _has_bool(raw: Any) -> bool:

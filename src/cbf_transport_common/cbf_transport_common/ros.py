@@ -1,0 +1,161 @@
+"""ROS glue shared by every node: QoS profiles, parameters declared from a config schema, and
+the Jazzy-style ``main``. The only module of this package that imports rclpy; it holds no math.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Callable
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .topics import QosSpec
+from .validation import ConfigError, Param, Section
+
+
+def qos(spec: QosSpec) -> QoSProfile:
+    """``topics.QosSpec`` -> ``QoSProfile``."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=spec.depth,
+        reliability=ReliabilityPolicy.RELIABLE if spec.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
+                    else DurabilityPolicy.VOLATILE))
+
+
+_ROS_TYPE = {'float': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
+             'bool': Parameter.Type.BOOL, 'str': Parameter.Type.STRING,
+             'array': Parameter.Type.DOUBLE_ARRAY}
+
+
+def _descriptor(p: Param) -> ParameterDescriptor:
+    desc = p.what or p.key
+    if p.choices:
+        desc += f'; one of: {", ".join(p.choices)}'
+    if p.kind == 'array' and len(p.shape) == 2:
+        desc += f'; flattened rows of {p.shape[1]}'
+    d = ParameterDescriptor(name=p.key, type=_ROS_TYPE[p.kind].value, description=desc)
+    if p.kind == 'float' and p.lo is not None and p.hi is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.lo), to_value=float(p.hi),
+                                                     step=0.0)]
+    if p.kind == 'int' and p.lo is not None and p.hi is not None:
+        d.integer_range = [IntegerRange(from_value=int(p.lo), to_value=int(p.hi), step=0)]
+    elif p.kind in ('float', 'int', 'array') and (p.lo is not None or p.hi is not None):
+        d.additional_constraints = f'range [{p.lo}, {p.hi}]'
+    return d
+
+
+def _to_ros(p: Param, value):
+    if p.kind == 'array':
+        return [float(x) for x in np.ravel(value)]
+    return value
+
+
+def _from_ros(p: Param, value):
+    if p.kind == 'array':
+        a = list(value)
+        if len(p.shape) == 2:
+            if len(a) % p.shape[1]:
+                raise ConfigError(f'parameter {p.key}: {len(a)} numbers is not a whole number of '
+                                  f'rows of {p.shape[1]}')
+            return [a[k:k + p.shape[1]] for k in range(0, len(a), p.shape[1])]
+        return a
+    return value
+
+
+def _set_nested(d: dict, key: str, value) -> None:
+    parts = key.split('.')
+    for part in parts[:-1]:
+        d = d.setdefault(part, {})
+    d[parts[-1]] = value
+
+
+def declare_config(node: Node, reader: Callable[[Section], object], section: str):
+    """Declare the ROS parameters of one config section and build its params object.
+
+    ``reader`` is the section's ``from_section``. It is run once on an empty section to learn
+    the schema (every key with its kind, default, range and description); each key becomes a
+    read-only ROS parameter ``<section>.<key>`` with a descriptor. Values given to the node
+    (``--params-file``) are collected, the reader runs again on them -- so defaults, presets and
+    cross-field checks apply exactly as in the YAML check -- and parameters left unset are then
+    set to the values the reader resolved, so ``ros2 param get`` shows what the node uses.
+
+    Raises ConfigError naming the parameter when a value is rejected.
+    """
+    schema = Section({}, f'node {node.get_name()}', section)
+    reader(schema)
+    given: dict = {}
+    unset: list[Param] = []
+    for p in schema.trace:
+        node.declare_parameter(p.key, _ROS_TYPE[p.kind], _descriptor(p))
+        try:
+            value = node.get_parameter(p.key).value
+        except ParameterUninitializedException:
+            unset.append(p)
+            continue
+        _set_nested(given, p.key, _from_ros(p, value))
+    where = f'node {node.get_name()} parameters'
+    resolved = Section(given.get(section, {}) if section else given, where, section)
+    result = reader(resolved)
+    values = {p.key: p for p in resolved.trace}
+    to_set = [Parameter(p.key, _ROS_TYPE[p.kind], _to_ros(p, values[p.key].value))
+              for p in unset if p.key in values]
+    if to_set:
+        res = node.set_parameters_atomically(to_set)
+        if not res.successful:
+            raise ConfigError(f'{where}: could not publish the resolved values: {res.reason}')
+    keys = {p.key for p in schema.trace}
+
+    def _fixed(params):
+        from rcl_interfaces.msg import SetParametersResult
+        changed = [p.name for p in params if p.name in keys]
+        if changed:
+            return SetParametersResult(successful=False, reason=(
+                f'{", ".join(changed)} are fixed at start-up (they were checked together); '
+                'change the config file and restart the node'))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(_fixed)
+    return result
+
+
+def isolated_env(domain_id: int | None = None, base: dict | None = None) -> dict:
+    """An environment for a process that starts ROS: loopback discovery and a domain id."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST'
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 10))
+    return env
+
+
+def spin_node(node_factory: Callable[[], Node], args=None) -> int:
+    """The Jazzy ``main``: init, spin, clean shutdown on Ctrl-C or external shutdown.
+
+    A ConfigError while building the node is logged as one clear line and exits with 2.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        rclpy.logging.get_logger('config').fatal(str(exc))
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,93 @@
+"""The separation D of section 4.1 for every pair of UAVs.
+
+For UAVs i, j at heights z_i, z_j (centres), with UAV size (diameter) ``s`` and thickness ``w``:
+
+- **kind 0, UAV-UAV** (``|z_i - z_j| < w``: the two discs overlap in height):
+  ``D = |x_i,xy - x_j,xy| - s`` (horizontal distance of the centres minus two radii).
+- **kind 1, cable-UAV** (``|z_i - z_j| >= w``): let ``h`` be the higher UAV and ``k`` the lower
+  one. The cable of ``h`` runs from its attachment point ``a_h = x_L + R rho_h`` up to ``x_h``,
+  so it passes the height of the lower UAV's centre (the cable of the lower UAV ends below the
+  higher UAV and cannot reach it). ``p`` is the point of the cable of ``h`` at height ``z_k``, and
+  ``D = |p_xy - x_k,xy| - s/2`` (one radius: the cable has no thickness). The pair is reported
+  as ``(h, k)``: the higher UAV's index first.
+
+Reading and its limits (the paper gives the formula and Fig. 3 only):
+
+- The cable is the straight segment ``a_h -> x_h``; ``p = a_h + tau (x_h - a_h)`` with
+  ``tau = (z_k - z(a_h)) / (z_h - z(a_h))`` clamped to ``[0, 1]``. When the lower UAV's centre
+  is below the attachment point (``tau < 0``) there is no cable at its height and ``p`` is the
+  cable's lower end ``a_h`` (the nearest cable point in height); the clamp to 1 cannot trigger
+  because ``z_k < z_h``. A cable hanging downwards from the payload (``z_h < z(a_h)``, not a
+  physical state of a taut cable under a hovering UAV) gets the same clamped formula, so ``p``
+  is its nearest end in height; a level cable (``z_h == z(a_h)``) has ``p = a_h``.
+- Only the height of the lower UAV's **centre** is used: a tilted cable shifts horizontally
+  by up to ``(w/2) tan(tilt)`` over the UAV's thickness, which D does not see (1.5 cm at the
+  5.1 numbers and the cone angle pi/16).
+- The lower UAV's own cable against the higher UAV, each UAV against its own cable, and the
+  payload against anything are not checked (the paper's D does not cover them).
+- The paper writes ``> w`` for kind 1; equality is put in kind 1 here (measure zero).
+
+Pure numpy; indices are 1-based as in the messages (``cbf_transport_msgs/SeparationPair``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+UAV_UAV = 0
+CABLE_UAV = 1
+
+
+def separations(uav_positions: np.ndarray, attachment_points_world: np.ndarray, s: float,
+                w: float) -> list[tuple[int, int, float, int]]:
+    """D for every unordered pair of UAVs (section 4.1).
+
+    Args:
+        uav_positions: x_i (N, 3) [m; world, e3 up].
+        attachment_points_world: the lower cable ends ``x_L + R_L rho_i`` (N, 3) [m; world].
+        s: UAV size (diameter) [m].
+        w: UAV thickness [m].
+
+    Returns:
+        One ``(i, j, D, kind)`` per pair in the order (1,2), (1,3), ..., (N-1,N) of the
+        sorted indices; ``i, j`` are 1-based; for kind 1 (:data:`CABLE_UAV`) ``i`` is the
+        higher UAV (so ``i > j`` may happen); for kind 0 (:data:`UAV_UAV`) ``i < j``.
+        ``D < 0`` is a collision.
+    """
+    x = np.asarray(uav_positions, dtype=float)
+    a = np.asarray(attachment_points_world, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 3 or a.shape != x.shape:
+        raise ValueError(f'separations: uav_positions and attachment_points_world must both be (N, 3); '
+                         f'got {x.shape} and {a.shape}')
+    n = x.shape[0]
+    out: list[tuple[int, int, float, int]] = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            dz = x[i, 2] - x[j, 2]
+            if abs(dz) < w:
+                d = math.hypot(x[i, 0] - x[j, 0], x[i, 1] - x[j, 1]) - s
+                out.append((i + 1, j + 1, d, UAV_UAV))
+            else:
+                hi, lo = (i, j) if dz > 0.0 else (j, i)
+                p = cable_point_at_height(a[hi], x[hi], x[lo, 2])
+                d = math.hypot(p[0] - x[lo, 0], p[1] - x[lo, 1]) - 0.5 * s
+                out.append((hi + 1, lo + 1, d, CABLE_UAV))
+    return out
+
+
+def cable_point_at_height(bottom: np.ndarray, top: np.ndarray, z: float) -> np.ndarray:
+    """The point of the straight cable ``bottom -> top`` at height ``z``, clamped to the cable
+    (the end nearer in height when ``z`` is outside the cable's height range; ``bottom`` for a
+    level cable)."""
+    dz = float(top[2] - bottom[2])
+    if dz == 0.0:
+        return np.array(bottom, dtype=float)
+    tau = min(1.0, max(0.0, (z - float(bottom[2])) / dz))
+    return bottom + tau * (top - bottom)
+
+
+def min_separation(pairs: list[tuple[int, int, float, int]]) -> float:
+    """Smallest D of a :func:`separations` result (+inf for no pairs)."""
+    return min((p[2] for p in pairs), default=math.inf)

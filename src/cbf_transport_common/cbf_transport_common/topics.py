@@ -1,0 +1,71 @@
+"""Names and QoS of every topic of the graph (the bridge contract lives in docs/bridge_contract.md).
+
+Plain data: the ROS glue (``ros.py``) turns the QoS specs into ``rclpy.qos.QoSProfile``. Per-UAV
+topics are relative names under the namespace ``uav<i>`` (1-based), as nav2's multi-robot
+bring-up does, so one executable serves every vehicle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    reliable: bool = True
+    transient_local: bool = False
+    depth: int = 100
+
+
+# Lockstep traffic: every message matters and arrives in order; depth covers bursts while a
+# subscriber is busy (the recorder in particular).
+LOCKSTEP = QosSpec(reliable=True, transient_local=False, depth=100)
+# Status and diagnostics: reliable too, so the recorder's counts equal the published counts.
+STATUS = QosSpec(reliable=True, transient_local=False, depth=100)
+# /clock, as rclpy's time source subscribes to it (best effort, depth 1) -- but published
+# reliable so a reliable recorder can also take it.
+CLOCK = QosSpec(reliable=True, transient_local=False, depth=10)
+
+CLOCK_TOPIC = '/clock'
+PAYLOAD_STATE = '/payload/state'
+SEPARATIONS = '/separations'
+PLANT_STATUS = '/plant/status'
+ALLOCATOR_STATUS = '/allocator/status'
+
+
+def uav_namespace(i: int) -> str:
+    """Namespace of UAV ``i`` (1-based)."""
+    return f'/uav{i}'
+
+
+def cable_state(i: int) -> str:
+    return f'{uav_namespace(i)}/cable_state'
+
+
+def allocator_command(i: int) -> str:
+    return f'{uav_namespace(i)}/allocator_command'
+
+
+def thrust_command(i: int) -> str:
+    return f'{uav_namespace(i)}/thrust_command'
+
+
+def safety_status(i: int) -> str:
+    return f'{uav_namespace(i)}/safety_status'
+
+
+def graph_topics(n: int) -> dict[str, str]:
+    """Every topic of an ``n``-UAV graph -> its message type (``pkg/msg/Name``)."""
+    topics = {
+        CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
+        PAYLOAD_STATE: 'cbf_transport_msgs/msg/PayloadState',
+        SEPARATIONS: 'cbf_transport_msgs/msg/Separations',
+        PLANT_STATUS: 'cbf_transport_msgs/msg/PlantStatus',
+        ALLOCATOR_STATUS: 'cbf_transport_msgs/msg/AllocatorStatus',
+    }
+    for i in range(1, n + 1):
+        topics[cable_state(i)] = 'cbf_transport_msgs/msg/CableState'
+        topics[allocator_command(i)] = 'cbf_transport_msgs/msg/AllocatorCommand'
+        topics[thrust_command(i)] = 'cbf_transport_msgs/msg/ThrustCommand'
+        topics[safety_status(i)] = 'cbf_transport_msgs/msg/SafetyStatus'
+    return topics
