@@ -1,0 +1,777 @@
+"""Rosbag2 bags of cbf_transport without rclpy: typestore, crash-safe writer, repair, numpy reader.
+
+Typestore
+    :func:`make_typestore` is ROS 2 Jazzy's store plus this project's messages, registered from
+    the ``.msg`` files (installed share dir on ``AMENT_PREFIX_PATH``, else the source tree). The
+    definitions are written into every bag, so any rosbag2 reader (rosbags ``AnyReader``, the
+    ``mcap`` reader with ``mcap_ros2``'s decoder, ``ros2 bag``) decodes it without this workspace.
+
+Crash safety (the flush interval)
+    rosbags' storages only become readable on ``close()``: sqlite3 commits on close, MCAP keeps
+    its open chunk in memory and writes its summary on close. :class:`BagWriter` therefore writes
+    the bag as a rosbag2 *split* bag (as ``ros2 bag record --max-bag-duration`` does): messages go
+    into an open segment ``<bag>/.open_<k>/``; every ``flush_interval`` seconds (wall clock) the
+    segment is closed with rosbags, renamed atomically to ``<bag>/<name>_<k>.mcap`` (or ``.db3``),
+    and ``metadata.yaml`` is rewritten atomically (temp file + rename) to list every closed
+    segment with its counts. A process killed at any instant (SIGKILL included) leaves a bag
+    that opens and holds every message written before the last flush; at most the last
+    ``flush_interval`` seconds are lost. On a clean :meth:`BagWriter.close` the last segment is
+    flushed and, by default, the segments are merged into one file ``<name>.mcap`` (the
+    metadata switches to it atomically; a kill during the merge leaves the split bag intact).
+    :func:`repair_bag` (CLI: ``python -m cbf_transport_bringup.bag repair BAG``) rebuilds
+    ``metadata.yaml`` from the complete files should a kill hit between the rename and the
+    metadata rewrite, and removes the incomplete open segment.
+
+Reading
+    :func:`load_run` turns a bag into numpy arrays per topic and flattened field name
+    (``run['/payload/state']['position.x']``), with ``t`` (header stamp, s) and ``stamp_ns``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import re
+import shutil
+import sys
+import time
+from collections.abc import Iterable, Iterator, Mapping
+from functools import lru_cache
+from io import StringIO
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+from ruamel.yaml import YAML
+
+MSG_PACKAGE = 'cbf_transport_msgs'
+#: The project's message types, as written in bags.
+CUSTOM_TYPES = (
+    'cbf_transport_msgs/msg/AllocatorCommand',
+    'cbf_transport_msgs/msg/AllocatorStatus',
+    'cbf_transport_msgs/msg/CableState',
+    'cbf_transport_msgs/msg/PayloadState',
+    'cbf_transport_msgs/msg/PlantStatus',
+    'cbf_transport_msgs/msg/SafetyStatus',
+    'cbf_transport_msgs/msg/SeparationPair',
+    'cbf_transport_msgs/msg/Separations',
+    'cbf_transport_msgs/msg/ThrustCommand',
+)
+STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+EXTENSIONS = {'mcap': '.mcap', 'sqlite3': '.db3'}
+DEFAULT_FLUSH_INTERVAL = 1.0
+COUNTS_FILE = 'counts.json'
+_OPEN_PREFIX = '.open_'
+_MERGE_DIR = '.merge'
+_KEY = 'cbf_transport.'
+REPAIR_HINT = 'python -m cbf_transport_bringup.bag repair {path}'
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be written or read; the message names the path and the fix."""
+
+
+# --------------------------------------------------------------------------------------------
+# typestore
+
+
+def find_msg_dir() -> Path:
+    """The directory holding ``cbf_transport_msgs``' ``.msg`` files.
+
+    Searched in order: ``$CBF_TRANSPORT_MSG_DIR``, ``<prefix>/share/cbf_transport_msgs/msg`` for
+    every prefix of ``AMENT_PREFIX_PATH``, ``$CBF_TRANSPORT_ROOT/src/cbf_transport_msgs/msg``, and
+    the source tree next to this file.
+    """
+    candidates: list[Path] = []
+    if env := os.environ.get('CBF_TRANSPORT_MSG_DIR'):
+        candidates.append(Path(env))
+    for prefix in filter(None, os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)):
+        candidates.append(Path(prefix) / 'share' / MSG_PACKAGE / 'msg')
+    if root := os.environ.get('CBF_TRANSPORT_ROOT'):
+        candidates.append(Path(root) / 'src' / MSG_PACKAGE / 'msg')
+    here = Path(__file__).resolve()
+    candidates += [p / MSG_PACKAGE / 'msg' for p in here.parents[:3]]
+    candidates += [p / 'src' / MSG_PACKAGE / 'msg' for p in here.parents]
+    for c in candidates:
+        if c.is_dir() and any(c.glob('*.msg')):
+            return c
+    raise BagError(
+        f'cannot find the {MSG_PACKAGE} .msg files (looked in: '
+        f'{", ".join(str(c) for c in candidates[:6])}, ...); source the workspace '
+        f'(ros2_ws/cbf run ...) or set CBF_TRANSPORT_MSG_DIR to src/{MSG_PACKAGE}/msg')
+
+
+def register_msg_dir(typestore: Typestore, msg_dir: Path | str, package: str) -> list[str]:
+    """Register every ``msg_dir/*.msg`` as ``package/msg/<stem>`` (all in one call, so nested
+    types refer to each other); returns the registered names."""
+    types: dict[str, Any] = {}
+    for f in sorted(Path(msg_dir).glob('*.msg')):
+        types.update(get_types_from_msg(f.read_text(encoding='utf8'), f'{package}/msg/{f.stem}'))
+    typestore.register(types)
+    return sorted(types)
+
+
+@lru_cache(maxsize=8)
+def _typestore_for(msg_dir: str) -> Typestore:
+    store = get_typestore(Stores.ROS2_JAZZY)
+    register_msg_dir(store, msg_dir, MSG_PACKAGE)
+    missing = [t for t in CUSTOM_TYPES if t not in store.fielddefs]
+    if missing:
+        raise BagError(f'{msg_dir} lacks the message types {missing}')
+    return store
+
+
+def make_typestore(msg_dir: Path | str | None = None) -> Typestore:
+    """ROS 2 Jazzy's typestore plus the project's messages (cached; treat it as read-only)."""
+    return _typestore_for(str(Path(msg_dir) if msg_dir else find_msg_dir()))
+
+
+# --------------------------------------------------------------------------------------------
+# metadata
+
+
+@dataclasses.dataclass
+class _Segment:
+    name: str                      # file name inside the bag directory
+    start: int = 2**63 - 1         # first timestamp [ns]
+    end: int = 0                   # last timestamp [ns]
+    counts: dict[str, int] = dataclasses.field(default_factory=dict)   # topic -> messages
+
+    @property
+    def count(self) -> int:
+        return sum(self.counts.values())
+
+
+def _dump_yaml(obj: Any) -> str:
+    yaml = YAML(typ='safe')
+    yaml.default_flow_style = False
+    out = StringIO()
+    yaml.dump(obj, out)
+    return out.getvalue()
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + '.tmp')
+    with open(tmp, 'w', encoding='utf8') as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _write_metadata(bag: Path, storage: str, segments: list[_Segment],
+                    topics: Mapping[str, tuple[str, str]], custom: Mapping[str, str]) -> None:
+    """metadata.yaml of rosbag2 version 9 listing ``segments`` (atomic)."""
+    start = min((s.start for s in segments if s.count), default=0)
+    end = max((s.end for s in segments if s.count), default=0)
+    totals = {t: sum(s.counts.get(t, 0) for s in segments) for t in topics}
+    total = sum(totals.values())
+    info = {
+        'version': 9,
+        'storage_identifier': storage,
+        'relative_file_paths': [s.name for s in segments],
+        'duration': {'nanoseconds': max(0, end - start)},
+        'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': total,
+        'topics_with_message_count': [
+            {
+                'topic_metadata': {
+                    'name': name,
+                    'type': msgtype,
+                    'serialization_format': 'cdr',
+                    'offered_qos_profiles': dump_qos_v9([]),
+                    'type_description_hash': digest,
+                },
+                'message_count': totals[name],
+            }
+            # a topic is listed once a closed segment defines it (readers need its definition)
+            for name, (msgtype, digest) in topics.items()
+        ],
+        'compression_format': '',
+        'compression_mode': '',
+        'files': [
+            {
+                'path': s.name,
+                'starting_time': {'nanoseconds_since_epoch': s.start if s.count else 0},
+                'duration': {'nanoseconds': max(0, s.end - s.start) if s.count else 0},
+                'message_count': s.count,
+            }
+            for s in segments
+        ],
+        'custom_data': dict(custom) or None,
+        'ros_distro': 'jazzy',
+    }
+    _atomic_write(bag / 'metadata.yaml', _dump_yaml({'rosbag2_bagfile_information': info}))
+    _fsync_dir(bag)
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+# --------------------------------------------------------------------------------------------
+# writer
+
+
+class BagWriter:
+    """Crash-safe rosbag2 writer taking raw CDR bytes per topic (see the module docstring).
+
+    ``BagWriter(path, storage='mcap', flush_interval=1.0)``; ``add_topic(topic, msgtype)`` for
+    every topic (before or during writing); ``write(topic, cdr_bytes, timestamp_ns=None)``;
+    ``maybe_flush()`` from a timer (or rely on ``write`` calling it); ``close()``. Use it as a
+    context manager. ``flush_interval`` is wall-clock seconds between segment closes: the most
+    a SIGKILL can lose. ``merge_on_close`` merges the segments into one file on a clean close.
+    Raw bytes must be exact CDR (record from ``raw=True`` subscriptions or serialize with the
+    typestore; ``rclpy.serialization.serialize_message`` may append padding rosbags rejects).
+    """
+
+    def __init__(self, path: Path | str, *, storage: str = 'mcap',
+                 flush_interval: float = DEFAULT_FLUSH_INTERVAL,
+                 typestore: Typestore | None = None, merge_on_close: bool = True,
+                 custom_data: Mapping[str, str] | None = None) -> None:
+        if storage not in STORAGES:
+            raise BagError(f'storage {storage!r} of bag {path} is not one of {sorted(STORAGES)}')
+        if not (flush_interval > 0 and np.isfinite(flush_interval)):
+            raise BagError(f'flush_interval of bag {path} must be a positive number of seconds, '
+                           f'got {flush_interval!r}')
+        self.path = Path(path)
+        self.storage = storage
+        self.flush_interval = float(flush_interval)
+        self.merge_on_close = merge_on_close
+        self.typestore = typestore or make_typestore()
+        self._ext = EXTENSIONS[storage]
+        self._topics: dict[str, tuple[str, str]] = {}      # topic -> (msgtype, rihs01)
+        self._listed: dict[str, tuple[str, str]] = {}      # topics defined in closed segments
+        self._segments: list[_Segment] = []
+        self._writer: Writer | None = None
+        self._conns: dict[str, Any] = {}
+        self._seg: _Segment | None = None
+        self._index = 0
+        self._last_flush = time.monotonic()
+        self._written: dict[str, int] = {}
+        self._custom = {f'{_KEY}flush_interval': repr(self.flush_interval),
+                        f'{_KEY}clean_close': 'false', **(custom_data or {})}
+        self.flushes = 0
+        self.closed = False
+        if self.path.exists():
+            raise BagError(f'bag path {self.path} exists already; choose a new path or remove it')
+        try:
+            self.path.mkdir(parents=True)
+        except OSError as err:
+            raise BagError(f'cannot create bag directory {self.path}: {err}') from None
+        _write_metadata(self.path, storage, [], {}, self._custom)
+
+    # -- topics and messages
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        """Declare ``topic`` of type ``msgtype`` (``pkg/msg/Name``, known to the typestore)."""
+        if topic in self._topics:
+            if self._topics[topic][0] != msgtype:
+                raise BagError(f'topic {topic} of bag {self.path} is already '
+                               f'{self._topics[topic][0]}, not {msgtype}')
+            return
+        if msgtype not in self.typestore.fielddefs:
+            raise BagError(f'message type {msgtype} of topic {topic} is unknown to the bag '
+                           f'typestore; register its .msg file (bag.register_msg_dir)')
+        self._topics[topic] = (msgtype, self.typestore.hash_rihs01(msgtype))
+        self._written[topic] = 0
+        if self._writer is not None:
+            self._add_connection(topic)
+
+    @property
+    def topics(self) -> dict[str, str]:
+        return {t: m for t, (m, _) in self._topics.items()}
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic (including those not flushed yet)."""
+        return dict(self._written)
+
+    @property
+    def flushed_counts(self) -> dict[str, int]:
+        """Messages per topic in closed segments: what a crash now would leave."""
+        return {t: sum(s.counts.get(t, 0) for s in self._segments) for t in self._topics}
+
+    def write(self, topic: str, data: bytes | memoryview, timestamp_ns: int | None = None) -> None:
+        """Write one message's raw CDR bytes; stamps it with the wall clock unless given."""
+        if self.closed:
+            raise BagError(f'bag {self.path} is closed')
+        if topic not in self._topics:
+            raise BagError(f'topic {topic} was not added to bag {self.path} (add_topic first)')
+        if self._writer is None:
+            self._open_segment()
+        ts = time.time_ns() if timestamp_ns is None else int(timestamp_ns)
+        assert self._seg is not None and self._writer is not None
+        self._writer.write(self._conns[topic], ts, data)
+        seg = self._seg
+        seg.counts[topic] = seg.counts.get(topic, 0) + 1
+        seg.start = min(seg.start, ts)
+        seg.end = max(seg.end, ts)
+        self._written[topic] += 1
+        self.maybe_flush()
+
+    def maybe_flush(self) -> bool:
+        """Flush if ``flush_interval`` has passed since the last flush; True if it flushed."""
+        if time.monotonic() - self._last_flush >= self.flush_interval:
+            self.flush()
+            return True
+        return False
+
+    def flush(self) -> None:
+        """Close the open segment and publish it in metadata.yaml (no-op when it is empty)."""
+        self._last_flush = time.monotonic()
+        if self._writer is None or self._seg is None:
+            return
+        writer, seg = self._writer, self._seg
+        self._writer, self._seg, self._conns = None, None, {}
+        open_dir = writer.path
+        writer.close()
+        src = open_dir / f'{open_dir.name}{self._ext}'
+        os.replace(src, self.path / seg.name)          # atomic; the kill window ends here...
+        self._segments.append(seg)
+        for t in self._topics:                          # every topic had a connection in seg
+            self._listed.setdefault(t, self._topics[t])
+        _write_metadata(self.path, self.storage, self._segments, self._listed, self._custom)
+        shutil.rmtree(open_dir, ignore_errors=True)     # ...and here (repair_bag covers it)
+        self.flushes += 1
+
+    def close(self) -> None:
+        """Flush, merge the segments into one file (``merge_on_close``), mark the bag clean."""
+        if self.closed:
+            return
+        self.flush()
+        if not self._segments:                          # an empty bag still lists its topics
+            if self._topics:
+                self._open_segment()
+                self.flush()
+        self.closed = True
+        self._custom[f'{_KEY}clean_close'] = 'true'
+        if self.merge_on_close and len(self._segments) > 1:
+            self._merge()
+        else:
+            _write_metadata(self.path, self.storage, self._segments, self._listed, self._custom)
+
+    def abort(self) -> None:
+        """Drop the open segment (as a crash would) and stop; closed segments stay readable."""
+        if self._writer is not None:
+            try:
+                self._writer.abort()
+            except Exception:  # noqa: BLE001
+                pass
+            shutil.rmtree(self._writer.path, ignore_errors=True)
+        self._writer, self._seg, self.closed = None, None, True
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None or exc_type in (KeyboardInterrupt, SystemExit):
+            self.close()
+        else:
+            self.abort()
+
+    # -- internals
+    def _open_segment(self) -> None:
+        open_dir = self.path / f'{_OPEN_PREFIX}{self._index}'
+        if open_dir.exists():
+            shutil.rmtree(open_dir)
+        self._seg = _Segment(f'{self.path.name}_{self._index}{self._ext}')
+        self._index += 1
+        self._writer = Writer(open_dir, version=9, storage_plugin=STORAGES[self.storage])
+        self._writer.open()
+        self._conns = {}
+        for topic in self._topics:
+            self._add_connection(topic)
+
+    def _add_connection(self, topic: str) -> None:
+        assert self._writer is not None
+        msgtype, _ = self._topics[topic]
+        self._conns[topic] = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
+
+    def _merge(self) -> None:
+        """Merge the closed segments into ``<name><ext>``; the switch is one atomic rename of
+        metadata.yaml, so a kill at any point leaves a readable bag."""
+        merge_dir = self.path / _MERGE_DIR
+        shutil.rmtree(merge_dir, ignore_errors=True)
+        merged = _Segment(f'{self.path.name}{self._ext}')
+        writer = Writer(merge_dir, version=9, storage_plugin=STORAGES[self.storage])
+        writer.open()
+        conns = {t: writer.add_connection(t, m, typestore=self.typestore)
+                 for t, (m, _) in self._listed.items()}
+        with Reader(self.path) as reader:
+            for conn, ts, data in reader.messages():
+                writer.write(conns[conn.topic], ts, data)
+                merged.counts[conn.topic] = merged.counts.get(conn.topic, 0) + 1
+                merged.start = min(merged.start, ts)
+                merged.end = max(merged.end, ts)
+        writer.close()
+        if merged.counts != {t: c for t, c in self.flushed_counts.items() if c}:
+            shutil.rmtree(merge_dir, ignore_errors=True)   # keep the split bag: it is complete
+            _write_metadata(self.path, self.storage, self._segments, self._listed, self._custom)
+            return
+        os.replace(merge_dir / f'{_MERGE_DIR}{self._ext}', self.path / merged.name)
+        old = self._segments
+        self._segments = [merged]
+        self._custom[f'{_KEY}merged'] = 'true'
+        _write_metadata(self.path, self.storage, self._segments, self._listed, self._custom)
+        for s in old:
+            (self.path / s.name).unlink(missing_ok=True)
+        shutil.rmtree(merge_dir, ignore_errors=True)
+
+
+def counts_path(bag_path: Path | str) -> Path:
+    """Where the recorder writes its per-topic counts: ``<bag>/counts.json``."""
+    return Path(bag_path) / COUNTS_FILE
+
+
+# --------------------------------------------------------------------------------------------
+# repair and inspection
+
+
+def _load_metadata(bag: Path) -> dict[str, Any]:
+    meta = bag / 'metadata.yaml'
+    try:
+        return YAML(typ='safe').load(meta.read_text(encoding='utf8'))['rosbag2_bagfile_information']
+    except Exception as err:  # noqa: BLE001
+        raise BagError(f'cannot read {meta}: {err}; run `{REPAIR_HINT.format(path=bag)}` to '
+                       f'rebuild it from the bag\'s complete files') from None
+
+
+def _scan_storage_file(path: Path) -> tuple[_Segment, dict[str, tuple[str, str]]]:
+    """Open one storage file, count its messages per topic; raises on an incomplete file."""
+    seg = _Segment(path.name)
+    topics: dict[str, tuple[str, str]] = {}
+    with Reader(path) as reader:
+        for c in reader.connections:
+            topics.setdefault(c.topic, (c.msgtype, c.digest))
+        for conn, ts, _ in reader.messages():
+            seg.counts[conn.topic] = seg.counts.get(conn.topic, 0) + 1
+            seg.start = min(seg.start, ts)
+            seg.end = max(seg.end, ts)
+    return seg, topics
+
+
+def repair_bag(path: Path | str) -> dict[str, Any]:
+    """Make a bag left by a killed writer consistent; returns what was done.
+
+    Rebuilds metadata.yaml from the complete storage files in the directory (the merged file
+    ``<name><ext>`` if metadata says the merge finished, else the segments ``<name>_<k><ext>``),
+    removes the incomplete open segment (its messages were never flushed) and any incomplete
+    merge, and moves unreadable files aside as ``*.corrupt``.
+    """
+    bag = Path(path)
+    if not bag.is_dir():
+        raise BagError(f'bag {bag} is not a directory; give the bag directory written by the '
+                       f'recorder')
+    report: dict[str, Any] = {'bag': str(bag), 'removed': [], 'corrupt': [], 'files': []}
+    try:
+        meta = _load_metadata(bag)
+    except BagError:
+        meta = {}
+    custom = dict(meta.get('custom_data') or {})
+    listed = list(meta.get('relative_file_paths') or [])
+    for p in sorted(bag.iterdir()):
+        if p.is_dir() and (p.name.startswith(_OPEN_PREFIX) or p.name == _MERGE_DIR):
+            shutil.rmtree(p, ignore_errors=True)
+            report['removed'].append(p.name)
+    storage = meta.get('storage_identifier')
+    exts = [EXTENSIONS[storage]] if storage in EXTENSIONS else list(EXTENSIONS.values())
+    name = bag.name
+    seg_re = re.compile(rf'^{re.escape(name)}_(\d+)({"|".join(map(re.escape, exts))})$')
+    segs = sorted(((int(m.group(1)), p) for p in bag.iterdir()
+                   if p.is_file() and (m := seg_re.match(p.name))), key=lambda x: x[0])
+    merged = [bag / f'{name}{e}' for e in exts if (bag / f'{name}{e}').is_file()]
+    use_merged = bool(merged) and custom.get(f'{_KEY}merged') == 'true' \
+        and merged[0].name in listed
+    files = [merged[0]] if use_merged else [p for _, p in segs]
+    for p in (([p for _, p in segs] if use_merged else merged)):
+        p.unlink()
+        report['removed'].append(p.name)
+    segments: list[_Segment] = []
+    topics: dict[str, tuple[str, str]] = {}
+    for p in files:
+        try:
+            seg, tps = _scan_storage_file(p)
+        except Exception as err:  # noqa: BLE001
+            p.rename(p.with_name(p.name + '.corrupt'))
+            report['corrupt'].append(f'{p.name}: {err}')
+            continue
+        segments.append(seg)
+        for t, v in tps.items():
+            topics.setdefault(t, v)
+        report['files'].append(p.name)
+    if storage not in EXTENSIONS:
+        storage = next((s for s, e in EXTENSIONS.items() if files and files[0].suffix == e),
+                       'mcap')
+    custom.setdefault(f'{_KEY}clean_close', 'false')
+    custom[f'{_KEY}repaired'] = 'true'
+    _write_metadata(bag, storage, segments, topics, custom)
+    report['counts'] = {t: sum(s.counts.get(t, 0) for s in segments) for t in topics}
+    return report
+
+
+def bag_problems(path: Path | str) -> list[str]:
+    """Signs that a bag was not closed cleanly (empty list for a clean bag)."""
+    bag = Path(path)
+    out = []
+    if not bag.is_dir():
+        return out
+    for p in bag.iterdir():
+        if p.name.startswith(_OPEN_PREFIX):
+            out.append(f'{p.name}: open segment of a writer that did not close (its messages '
+                       f'after the last flush are lost)')
+    try:
+        meta = _load_metadata(bag)
+    except BagError as err:
+        return out + [str(err)]
+    if (meta.get('custom_data') or {}).get(f'{_KEY}clean_close') == 'false':
+        out.append('the writer did not close the bag cleanly')
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# reader
+
+
+class TopicData(Mapping[str, np.ndarray]):
+    """One topic's messages as arrays: ``data['position.x']`` (N,), flattened dotted names.
+
+    Always present when the topic has messages: ``log_time_ns`` (bag time); with a header (or
+    for ``/clock``) also ``stamp_ns`` (int64) and ``t`` (s). Fixed-length arrays and sequences of
+    messages of one length per topic become 2-D (N, K) arrays (``pairs.distance``); varying
+    lengths give object arrays.
+    """
+
+    def __init__(self, topic: str, msgtype: str, fields: dict[str, np.ndarray], count: int):
+        self.topic, self.msgtype, self.count = topic, msgtype, count
+        self._fields = fields
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        try:
+            return self._fields[key]
+        except KeyError:
+            if not self.count:
+                raise KeyError(f'{self.topic} has no messages in the bag') from None
+            raise KeyError(f'{self.topic} ({self.msgtype}) has no field {key!r}; fields: '
+                           f'{sorted(self._fields)}') from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._fields)
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    def vec(self, field: str) -> np.ndarray:
+        """(N, 3) array of a Vector3/Point field."""
+        return np.stack([self[f'{field}.{a}'] for a in 'xyz'], axis=-1).astype(float)
+
+    def quat(self, field: str) -> np.ndarray:
+        """(N, 4) array (x, y, z, w) of a Quaternion field."""
+        return np.stack([self[f'{field}.{a}'] for a in 'xyzw'], axis=-1).astype(float)
+
+    def __repr__(self) -> str:
+        return f'TopicData({self.topic!r}, {self.msgtype}, {self.count} messages)'
+
+
+@dataclasses.dataclass
+class Run:
+    """A bag as arrays: ``run[topic]`` is a :class:`TopicData`."""
+
+    path: Path
+    storage: str
+    topics: dict[str, TopicData]
+    msgtypes: dict[str, str]
+    counts: dict[str, int]
+    custom_data: dict[str, str]
+    problems: list[str]
+
+    def __getitem__(self, topic: str) -> TopicData:
+        try:
+            return self.topics[topic]
+        except KeyError:
+            raise KeyError(f'bag {self.path} has no topic {topic}; topics: '
+                           f'{sorted(self.topics)}') from None
+
+    def __contains__(self, topic: object) -> bool:
+        return topic in self.topics
+
+    def get(self, topic: str) -> TopicData | None:
+        return self.topics.get(topic)
+
+    @property
+    def clean_close(self) -> bool | None:
+        v = self.custom_data.get(f'{_KEY}clean_close')
+        return None if v is None else v == 'true'
+
+
+def _is_msg(v: Any) -> bool:
+    return hasattr(v, '__msgtype__') and dataclasses.is_dataclass(v)
+
+
+@lru_cache(maxsize=256)
+def _field_names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls) if not f.name.startswith('__'))
+
+
+def _flatten(v: Any, prefix: str, out: dict[str, Any]) -> None:
+    if _is_msg(v):
+        for name in _field_names(type(v)):
+            _flatten(getattr(v, name), f'{prefix}.{name}' if prefix else name, out)
+    elif isinstance(v, list):                       # sequence/array of messages (or strings)
+        if v and _is_msg(v[0]):
+            rows: list[dict[str, Any]] = []
+            for item in v:
+                d: dict[str, Any] = {}
+                _flatten(item, '', d)
+                rows.append(d)
+            for k in rows[0]:
+                out[f'{prefix}.{k}'] = np.asarray([r[k] for r in rows])
+        else:
+            out[prefix] = np.asarray(v)
+    else:
+        out[prefix] = v
+
+
+def _stack(values: list[Any]) -> np.ndarray:
+    if values and isinstance(values[0], np.ndarray):
+        shapes = {np.shape(x) for x in values}
+        if len(shapes) == 1:
+            return np.stack(values)
+        arr = np.empty(len(values), dtype=object)
+        arr[:] = values
+        return arr
+    return np.asarray(values)
+
+
+def _topic_arrays(topic: str, msgtype: str, rows: list[dict[str, Any]],
+                  log_times: list[int]) -> TopicData:
+    keys: dict[str, None] = {}
+    for r in rows:
+        keys.update(dict.fromkeys(r))
+    fields: dict[str, np.ndarray] = {}
+    for k in keys:
+        fields[k] = _stack([r.get(k, np.empty(0)) for r in rows])
+    fields['log_time_ns'] = np.asarray(log_times, dtype=np.int64)
+    for stamp in ('header.stamp', 'clock'):
+        if f'{stamp}.sec' in fields:
+            ns = fields[f'{stamp}.sec'].astype(np.int64) * 1_000_000_000 \
+                + fields[f'{stamp}.nanosec'].astype(np.int64)
+            fields['stamp_ns'] = ns
+            fields['t'] = ns * 1e-9
+            break
+    return TopicData(topic, msgtype, fields, len(rows))
+
+
+def load_run(bag_path: Path | str, topics: Iterable[str] | None = None) -> Run:
+    """Read a bag (directory, or a single .mcap/.db3 file) into arrays per topic and field.
+
+    ``topics`` limits the topics decoded. Messages are decoded with the definitions stored in
+    the bag (the project's typestore is the fallback). A missing or unreadable bag raises
+    :class:`BagError` naming the path and the fix.
+    """
+    from rosbags.highlevel import AnyReader  # noqa: PLC0415
+
+    bag = Path(bag_path)
+    if not bag.exists():
+        raise BagError(f'bag {bag} does not exist; give the directory the recorder wrote '
+                       f'(it holds metadata.yaml)')
+    if bag.is_dir() and not (bag / 'metadata.yaml').exists():
+        if any(p.name.startswith(_OPEN_PREFIX) or p.suffix in EXTENSIONS.values()
+               for p in bag.iterdir()):
+            raise BagError(f'bag {bag} has no metadata.yaml (writer killed?); run '
+                           f'`{REPAIR_HINT.format(path=bag)}`')
+        raise BagError(f'{bag} is not a rosbag2 bag (no metadata.yaml); give the bag directory '
+                       f'the recorder wrote')
+    problems = bag_problems(bag)
+    wanted = set(topics) if topics is not None else None
+    try:
+        try:
+            default = make_typestore()
+        except BagError:
+            default = None
+        with AnyReader([bag], default_typestore=default) as reader:
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            msgtypes = {c.topic: c.msgtype for c in reader.connections}
+            counts = {c.topic: 0 for c in reader.connections}
+            rows: dict[str, list[dict[str, Any]]] = {c.topic: [] for c in conns}
+            logt: dict[str, list[int]] = {c.topic: [] for c in conns}
+            for conn, ts, raw in (reader.messages(connections=conns) if conns else ()):
+                msg = reader.deserialize(raw, conn.msgtype)
+                d: dict[str, Any] = {}
+                _flatten(msg, '', d)
+                rows[conn.topic].append(d)
+                logt[conn.topic].append(ts)
+            custom: dict[str, str] = {}
+            storage = bag.suffix.lstrip('.').replace('db3', 'sqlite3')
+            if bag.is_dir():
+                meta = _load_metadata(bag)
+                storage = str(meta.get('storage_identifier', ''))
+                custom = {str(k): str(v) for k, v in (meta.get('custom_data') or {}).items()}
+    except BagError:
+        raise
+    except Exception as err:  # noqa: BLE001  (rosbags raises several error types)
+        raise BagError(f'cannot read bag {bag}: {type(err).__name__}: {err}; if its writer was '
+                       f'killed, run `{REPAIR_HINT.format(path=bag)}`') from None
+    data = {t: _topic_arrays(t, msgtypes[t], rows[t], logt[t]) for t in rows}
+    for t in data:
+        counts[t] = data[t].count
+    if wanted is None:
+        counts = {t: len(rows[t]) for t in msgtypes}
+    for t in msgtypes:                               # topics not decoded keep an empty entry
+        data.setdefault(t, TopicData(t, msgtypes[t], {}, 0))
+    return Run(bag, storage, data, msgtypes, counts, custom, problems)
+
+
+def bag_counts(bag_path: Path | str) -> dict[str, int]:
+    """Messages per topic from the bag's metadata (no decoding)."""
+    meta = _load_metadata(Path(bag_path))
+    return {t['topic_metadata']['name']: int(t['message_count'])
+            for t in meta.get('topics_with_message_count') or []}
+
+
+# --------------------------------------------------------------------------------------------
+# CLI
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m cbf_transport_bringup.bag {info,repair} BAG``."""
+    ap = argparse.ArgumentParser(prog='python -m cbf_transport_bringup.bag',
+                                 description='Inspect or repair a cbf_transport bag.')
+    sub = ap.add_subparsers(dest='cmd', required=True)
+    sub.add_parser('info', help='topics, types and counts').add_argument('bag')
+    sub.add_parser('repair', help='rebuild metadata.yaml after a killed writer').add_argument('bag')
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == 'repair':
+            print(json.dumps(repair_bag(args.bag), indent=2))
+            return 0
+        meta = _load_metadata(Path(args.bag))
+        print(f'bag: {args.bag}  storage: {meta["storage_identifier"]}  '
+              f'files: {len(meta["relative_file_paths"])}  messages: {meta["message_count"]}')
+        for t in meta.get('topics_with_message_count') or []:
+            tm = t['topic_metadata']
+            print(f'  {tm["name"]:<32} {tm["type"]:<42} {t["message_count"]:>8}')
+        for p in bag_problems(args.bag):
+            print(f'  warning: {p}')
+        return 0
+    except BagError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
