@@ -1,0 +1,53 @@
+"""Settings every node of the graph shares: how long the run lasts, whether a recorder is part
+of it (so a node waits for the recorder's subscriptions before its first message), how long to
+wait for discovery, and which UAVs are active. The ``graph`` section of a config file; the
+launcher fills it in."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .validation import Section
+
+
+@dataclass(frozen=True)
+class GraphParams:
+    """Attributes:
+        duration: plant time at which the plant stops stepping [s]; 0 = run until stopped.
+        record: a recorder is part of the graph: publishers wait for its subscription too.
+        discovery_timeout: wall time a node waits for its peers before its first message [s].
+        lockstep: the plant runs in lockstep (nodes wait for complete inputs of each step).
+    """
+
+    duration: float = 0.0
+    record: bool = False
+    discovery_timeout: float = 30.0
+    lockstep: bool = True
+
+    @classmethod
+    def from_section(cls, sec: Section) -> 'GraphParams':
+        d = cls()
+        out = cls(
+            duration=sec.float('duration', d.duration, lo=0.0,
+                               what='plant time at which the run ends, in s; 0 = until stopped'),
+            record=sec.bool('record', d.record, what='a recorder subscribes to every topic'),
+            discovery_timeout=sec.float('discovery_timeout', d.discovery_timeout, lo=0.0,
+                                        lo_open=True, what='wall seconds to wait for peers'),
+            lockstep=sec.bool('lockstep', d.lockstep,
+                              what='true when the plant steps in lockstep with the controllers'),
+        )
+        sec.finish()
+        return out
+
+
+def expected_subscribers(topic_kind: str, n: int, record: bool) -> int:
+    """How many subscriptions each publisher of the graph must have matched before it may
+    publish its first message (so no message of a lockstep run is lost to discovery).
+
+    ``payload_state``: allocator + n UAVs; ``cable_state``: allocator + that UAV;
+    ``allocator_command``: that UAV; ``thrust_command``: plant + allocator;
+    ``safety_status``: allocator; statuses, separations and ``clock``: nobody but the recorder.
+    """
+    base = {'payload_state': 1 + n, 'cable_state': 2, 'allocator_command': 1,
+            'thrust_command': 2, 'safety_status': 1}.get(topic_kind, 0)
+    return base + (1 if record else 0)

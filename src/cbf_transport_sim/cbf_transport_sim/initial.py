@@ -1,0 +1,36 @@
+"""Initial conditions of a run: the ``initial`` section of a config file.
+
+The paper (section 5.1) starts from rest at the origin with R_L = I and every cable vertical;
+its ``x_i(0) = 0`` is meaningless (the UAV positions follow from x_L, R_L and q_i), so only the
+payload pose is configurable here and the cables start vertical and at rest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cbf_transport_common.geometry import rot_z
+from cbf_transport_common.system import SystemParams
+from cbf_transport_common.validation import Section
+
+from .dynamics import PlantState
+from .plant import initial_state_hanging
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    position: np.ndarray = field(default_factory=lambda: np.zeros(3))  # x_L(0) [m; world]
+    yaw: float = 0.0                                                    # yaw of R_L(0) [rad]
+
+    def state(self, system: SystemParams) -> PlantState:
+        return initial_state_hanging(system, self.position, rot_z(self.yaw))
+
+    @classmethod
+    def from_section(cls, sec: Section) -> 'InitialConditions':
+        out = cls(sec.array('position', [0.0, 0.0, 0.0], shape=(3,),
+                            what='payload position x_L(0) in m, world frame'),
+                  sec.float('yaw', 0.0, lo=-np.pi, hi=np.pi, what='payload yaw at t = 0 in rad'))
+        sec.finish()
+        return out

@@ -1,0 +1,245 @@
+"""The simulator node: the plant of ``plant.py`` behind the bridge contract (docs/bridge_contract.md).
+
+Publishes ``/clock``, ``/payload/state``, ``/uavN/cable_state``, ``/separations`` and
+``/plant/status``; subscribes to ``/uavN/thrust_command``. Two modes:
+
+* ``lockstep`` (default): step k+1 is integrated once a thrust stamped t_k has arrived from
+  every active UAV, so results do not depend on CPU speed or scheduling. The step runs in the
+  thrust callback that completes the set. A UAV whose command for the awaited step has not
+  come within ``command_timeout`` wall seconds is stopped (zero thrust) and the run goes on
+  without it; the status says so.
+* ``realtime``: steps on a steady wall-clock timer, holding each UAV's last valid command;
+  counts commands that arrive after their step (late) and steps integrated without a fresh
+  command (missing); a UAV whose last valid command is older than ``command_timeout`` of plant
+  time is stopped.
+
+A command that holds NaN/inf, exceeds ``max_thrust`` or names a UAV that is not configured is
+never integrated: it is counted, logged (throttled) and reported in ``/plant/status``; the UAV's
+last valid command is held in its place.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from cbf_transport_common import conversions as cv
+from cbf_transport_common import topics
+from cbf_transport_common.graph import GraphParams, expected_subscribers
+from cbf_transport_common.ros import declare_config, qos, spin_node
+from cbf_transport_common.separation import separations
+from cbf_transport_common.system import SystemParams
+from cbf_transport_msgs.msg import PlantStatus, ThrustCommand
+
+from .disturbances import disturbances_from_section
+from .initial import InitialConditions
+from .plant import Plant, PlantDiverged, PlantParams
+
+
+class SimulatorNode(Node):
+    def __init__(self):
+        super().__init__('simulator')
+        self.system = declare_config(self, SystemParams.from_section, 'system')
+        self.params = declare_config(self, PlantParams.from_section, 'simulator')
+        self.graph = declare_config(self, GraphParams.from_section, 'graph')
+        n = self.system.n
+        dist = declare_config(self, lambda s: disturbances_from_section(s, n), 'disturbances')
+        init = declare_config(self, InitialConditions.from_section, 'initial')
+        self.plant = Plant.from_params(self.system, self.params, dist, init.state(self.system))
+        self.n = n
+        self.lockstep = self.params.mode == 'lockstep'
+
+        q_state, q_status = qos(topics.LOCKSTEP), qos(topics.STATUS)
+        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK_TOPIC, qos(topics.CLOCK))
+        self.pub_payload = self.create_publisher(cv.PayloadState, topics.PAYLOAD_STATE, q_state)
+        self.pub_cables = [self.create_publisher(cv.CableState, topics.cable_state(i), q_state)
+                           for i in range(1, n + 1)]
+        self.pub_sep = self.create_publisher(cv.Separations, topics.SEPARATIONS, q_status)
+        self.pub_status = self.create_publisher(PlantStatus, topics.PLANT_STATUS, q_status)
+        self.subs = [self.create_subscription(ThrustCommand, topics.thrust_command(i),
+                                              lambda m, i=i: self._on_thrust(i, m), q_state)
+                     for i in range(1, n + 1)]
+
+        # command bookkeeping
+        self.pending: dict[int, np.ndarray] = {}          # lockstep: commands for the awaited step
+        self.held = np.zeros((n, 3))                      # last valid command of each UAV
+        self.held_stamp = np.full(n, -1, dtype=np.int64)  # its stamp [ns]
+        self.stopped: set[int] = set()
+        self.rejected = self.late = self.missing = 0
+        self.problem = ''
+        self.finished = False
+        self.started = False
+        self._wait_since = time.monotonic()
+
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.gate = self.create_timer(0.02, self._gate, clock=self.steady)
+        self.watchdog = None
+        self.get_logger().info(
+            f'{n} UAVs, {self.params.mode} at {self.params.control_rate:g} Hz with '
+            f'{self.params.substeps} RK4 substeps, duration '
+            f'{self.graph.duration or "unlimited"} s; waiting for the controllers')
+
+    # -- start: wait until every subscriber of the first messages is matched -----------------
+    def _ready(self) -> bool:
+        rec = self.graph.record
+        return (self.pub_payload.get_subscription_count() >= expected_subscribers('payload_state', self.n, rec)
+                and all(p.get_subscription_count() >= expected_subscribers('cable_state', self.n, rec)
+                        for p in self.pub_cables)
+                and all(s.get_publisher_count() >= 1 for s in self.subs)
+                and (not rec or self.pub_status.get_subscription_count() >= 1))
+
+    def _gate(self):
+        if self._ready():
+            self.gate.cancel()
+            self.started = True
+            self.get_logger().info('every controller is connected: starting at t = 0')
+            self._publish()
+            self._wait_since = time.monotonic()
+            if self.lockstep:
+                self.watchdog = self.create_timer(0.1, self._watch_lockstep, clock=self.steady)
+            else:
+                self.create_timer(self.params.control_period_ns * 1e-9, self._tick_realtime,
+                                  clock=self.steady)
+        elif time.monotonic() - self._wait_since > self.graph.discovery_timeout:
+            self.get_logger().error(
+                f'controllers not connected after {self.graph.discovery_timeout:g} s '
+                f'(payload subscribers {self.pub_payload.get_subscription_count()}, thrust publishers '
+                f'{[s.get_publisher_count() for s in self.subs]}); still waiting',
+                throttle_duration_sec=10.0)
+
+    # -- commands ----------------------------------------------------------------------------
+    def _valid(self, i: int, msg: ThrustCommand) -> np.ndarray | None:
+        u = cv.arr(msg.thrust)
+        if msg.uav_index != i:
+            return self._reject(f'thrust on {topics.thrust_command(i)} names uav_index {msg.uav_index}')
+        if not self.params.thrust_acceptable(u):
+            return self._reject(f'UAV {i}: thrust {u.tolist()} is not finite or exceeds '
+                                f'max_thrust {self.params.max_thrust:g} N')
+        return u
+
+    def _reject(self, why: str):
+        self.rejected += 1
+        self.problem = f'refused: {why}; holding the last valid command'
+        self.get_logger().error(self.problem, throttle_duration_sec=1.0)
+        return None
+
+    def _on_thrust(self, i: int, msg: ThrustCommand):
+        if not self.started or self.finished:
+            return
+        stamp = cv.stamp_ns_of(msg)
+        u = self._valid(i, msg)
+        if self.lockstep:
+            if stamp != self.plant.stamp_ns:
+                self.late += 1
+                return
+            self.pending[i] = self.held[i - 1] if u is None else u
+            if u is not None:
+                self.held[i - 1], self.held_stamp[i - 1] = u, stamp
+            if all(j in self.pending or j in self.stopped for j in range(1, self.n + 1)):
+                self._advance()
+        else:
+            if stamp < self.plant.stamp_ns:
+                self.late += 1
+            if u is not None and stamp >= self.held_stamp[i - 1]:
+                self.held[i - 1], self.held_stamp[i - 1] = u, stamp
+                self.stopped.discard(i)
+
+    def _watch_lockstep(self):
+        waited = time.monotonic() - self._wait_since
+        if self.finished or waited <= self.params.command_timeout:
+            return
+        missing = [j for j in range(1, self.n + 1) if j not in self.pending and j not in self.stopped]
+        if not missing:
+            return
+        self.stopped.update(missing)
+        self.problem = (f'UAV(s) {missing} sent no command for t = {self.plant.t:.3f} s within '
+                        f'{self.params.command_timeout:g} s: stopped (zero thrust)')
+        self.get_logger().error(self.problem)
+        self._advance()
+
+    # -- stepping ------------------------------------------------------------------------------
+    def _thrusts(self) -> np.ndarray:
+        u = np.zeros((self.n, 3))
+        for j in range(1, self.n + 1):
+            if j in self.stopped:
+                continue
+            u[j - 1] = self.pending.get(j, self.held[j - 1]) if self.lockstep else self.held[j - 1]
+        return u
+
+    def _advance(self):
+        u = self._thrusts()
+        self.pending.clear()
+        try:
+            self.plant.step(u)
+        except (PlantDiverged, ValueError) as exc:
+            self.problem = f'plant stopped: {exc}'
+            self.get_logger().fatal(self.problem)
+            self.finished = True
+            self._publish_status()
+            return
+        if self.plant.last_slack:
+            self.get_logger().warn(f'slack cable at t = {self.plant.t:.3f} s (min tension '
+                                   f'{self.plant.last_min_tension:.3f} N): the rigid-cable model '
+                                   'does not hold', throttle_duration_sec=1.0)
+        self._wait_since = time.monotonic()
+        self._publish()
+        if self.graph.duration and self.plant.t >= self.graph.duration - 1e-12:
+            self.finished = True
+            self.get_logger().info(f'reached the end of the run at t = {self.plant.t:.3f} s '
+                                   f'({self.plant.steps} steps, {self.plant.slack_steps} slack)')
+            self._publish_status()
+
+    def _tick_realtime(self):
+        if self.finished:
+            return
+        for j in range(1, self.n + 1):
+            if j in self.stopped:
+                continue
+            if self.held_stamp[j - 1] != self.plant.stamp_ns:
+                self.missing += 1
+            age = (self.plant.stamp_ns - self.held_stamp[j - 1]) * 1e-9
+            if self.held_stamp[j - 1] >= 0 and age > self.params.command_timeout:
+                self.stopped.add(j)
+                self.problem = f'UAV {j}: last command {age:.3f} s old: stopped (zero thrust)'
+                self.get_logger().error(self.problem)
+        self._advance()
+
+    # -- outputs -------------------------------------------------------------------------------
+    def _publish(self):
+        payload, cables = self.plant.observe()
+        stamp = self.plant.stamp_ns
+        self.pub_clock.publish(ClockMsg(clock=cv.time_from_ns(stamp)))
+        self.pub_payload.publish(cv.payload_state_to_msg(payload))
+        for pub, c in zip(self.pub_cables, cables):
+            pub.publish(cv.cable_state_to_msg(c))
+        pairs = separations(np.array([c.uav_position for c in cables]),
+                            self.plant.attachment_points_world(), self.system.uav_size,
+                            self.system.uav_thickness)
+        self.pub_sep.publish(cv.separations_to_msg(stamp, pairs))
+        self._publish_status()
+
+    def _publish_status(self):
+        m = PlantStatus()
+        m.header.stamp = cv.time_from_ns(self.plant.stamp_ns)
+        m.header.frame_id = cv.WORLD
+        m.mode = PlantStatus.MODE_LOCKSTEP if self.lockstep else PlantStatus.MODE_REALTIME
+        m.steps = self.plant.steps
+        m.slack_steps = self.plant.slack_steps
+        m.min_tension = self.plant.min_tension if math.isfinite(self.plant.min_tension) else 0.0
+        m.rejected_commands, m.late_commands, m.missing_commands = self.rejected, self.late, self.missing
+        m.stopped_uavs = sorted(self.stopped)
+        m.message = ('finished: ' if self.finished else '') + self.problem
+        self.pub_status.publish(m)
+
+
+def main(args=None):
+    return spin_node(SimulatorNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
