@@ -166,6 +166,36 @@ def separations_from_msg(m: Separations) -> list[tuple[int, int, float, int]]:
     return [(p.i, p.j, p.distance, p.kind) for p in m.pairs]
 
 
+def _fill_from(msg, data, skip=('header',)):
+    """Fill ``msg`` from the same-named attributes of ``data`` (a status dataclass), converting
+    arrays to Vector3/Point/Quaternion by the field's declared type."""
+    for name, typ in msg.get_fields_and_field_types().items():
+        if name in skip:
+            continue
+        val = getattr(data, name)
+        if typ == 'geometry_msgs/Vector3':
+            val = vec(val)
+        elif typ == 'geometry_msgs/Point':
+            val = point(val)
+        elif typ == 'geometry_msgs/Quaternion':
+            val = quat(val)
+        elif typ in ('double', 'float'):
+            val = float(val)
+        elif typ == 'boolean':
+            val = bool(val)
+        elif typ.startswith(('uint', 'int')):
+            val = int(val)
+        elif typ.startswith('sequence<uint') or typ.startswith('sequence<int'):
+            val = [int(x) for x in val]
+        setattr(msg, name, val)
+    return msg
+
+
+def allocator_status_to_msg(data) -> AllocatorStatus:
+    """``allocator.AllocatorStatusData`` (same field names as the message) -> message."""
+    return _fill_from(_header(AllocatorStatus(), data.stamp_ns), data, skip=('header',))
+
+
 def finite(*vectors) -> bool:
     """True when every component of every vector is a finite float."""
     return all(math.isfinite(float(x)) for v in vectors for x in np.ravel(v))

@@ -17,12 +17,15 @@ class GraphParams:
         record: a recorder is part of the graph: publishers wait for its subscription too.
         discovery_timeout: wall time a node waits for its peers before its first message [s].
         lockstep: the plant runs in lockstep (nodes wait for complete inputs of each step).
+        counts_dir: folder where the node writes ``<node>.json`` with the number of messages
+            it published per topic when it shuts down ('' = don't).
     """
 
     duration: float = 0.0
     record: bool = False
     discovery_timeout: float = 30.0
     lockstep: bool = True
+    counts_dir: str = ''
 
     @classmethod
     def from_section(cls, sec: Section) -> 'GraphParams':
@@ -35,6 +38,8 @@ class GraphParams:
                                         lo_open=True, what='wall seconds to wait for peers'),
             lockstep=sec.bool('lockstep', d.lockstep,
                               what='true when the plant steps in lockstep with the controllers'),
+            counts_dir=sec.str('counts_dir', d.counts_dir,
+                               what='folder for <node>.json with published message counts'),
         )
         sec.finish()
         return out

@@ -79,38 +79,47 @@ def _set_nested(d: dict, key: str, value) -> None:
 def declare_config(node: Node, reader: Callable[[Section], object], section: str):
     """Declare the ROS parameters of one config section and build its params object.
 
-    ``reader`` is the section's ``from_section``. It is run once on an empty section to learn
-    the schema (every key with its kind, default, range and description); each key becomes a
-    read-only ROS parameter ``<section>.<key>`` with a descriptor. Values given to the node
-    (``--params-file``) are collected, the reader runs again on them -- so defaults, presets and
-    cross-field checks apply exactly as in the YAML check -- and parameters left unset are then
-    set to the values the reader resolved, so ``ros2 param get`` shows what the node uses.
+    ``reader`` is the section's ``from_section``. Run on an empty section it shows the schema
+    (every key it reads, with kind, default, range and description); each key becomes a ROS
+    parameter ``<section>.<key>`` with a descriptor, and the values given to the node
+    (``--params-file``) are collected. The reader then runs on those values; keys it reads only
+    in the branch they select (``trajectory.type: hover`` reads ``trajectory.position``) are
+    declared and collected in turn, until no new key appears. Defaults, presets and cross-field
+    checks therefore apply exactly as in the YAML check. Parameters left unset are finally set
+    to the values the reader resolved, so ``ros2 param get`` shows what the node uses, and
+    later changes are refused (the values were checked together at start-up).
 
     Raises ConfigError naming the parameter when a value is rejected.
     """
-    schema = Section({}, f'node {node.get_name()}', section)
-    reader(schema)
+    where = f'node {node.get_name()} parameters'
+    declared: dict[str, Param] = {}
     given: dict = {}
     unset: list[Param] = []
-    for p in schema.trace:
-        node.declare_parameter(p.key, _ROS_TYPE[p.kind], _descriptor(p))
-        try:
-            value = node.get_parameter(p.key).value
-        except ParameterUninitializedException:
-            unset.append(p)
-            continue
-        _set_nested(given, p.key, _from_ros(p, value))
-    where = f'node {node.get_name()} parameters'
-    resolved = Section(given.get(section, {}) if section else given, where, section)
-    result = reader(resolved)
-    values = {p.key: p for p in resolved.trace}
+    data: dict = {}
+    while True:
+        sec = Section(data, where, section)
+        result = reader(sec)
+        new = [p for p in sec.trace if p.key not in declared]
+        if not new:
+            break
+        for p in new:
+            declared[p.key] = p
+            node.declare_parameter(p.key, _ROS_TYPE[p.kind], _descriptor(p))
+            try:
+                value = node.get_parameter(p.key).value
+            except ParameterUninitializedException:
+                unset.append(p)
+                continue
+            _set_nested(given, p.key, _from_ros(p, value))
+        data = given.get(section, {}) if section else given
+    values = {p.key: p for p in sec.trace}
     to_set = [Parameter(p.key, _ROS_TYPE[p.kind], _to_ros(p, values[p.key].value))
               for p in unset if p.key in values]
     if to_set:
         res = node.set_parameters_atomically(to_set)
         if not res.successful:
             raise ConfigError(f'{where}: could not publish the resolved values: {res.reason}')
-    keys = {p.key for p in schema.trace}
+    keys = set(declared)
 
     def _fixed(params):
         from rcl_interfaces.msg import SetParametersResult
@@ -123,6 +132,40 @@ def declare_config(node: Node, reader: Callable[[Section], object], section: str
 
     node.add_on_set_parameters_callback(_fixed)
     return result
+
+
+class CountingPublishers:
+    """Publishers that count what they publish, so a run can show that the bag holds every
+    message that was published (``write`` dumps ``{topic: count}`` as JSON)."""
+
+    def __init__(self, node: Node):
+        self.node = node
+        self.counts: dict[str, int] = {}
+
+    def create(self, msg_type, topic: str, profile: QoSProfile):
+        pub = self.node.create_publisher(msg_type, topic, profile)
+        name = pub.topic_name
+        self.counts.setdefault(name, 0)
+        counts = self.counts
+
+        class _Counted:
+            def publish(self_, msg):
+                pub.publish(msg)
+                counts[name] += 1
+
+            def __getattr__(self_, attr):
+                return getattr(pub, attr)
+
+        return _Counted()
+
+    def write(self, folder: str) -> None:
+        if not folder:
+            return
+        import json
+        os.makedirs(folder, exist_ok=True)
+        fname = self.node.get_fully_qualified_name().strip('/').replace('/', '__') + '.json'
+        with open(os.path.join(folder, fname), 'w') as f:
+            json.dump(self.counts, f, indent=1, sort_keys=True)
 
 
 def isolated_env(domain_id: int | None = None, base: dict | None = None) -> dict:

@@ -31,7 +31,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.graph import GraphParams, expected_subscribers
-from cbf_transport_common.ros import declare_config, qos, spin_node
+from cbf_transport_common.ros import CountingPublishers, declare_config, qos, spin_node
 from cbf_transport_common.separation import separations
 from cbf_transport_common.system import SystemParams
 from cbf_transport_msgs.msg import PlantStatus, ThrustCommand
@@ -55,12 +55,13 @@ class SimulatorNode(Node):
         self.lockstep = self.params.mode == 'lockstep'
 
         q_state, q_status = qos(topics.LOCKSTEP), qos(topics.STATUS)
-        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK_TOPIC, qos(topics.CLOCK))
-        self.pub_payload = self.create_publisher(cv.PayloadState, topics.PAYLOAD_STATE, q_state)
-        self.pub_cables = [self.create_publisher(cv.CableState, topics.cable_state(i), q_state)
+        self.pubs = CountingPublishers(self)
+        self.pub_clock = self.pubs.create(ClockMsg, topics.CLOCK_TOPIC, qos(topics.CLOCK))
+        self.pub_payload = self.pubs.create(cv.PayloadState, topics.PAYLOAD_STATE, q_state)
+        self.pub_cables = [self.pubs.create(cv.CableState, topics.cable_state(i), q_state)
                            for i in range(1, n + 1)]
-        self.pub_sep = self.create_publisher(cv.Separations, topics.SEPARATIONS, q_status)
-        self.pub_status = self.create_publisher(PlantStatus, topics.PLANT_STATUS, q_status)
+        self.pub_sep = self.pubs.create(cv.Separations, topics.SEPARATIONS, q_status)
+        self.pub_status = self.pubs.create(PlantStatus, topics.PLANT_STATUS, q_status)
         self.subs = [self.create_subscription(ThrustCommand, topics.thrust_command(i),
                                               lambda m, i=i: self._on_thrust(i, m), q_state)
                      for i in range(1, n + 1)]
@@ -208,6 +209,9 @@ class SimulatorNode(Node):
                 self.problem = f'UAV {j}: last command {age:.3f} s old: stopped (zero thrust)'
                 self.get_logger().error(self.problem)
         self._advance()
+
+    def close(self):
+        self.pubs.write(self.graph.counts_dir)
 
     # -- outputs -------------------------------------------------------------------------------
     def _publish(self):

@@ -1,0 +1,239 @@
+"""The scenario file: one YAML file in ``config/`` describes a whole run.
+
+Sections and who reads them (each by its own ``from_section``, so the launcher checks the whole
+file before any node starts and every error names the file, the key and the fix):
+
+=============== ===================================== =========================================
+section         reader                                nodes that get it as ROS parameters
+=============== ===================================== =========================================
+``run``         :class:`RunParams` (here)             launcher; ``graph.*`` of every node
+``system``      ``SystemParams``                      simulator, allocator, UAV nodes
+``initial``     ``InitialConditions``                 simulator
+``disturbances````disturbances_from_section``         simulator
+``simulator``   ``PlantParams``                       simulator
+``trajectory``  ``trajectory_from_section``           allocator
+``controller``  ``ControllerParams``                  allocator, UAV nodes
+``launch``      :class:`LaunchParams` (here)          launcher
+=============== ===================================== =========================================
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+
+from cbf_transport_common.graph import GraphParams
+from cbf_transport_common.paramfile import merge, trace_to_params
+from cbf_transport_common.system import SystemParams
+from cbf_transport_common.validation import ConfigError, Section
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """The ``run`` section: what one run does."""
+
+    duration: float = 20.0          # plant time of the run [s]
+    record: bool = True             # record every topic to a bag
+    storage: str = 'mcap'           # bag storage: mcap | sqlite3
+    flush_interval: float = 1.0     # the recorder makes the bag durable this often [s of wall time]
+    discovery_timeout: float = 30.0  # wall time allowed for the graph to connect [s]
+    window_start: float = 5.0       # metrics (RMS, max) are taken after this plant time [s]
+
+    @classmethod
+    def from_section(cls, sec: Section) -> 'RunParams':
+        d = cls()
+        out = cls(
+            duration=sec.float('duration', d.duration, lo=0.0, lo_open=True,
+                               what='plant seconds to run, e.g. 20'),
+            record=sec.bool('record', d.record, what='write a rosbag of every topic'),
+            storage=sec.str('storage', d.storage, choices=('mcap', 'sqlite3')),
+            flush_interval=sec.float('flush_interval', d.flush_interval, lo=0.0, lo_open=True,
+                                     what='wall seconds between bag flushes; at most this much '
+                                          'is lost if the recorder is killed'),
+            discovery_timeout=sec.float('discovery_timeout', d.discovery_timeout, lo=0.0,
+                                        lo_open=True, what='wall seconds to wait for every node'),
+            window_start=sec.float('window_start', d.window_start, lo=0.0,
+                                   what='metrics window starts at this plant time, in s'))
+        sec.finish()
+        return out
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    package: str
+    executable: str
+
+
+@dataclass(frozen=True)
+class LaunchParams:
+    """The ``launch`` section: which executables make the graph.
+
+    ``plant`` may name another node honouring docs/bridge_contract.md (a bridge to real
+    vehicles); it gets the same parameters as the simulator.
+    """
+
+    plant: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_sim', 'simulator_node'))
+    allocator: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'allocator_node'))
+    uav: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'uav_node'))
+    shutdown_timeout: float = 10.0   # wall seconds a node gets to exit after SIGINT
+
+    @classmethod
+    def from_section(cls, sec: Section) -> 'LaunchParams':
+        d = cls()
+
+        def spec(name: str, default: NodeSpec) -> NodeSpec:
+            s = sec.sub(name)
+            out = NodeSpec(s.str('package', default.package, what='ROS package of the node'),
+                           s.str('executable', default.executable,
+                                 what='executable in lib/<package>/'))
+            s.finish()
+            return out
+
+        out = cls(spec('plant', d.plant), spec('allocator', d.allocator), spec('uav', d.uav),
+                  sec.float('shutdown_timeout', d.shutdown_timeout, lo=0.0, lo_open=True,
+                            what='seconds a node gets to exit after SIGINT'))
+        sec.finish()
+        return out
+
+
+def _readers(n: int) -> dict[str, Callable[[Section], Any]]:
+    from cbf_transport_control.params import ControllerParams
+    from cbf_transport_control.trajectories import trajectory_from_section
+    from cbf_transport_sim.disturbances import disturbances_from_section
+    from cbf_transport_sim.initial import InitialConditions
+    from cbf_transport_sim.plant import PlantParams
+    return {
+        'run': RunParams.from_section,
+        'initial': InitialConditions.from_section,
+        'disturbances': lambda s: disturbances_from_section(s, n),
+        'simulator': PlantParams.from_section,
+        'trajectory': trajectory_from_section,
+        'controller': ControllerParams.from_section,
+        'launch': LaunchParams.from_section,
+    }
+
+
+NODE_SECTIONS = {
+    'plant': ('system', 'initial', 'disturbances', 'simulator'),
+    'allocator': ('system', 'trajectory', 'controller'),
+    'uav': ('system', 'controller'),
+}
+
+
+@dataclass
+class ScenarioConfig:
+    """A checked scenario file: the params objects and the ROS parameters of every node."""
+
+    path: str
+    data: dict
+    objects: dict            # section -> params object
+    params: dict             # section -> {section: {key: value}} as ROS parameters
+
+    @property
+    def system(self) -> SystemParams:
+        return self.objects['system']
+
+    @property
+    def run(self) -> RunParams:
+        return self.objects['run']
+
+    @property
+    def launch(self) -> LaunchParams:
+        return self.objects['launch']
+
+    def __getitem__(self, section: str):
+        return self.objects[section]
+
+    def graph_params(self, **extra) -> dict:
+        plant = self.objects['simulator']
+        g = {'duration': float(self.run.duration), 'record': bool(self.run.record),
+             'discovery_timeout': float(self.run.discovery_timeout),
+             'lockstep': plant.mode == 'lockstep'}
+        g.update(extra)
+        sec = Section(g, self.path, 'graph')
+        GraphParams.from_section(sec)
+        return trace_to_params(sec.trace)
+
+    def node_params(self, role: str, **graph_extra) -> dict:
+        """ROS parameters (nested dict) for a node of ``role`` (plant, allocator, uav)."""
+        return merge(*(self.params[s] for s in NODE_SECTIONS[role]),
+                     self.graph_params(**graph_extra))
+
+
+def deep_update(base: dict, overrides: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in (overrides or {}).items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_update(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def parse_set(assignments: list[str]) -> dict:
+    """``['controller.cbf.alpha=4', 'run.duration=5']`` -> nested overrides (YAML values)."""
+    out: dict = {}
+    for a in assignments or []:
+        if '=' not in a:
+            raise ConfigError(f'--set {a!r}: expected KEY=VALUE, e.g. --set controller.cbf_enabled=false')
+        key, raw = a.split('=', 1)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f'--set {a!r}: the value is not valid YAML ({exc})') from None
+        d = out
+        parts = key.strip().split('.')
+        for p in parts[:-1]:
+            d = d.setdefault(p, {})
+        d[parts[-1]] = value
+    return out
+
+
+def load_yaml(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f'{path}: no such config file; pass an existing file, e.g. config/paper.yaml')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = getattr(exc, 'problem', None) or str(exc)
+        raise ConfigError(f'{path}: not valid YAML{where}: {problem}; fix the syntax '
+                          '(indentation, a missing colon or quote)') from None
+    except UnicodeDecodeError:
+        raise ConfigError(f'{path}: not a text file; a config is a YAML file') from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f'{path}: the top level must be a mapping of sections '
+                          f'(run, system, simulator, ...), got {type(data).__name__}')
+    return data
+
+
+def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConfig:
+    """Read and check a scenario file (plus ``overrides``, applied on top of its contents)."""
+    where = str(path)
+    data = deep_update(load_yaml(path), overrides or {})
+    top = Section(data, where, '')
+    objects: dict = {}
+    params: dict = {}
+    sys_sec = top.sub('system')
+    objects['system'] = SystemParams.from_section(sys_sec)
+    params['system'] = trace_to_params(sys_sec.trace)
+    for name, reader in _readers(objects['system'].n).items():
+        sec = top.sub(name)
+        objects[name] = reader(sec)
+        params[name] = trace_to_params(sec.trace)
+    top.finish()
+    holds, lhs, rhs = objects['system'].cone_condition()
+    cfg = ScenarioConfig(where, data, objects, params)
+    cfg.warnings = [] if holds else [
+        f'{where}: system.cone_half_angle: eq. (28) does not hold: l tan(theta_c) = {lhs:.4f} m '
+        f'>= (B - s)/2 = {rhs:.4f} m, so keeping every cable in the cone no longer guarantees '
+        'D > 0 between neighbouring UAVs; reduce cone_half_angle or cable_length']
+    return cfg

@@ -1,0 +1,419 @@
+"""``cbf_launch``: start the node graph of one scenario file, run it, record it, stop it.
+
+Each node is its own OS process with its own parameter file (written from the checked config
+into the output folder): the recorder first, then one UAV node per vehicle (namespace
+``/uav<i>``), the allocator, and last the plant (the simulator, or another node honouring
+docs/bridge_contract.md named in ``launch.plant``). The plant starts stepping only once every
+subscriber is matched, so no message of a lockstep run is lost to discovery.
+
+While running, node logs are streamed with a ``[node]`` prefix (``--quiet``: warnings and errors
+only) and a progress line shows plant time / end time and the real-time factor. The run ends
+when the plant reports the end of the scenario; then the nodes are stopped with SIGINT in
+reverse order, the recorder last so the bag holds everything. Ctrl-C does the same. If any
+node dies, the launcher says which and with what status, stops the rest (the recorder closes
+the bag with everything up to then) and exits 1. A bad config file stops the launch before any
+node starts (exit 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cbf_transport_common import topics
+from cbf_transport_common.domain import reserve_domain_id
+from cbf_transport_common.paramfile import write_params_file
+from cbf_transport_common.validation import ConfigError
+
+from .config import ScenarioConfig, load_config, parse_set
+
+EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _say(msg: str) -> None:
+    print(f'[launch] {msg}', flush=True)
+
+
+def describe_exit(code: int | None) -> str:
+    if code is None:
+        return 'still running'
+    if code < 0:
+        try:
+            return f'killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'killed by signal {-code}'
+    return f'exit status {code}'
+
+
+def find_executable(package: str, executable: str) -> str:
+    """``lib/<package>/<executable>`` (or ``bin/``) of the sourced workspace, as ``ros2 run``."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+        prefix = get_package_prefix(package)
+    except (ImportError, LookupError, ValueError) as exc:
+        raise ConfigError(f'launch: package {package!r} not found ({exc}); build the workspace '
+                          f'(ros2_ws/setup.sh) or fix launch.*.package') from None
+    except Exception as exc:  # PackageNotFoundError lives in the module imported above
+        raise ConfigError(f'launch: package {package!r} not found ({exc}); build the workspace '
+                          f'(ros2_ws/setup.sh) or fix launch.*.package') from None
+    for sub in ('lib/' + package, 'bin'):
+        cand = Path(prefix) / sub / executable
+        if cand.is_file() and os.access(cand, os.X_OK):
+            return str(cand)
+    raise ConfigError(f'launch: no executable {executable!r} in package {package!r} '
+                      f'({prefix}/lib/{package}/); fix launch.*.executable')
+
+
+@dataclass
+class ManagedNode:
+    name: str
+    cmd: list[str]
+    log_path: Path
+    proc: subprocess.Popen | None = None
+    thread: threading.Thread | None = None
+    expected_exit: bool = False
+    lines: list[str] = field(default_factory=list)
+
+    def start(self, env: dict, quiet: bool) -> None:
+        self.log = open(self.log_path, 'w')
+        self.proc = subprocess.Popen(self.cmd, env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                     start_new_session=True, text=True, bufsize=1)
+        self.thread = threading.Thread(target=self._pump, args=(quiet,), daemon=True)
+        self.thread.start()
+
+    def _pump(self, quiet: bool) -> None:
+        for line in self.proc.stdout:
+            self.log.write(line)
+            self.log.flush()
+            self.lines.append(line)
+            del self.lines[:-50]
+            if not quiet or any(w in line for w in ('WARN', 'ERROR', 'FATAL', 'Traceback')):
+                print(f'[{self.name}] {line}', end='', flush=True)
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def signal(self, sig) -> None:
+        if self.alive():
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def wait(self, timeout: float) -> int | None:
+        try:
+            return self.proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def finish(self) -> None:
+        if self.thread is not None:
+            self.thread.join(timeout=5)
+        if getattr(self, 'log', None):
+            self.log.close()
+
+
+class Launcher:
+    def __init__(self, cfg: ScenarioConfig, out_dir: Path, *, bag_path: Path | None = None,
+                 quiet: bool = False, progress_interval: float = 2.0):
+        self.cfg = cfg
+        self.out = Path(out_dir)
+        self.bag_path = bag_path or self.out / 'bag'
+        self.quiet = quiet
+        self.progress_interval = progress_interval
+        self.nodes: list[ManagedNode] = []
+        self.status = None          # last /plant/status
+        self.interrupted = False
+        self.failure: str | None = None
+
+    # -- building the graph ---------------------------------------------------------------------
+    def _plan(self) -> None:
+        cfg, out, n = self.cfg, self.out, self.cfg.system.n
+        counts = str(out / 'counts')
+        params = out / 'params'
+        ln = cfg.launch
+
+        def ros_args(name: str, ns: str, file: Path) -> list[str]:
+            args = ['--ros-args', '-r', f'__node:={name}']
+            if ns:
+                args += ['-r', f'__ns:={ns}']
+            return args + ['--params-file', str(file), '-p', 'use_sim_time:=' +
+                           ('false' if name in ('simulator', 'recorder') else 'true')]
+
+        if cfg.run.record:
+            f = write_params_file(params / 'recorder.yaml', '/recorder', {
+                'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
+                'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n})
+            self.nodes.append(ManagedNode('recorder', [find_executable('cbf_transport_bringup', 'recorder_node'),
+                                                       *ros_args('recorder', '', f)], out / 'logs' / 'recorder.log'))
+        exe = find_executable(ln.uav.package, ln.uav.executable)
+        for i in range(1, n + 1):
+            p = cfg.node_params('uav', counts_dir=counts)
+            p['uav'] = {'index': i}
+            f = write_params_file(params / f'uav{i}.yaml', f'/uav{i}/uav_controller', p)
+            self.nodes.append(ManagedNode(f'uav{i}', [exe, *ros_args('uav_controller', f'/uav{i}', f)],
+                                          out / 'logs' / f'uav{i}.log'))
+        f = write_params_file(params / 'allocator.yaml', '/allocator',
+                              cfg.node_params('allocator', counts_dir=counts))
+        self.nodes.append(ManagedNode('allocator', [find_executable(ln.allocator.package, ln.allocator.executable),
+                                                    *ros_args('allocator', '', f)], out / 'logs' / 'allocator.log'))
+        f = write_params_file(params / 'simulator.yaml', '/simulator',
+                              cfg.node_params('plant', counts_dir=counts))
+        self.nodes.append(ManagedNode('simulator', [find_executable(ln.plant.package, ln.plant.executable),
+                                                    *ros_args('simulator', '', f)], out / 'logs' / 'simulator.log'))
+
+    # -- running --------------------------------------------------------------------------------
+    def run(self) -> int:
+        (self.out / 'logs').mkdir(parents=True, exist_ok=True)
+        self._plan()
+        with reserve_domain_id() as dom:
+            env = dict(os.environ, ROS_DOMAIN_ID=str(dom.domain_id),
+                       ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST',
+                       PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
+            _say(f'ROS_DOMAIN_ID={dom.domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE='
+                 f'{env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; output in {self.out}')
+            import rclpy
+            ctx = rclpy.Context()
+            rclpy.init(context=ctx, domain_id=dom.domain_id)
+            node = rclpy.create_node('launcher', context=ctx)
+            from rclpy.executors import SingleThreadedExecutor
+            from cbf_transport_common.ros import qos
+            from cbf_transport_msgs.msg import PlantStatus
+            node.create_subscription(PlantStatus, topics.PLANT_STATUS,
+                                     lambda m: setattr(self, 'status', m), qos(topics.STATUS))
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            old = signal.signal(signal.SIGINT, self._on_sigint)
+            old_term = signal.signal(signal.SIGTERM, self._on_sigint)
+            try:
+                code = self._run_graph(env, ex, node)
+            finally:
+                signal.signal(signal.SIGINT, old)
+                signal.signal(signal.SIGTERM, old_term)
+                self._shutdown()
+                ex.shutdown()
+                node.destroy_node()
+                rclpy.try_shutdown(context=ctx)
+        return self._report(code)
+
+    def _on_sigint(self, signum, frame):
+        if not self.interrupted:
+            _say(f'{signal.Signals(signum).name}: stopping every node')
+        self.interrupted = True
+
+    def _dead(self) -> ManagedNode | None:
+        for nd in self.nodes:
+            if not nd.alive() and not nd.expected_exit:
+                return nd
+        return None
+
+    def _run_graph(self, env, ex, node) -> int:
+        t_start = time.monotonic()
+        for nd in self.nodes:
+            _say(f'starting {nd.name}: {" ".join(nd.cmd[:1])} ...')
+            nd.start(env, self.quiet)
+            if nd.name == 'recorder':
+                # the recorder must be subscribed before anything is published
+                if not self._wait(ex, lambda: ('recorder', '/') in node.get_node_names_and_namespaces()
+                                  or self._dead(), self.cfg.run.discovery_timeout, 'the recorder'):
+                    return EXIT_FAILED
+        names = {('simulator', '/'), ('allocator', '/')} | {
+            ('uav_controller', f'/uav{i}') for i in range(1, self.cfg.system.n + 1)}
+        if not self._wait(ex, lambda: names <= set(node.get_node_names_and_namespaces()) or self._dead(),
+                          self.cfg.run.discovery_timeout, 'every node to appear'):
+            return EXIT_FAILED
+        _say(f'all {len(self.nodes)} nodes are up after {time.monotonic() - t_start:.1f} s; '
+             'the plant starts once every subscription is matched')
+        duration = self.cfg.run.duration
+        t_run = None
+        last_print = 0.0
+        while True:
+            ex.spin_once(timeout_sec=0.05)
+            dead = self._dead()
+            if dead is not None:
+                self.failure = (f'node {dead.name} died ({describe_exit(dead.proc.returncode)}) at plant '
+                                f't = {self._t():.3f} s; its last lines:\n' + ''.join(dead.lines[-10:]))
+                return EXIT_FAILED
+            if self.interrupted:
+                return EXIT_INTERRUPTED
+            st = self.status
+            if st is not None and t_run is None and st.steps > 0:
+                t_run = time.monotonic()
+            now = time.monotonic()
+            if st is not None and now - last_print >= self.progress_interval:
+                last_print = now
+                rtf = self._t() / (now - t_run) if t_run and now > t_run else 0.0
+                _say(f'progress: t = {self._t():7.2f} / {duration:.2f} s   real-time factor '
+                     f'{rtf:5.2f}x   slack steps {st.slack_steps}   rejected {st.rejected_commands}')
+            if st is not None and st.message.startswith('finished'):
+                self.wall = now - (t_run or now)
+                _say(f'the plant finished at t = {self._t():.3f} s ({st.steps} steps) in '
+                     f'{self.wall:.1f} s of wall time ({self._t() / max(self.wall, 1e-9):.2f}x real time)'
+                     + (f'; {st.message[len("finished: "):]}' if len(st.message) > 10 else ''))
+                return EXIT_OK
+
+    def _t(self) -> float:
+        st = self.status
+        return 0.0 if st is None else st.header.stamp.sec + st.header.stamp.nanosec * 1e-9
+
+    def _wait(self, ex, pred, timeout, what) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.interrupted:
+                return False
+            dead = self._dead()
+            if dead is not None:
+                self.failure = (f'node {dead.name} died at start-up ({describe_exit(dead.proc.returncode)}); '
+                                f'its last lines:\n' + ''.join(dead.lines[-15:]))
+                return False
+            if pred():
+                return True
+            ex.spin_once(timeout_sec=0.05)
+        self.failure = f'timed out after {timeout:g} s waiting for {what}'
+        return False
+
+    def _shutdown(self) -> None:
+        """SIGINT in reverse start order, the recorder last; SIGKILL what does not exit."""
+        timeout = self.cfg.launch.shutdown_timeout
+        order = [nd for nd in reversed(self.nodes) if nd.name != 'recorder'] + \
+                [nd for nd in self.nodes if nd.name == 'recorder']
+        for nd in order:
+            nd.expected_exit = True
+            if nd.alive():
+                nd.signal(signal.SIGINT)
+                if nd.wait(timeout) is None:
+                    _say(f'{nd.name} did not exit {timeout:g} s after SIGINT: killing it')
+                    nd.signal(signal.SIGKILL)
+                    nd.wait(timeout)
+            nd.finish()
+
+    # -- the end --------------------------------------------------------------------------------
+    def _report(self, code: int) -> int:
+        for nd in self.nodes:
+            rc = nd.proc.returncode if nd.proc else None
+            ok = rc in (0, -signal.SIGINT, 130)
+            if not ok or code != EXIT_OK:
+                _say(f'  {nd.name:<10} {describe_exit(rc)}')
+        if self.failure:
+            _say(f'FAILED: {self.failure}')
+        if self.cfg.run.record and code == EXIT_OK:
+            if not self.check_counts():
+                code = EXIT_FAILED
+        if self.cfg.run.record and (self.bag_path.exists()):
+            _say(f'bag: {self.bag_path}')
+        return code
+
+    def check_counts(self) -> bool:
+        """Messages per topic in the bag == messages published (shown as a table)."""
+        published: dict[str, int] = {}
+        for f in sorted((self.out / 'counts').glob('*.json')):
+            for topic, n in json.loads(f.read_text()).items():
+                published[topic] = published.get(topic, 0) + n
+        try:
+            from . import bag
+            recorded = json.loads(bag.counts_path(self.bag_path).read_text())['counts']
+        except (OSError, KeyError, ValueError) as exc:
+            _say(f'cannot read the recorder\'s counts ({exc})')
+            return False
+        width = max(map(len, published), default=10)
+        bad = []
+        lines = []
+        for topic in sorted(published):
+            p, r = published[topic], recorded.get(topic, 0)
+            lines.append(f'  {topic:<{width}}  published {p:>7}  recorded {r:>7}' + ('' if p == r else '   MISMATCH'))
+            if p != r:
+                bad.append(topic)
+        _say('messages per topic:\n' + '\n'.join(lines))
+        if bad:
+            _say(f'the bag misses messages on {", ".join(bad)}')
+        else:
+            _say(f'every one of {sum(published.values())} published messages is in the bag')
+        return not bad
+
+
+def build_overrides(a) -> dict:
+    ov = parse_set(a.set)
+    if a.no_cbf:
+        ov.setdefault('controller', {})['cbf_enabled'] = False
+    if a.variant:
+        ov.setdefault('controller', {})['variant'] = a.variant
+    if a.start:
+        ov.setdefault('trajectory', {})['start'] = a.start
+    if a.duration is not None:
+        ov.setdefault('run', {})['duration'] = a.duration
+    if a.no_record:
+        ov.setdefault('run', {})['record'] = False
+    if a.realtime:
+        ov.setdefault('simulator', {})['mode'] = 'realtime'
+    if a.plant:
+        if '/' not in a.plant:
+            raise ConfigError(f'--plant {a.plant!r}: expected PACKAGE/EXECUTABLE, e.g. cbf_transport_sim/simulator_node')
+        pkg, exe = a.plant.split('/', 1)
+        ov.setdefault('launch', {})['plant'] = {'package': pkg, 'executable': exe}
+    return ov
+
+
+def duration_arg(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number of seconds (e.g. --duration 20)') from None
+    if not val > 0 or val != val or val == float('inf'):
+        raise argparse.ArgumentTypeError(f'{text!r}: the duration must be a finite number of seconds > 0')
+    return val
+
+
+def add_run_options(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    ap.add_argument('--no-cbf', action='store_true', help='switch the conic CBF off')
+    ap.add_argument('--variant', choices=('robust', 'printed'), help='controller variant')
+    ap.add_argument('--start', choices=('paper', 'smooth'), help='start of the paper path')
+    ap.add_argument('--duration', type=duration_arg, help='plant seconds to run')
+    ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                    help='override a config value, e.g. --set controller.cbf.alpha=4 (repeatable)')
+    ap.add_argument('--plant', help='PACKAGE/EXECUTABLE of another plant node (bridge contract)')
+    ap.add_argument('--realtime', action='store_true', help='run the plant on the wall clock')
+
+
+def default_config() -> Path:
+    root = os.environ.get('CBF_TRANSPORT_ROOT')
+    for base in ([Path(root)] if root else []) + [Path.cwd()]:
+        if (base / 'config' / 'paper.yaml').is_file():
+            return base / 'config' / 'paper.yaml'
+    return Path('config/paper.yaml')
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='cbf_launch', description=__doc__.split('\n\n')[0])
+    add_run_options(ap)
+    ap.add_argument('--bag', type=Path, help='bag folder (default: OUT/bag)')
+    ap.add_argument('--out', type=Path, help='output folder (default: out/run-<time>)')
+    ap.add_argument('--no-record', action='store_true', help='run without the recorder')
+    ap.add_argument('--quiet', action='store_true', help='stream only warnings and errors of the nodes')
+    a = ap.parse_args(argv)
+    try:
+        cfg = load_config(a.config or default_config(), build_overrides(a))
+    except ConfigError as exc:
+        print(f'[launch] config error: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
+    for w in getattr(cfg, 'warnings', []):
+        _say(f'WARNING: {w}')
+    out = a.out or Path('out') / time.strftime('run-%Y%m%d-%H%M%S')
+    try:
+        return Launcher(cfg, out, bag_path=a.bag, quiet=a.quiet).run()
+    except ConfigError as exc:
+        print(f'[launch] config error: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
+
+
+if __name__ == '__main__':
+    sys.exit(main())
