@@ -179,7 +179,7 @@ def parse_set(assignments: list[str]) -> dict:
     out: dict = {}
     for a in assignments or []:
         if '=' not in a:
-            raise ConfigError(f'--set {a!r}: expected KEY=VALUE, e.g. --set controller.cbf_enabled=false')
+            raise ConfigError(f'--set {a!r}: expected KEY=VALUE, e.g. --set controller.cbf.enabled=false')
         key, raw = a.split('=', 1)
         try:
             value = yaml.safe_load(raw)
@@ -224,11 +224,10 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
     params: dict = {}
     sys_sec = top.sub('system')
     objects['system'] = SystemParams.from_section(sys_sec)
-    params['system'] = trace_to_params(sys_sec.trace)
     for name, reader in _readers(objects['system'].n).items():
-        sec = top.sub(name)
-        objects[name] = reader(sec)
-        params[name] = trace_to_params(sec.trace)
+        objects[name] = reader(top.sub(name))
+    for name in objects:   # one trace for the whole file: split it by section
+        params[name] = trace_to_params([p for p in top.trace if p.key.startswith(name + '.')])
     top.finish()
     holds, lhs, rhs = objects['system'].cone_condition()
     cfg = ScenarioConfig(where, data, objects, params)

@@ -343,7 +343,7 @@ class Launcher:
 def build_overrides(a) -> dict:
     ov = parse_set(a.set)
     if a.no_cbf:
-        ov.setdefault('controller', {})['cbf_enabled'] = False
+        ov.setdefault('controller', {}).setdefault('cbf', {})['enabled'] = False
     if a.variant:
         ov.setdefault('controller', {})['variant'] = a.variant
     if a.start:
