@@ -95,6 +95,10 @@ def test_cli_two_bags_side_by_side(bags, tmp_path, capsys):
                  'without CBF', 'messages /uav3/safety_status', str(out / 'metrics.json')):
         assert text in printed
     assert analysis.format_table(doc['runs'], markdown=True).startswith('| metric | with CBF |')
+    assert analysis.main([str(bags[0]), str(bags[1]), '--out', str(out), '--no-figures',
+                          '--labels', 'A', 'B']) == 0
+    assert [r['label'] for r in json.loads((out / 'metrics.json').read_text())['runs']] == ['A', 'B']
+    assert analysis.main([str(bags[0]), '--out', str(out), '--labels', 'A', 'B']) == 1
 
 
 def test_cli_rejects_missing_and_corrupt_bags(tmp_path, capsys):

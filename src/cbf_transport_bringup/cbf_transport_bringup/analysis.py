@@ -547,9 +547,11 @@ def main(argv: list[str] | None = None) -> int:
         prog='cbf_analyze', description='Figures (paper figs. 5-10, tensions) and metrics of '
         'one or two recorded runs, e.g. with and without the CBF.')
     ap.add_argument('bags', nargs='+', type=Path, help='bag directories written by the recorder')
-    ap.add_argument('--label', action='append', dest='labels', metavar='TEXT',
-                    help='label of each bag, in order (default: "with CBF"/"without CBF", '
-                    'from the bag)')
+    ap.add_argument('--labels', nargs='+', metavar='TEXT',
+                    help='labels of the bags, in order (default: "with CBF"/"without CBF", '
+                    'from the bag\'s safety status)')
+    ap.add_argument('--label', action='append', dest='label_each', metavar='TEXT',
+                    help='label of the next bag (repeatable; same as --labels)')
     ap.add_argument('--out', type=Path, help='output folder (default: <first bag>/../analysis)')
     ap.add_argument('--window-start', type=float, default=DEFAULT_WINDOW, metavar='SECONDS',
                     help='RMS/max errors use t >= this (default %(default)s s)')
@@ -558,8 +560,9 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if not math.isfinite(a.window_start) or a.window_start < 0:
         ap.error(f'--window-start must be a non-negative number of seconds, got {a.window_start}')
+    labels = (a.labels or []) + (a.label_each or []) or None
     try:
-        doc = analyze(a.bags, a.out, a.labels, a.window_start, figures=not a.no_figures)
+        doc = analyze(a.bags, a.out, labels, a.window_start, figures=not a.no_figures)
     except (bagmod.BagError, ValueError) as err:
         print(f'cbf_analyze: error: {err}', file=sys.stderr)
         return 1
