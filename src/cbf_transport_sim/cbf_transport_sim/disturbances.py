@@ -1,0 +1,102 @@
+"""Disturbances acting on the plant: the profile of section 5.1, or none.
+
+A disturbance model is a callable ``d(t) -> (d_xL (3,), d_xi (N, 3), d_RL (3,))``:
+
+- ``d_xL``: force on the payload [N; world],
+- ``d_xi``: force on UAV i, one row per UAV [N; world],
+- ``d_RL``: moment on the payload [N m; **body** frame]. Table 1 of the paper says "in Sigma_w",
+  but eq. (2) adds it to the body-frame moment balance; the paper notes settle on the body frame.
+
+Section 5.1 (t in s)::
+
+    Delta_xL = [0.3 + 0.25 sin(1.8 t), 0.2 + 0.2 cos(2.2 t), 0.2 - 0.2 sin(1.9 t)]
+    Delta_xi = [0.25 + 0.15 sin(2.1 t), 0.2 - 0.1 cos(1.8 t), 0.1 + 0.1 sin(2.3 t)]   (every UAV)
+    Delta_RL = [0.3 + 0.2 cos(1.9 t), 0.15 + 0.15 sin(1.2 t), -0.1 - 0.05 sin(1.6 t)]
+
+each multiplied by ``scale`` (1 = the paper's). The returned arrays are fresh on every call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cbf_transport_common.validation import Section
+
+
+class ZeroDisturbances:
+    """No disturbance at all (``d(t)`` returns zeros)."""
+
+    def __init__(self, n: int = 3):
+        if n < 1:
+            raise ValueError(f'ZeroDisturbances: need n >= 1 UAVs, got {n}')
+        self.n = int(n)
+        self.scale = 0.0
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return np.zeros(3), np.zeros((self.n, 3)), np.zeros(3)
+
+    def __repr__(self) -> str:
+        return f'ZeroDisturbances(n={self.n})'
+
+
+class PaperDisturbances:
+    """The disturbances of section 5.1, times ``scale`` (the same ``Delta_xi`` on every UAV)."""
+
+    def __init__(self, n: int = 3, scale: float = 1.0):
+        if n < 1:
+            raise ValueError(f'PaperDisturbances: need n >= 1 UAVs, got {n}')
+        if not math.isfinite(scale):
+            raise ValueError(f'PaperDisturbances: scale must be finite, got {scale}')
+        self.n = int(n)
+        self.scale = float(scale)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c = self.scale
+        sin, cos = math.sin, math.cos
+        d_xl = np.array([0.3 + 0.25 * sin(1.8 * t), 0.2 + 0.2 * cos(2.2 * t), 0.2 - 0.2 * sin(1.9 * t)])
+        d_i = np.array([0.25 + 0.15 * sin(2.1 * t), 0.2 - 0.1 * cos(1.8 * t), 0.1 + 0.1 * sin(2.3 * t)])
+        d_rl = np.array([0.3 + 0.2 * cos(1.9 * t), 0.15 + 0.15 * sin(1.2 * t), -0.1 - 0.05 * sin(1.6 * t)])
+        if c != 1.0:
+            d_xl *= c
+            d_i *= c
+            d_rl *= c
+        return d_xl, np.tile(d_i, (self.n, 1)), d_rl
+
+    def uav_bound(self, t_end: float | None = None) -> float:
+        """``max |Delta_xi(t)|`` over ``0 <= t <= t_end`` on a 0.5 ms grid.
+
+        The three frequencies 2.1, 1.8, 2.3 rad/s are multiples of 0.1 rad/s, so the profile
+        repeats every 2 pi / 0.1 = 62.8 s; ``t_end=None`` takes that whole period, i.e. the bound
+        for all time: 0.5243 (times ``scale``). The paper's "max |Delta_xi| ~ 0.48" is the maximum
+        over its first 10 s (0.4827); over 20 s it is 0.49999999 (at t = 5 pi), and from
+        t ~ 36 s on it exceeds the paper's delta = 0.5.
+        """
+        t_end = 2.0 * math.pi / 0.1 if t_end is None else float(t_end)
+        t = np.linspace(0.0, t_end, int(t_end * 2000) + 1)
+        d = np.stack([0.25 + 0.15 * np.sin(2.1 * t), 0.2 - 0.1 * np.cos(1.8 * t), 0.1 + 0.1 * np.sin(2.3 * t)])
+        return abs(self.scale) * float(np.max(np.linalg.norm(d, axis=0)))
+
+    def __repr__(self) -> str:
+        return f'PaperDisturbances(n={self.n}, scale={self.scale})'
+
+
+PROFILES = ('paper', 'zero')
+
+
+def disturbances_from_section(sec: Section, n: int = 3):
+    """Read a ``disturbances`` config section, e.g. ``{enabled: true, profile: paper, scale: 1.0}``.
+
+    Keys: ``enabled`` (bool, default true; false gives :class:`ZeroDisturbances` whatever the
+    rest says), ``profile`` (``paper`` | ``zero``, default ``paper``), ``scale`` (number >= 0,
+    default 1.0). Unknown keys are rejected. ``n`` is the number of UAVs.
+    """
+    enabled = sec.bool('enabled', True, what='false switches every disturbance off')
+    profile = sec.str('profile', 'paper', choices=PROFILES,
+                      what='paper = section 5.1 of the paper, zero = none')
+    scale = sec.float('scale', 1.0, lo=0.0, what='multiplies every disturbance; 1.0 = the paper')
+    sec.finish()
+    if not enabled or profile == 'zero' or scale == 0.0:
+        return ZeroDisturbances(n)
+    return PaperDisturbances(n, scale)

@@ -1,0 +1,291 @@
+"""The fixed-step plant: one control period = ``substeps`` RK4 steps with the thrust held.
+
+Time is integer nanoseconds (``stamp_ns``, starting at 0); seconds are ``stamp_ns * 1e-9``
+(``states.stamp_to_seconds``). The substep times are ``t_k + j h`` with
+``h = control_period_ns * 1e-9 / substeps``.
+
+No rclpy here: the simulator node and the in-process reference run both drive this class.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cbf_transport_common.geometry import rotation_to_quaternion
+from cbf_transport_common.states import CableState, PayloadState, stamp_to_seconds
+from cbf_transport_common.system import SystemParams
+from cbf_transport_common.validation import Section
+
+from .dynamics import PayloadCableModel, PlantState
+from .integrator import DisturbanceFn, RK4Integrator
+
+MODES = ('lockstep', 'realtime')
+
+
+class PlantDiverged(RuntimeError):
+    """The integration produced a non-finite state (step too large or an absurd input)."""
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """The ``simulator`` section of a config file.
+
+    Attributes:
+        control_rate: control steps per second [Hz]; ``1e9 / control_rate`` must be a whole
+            number of nanoseconds (200 Hz -> 5 000 000 ns).
+        substeps: RK4 steps per control period (>= 1); 5 at 200 Hz gives a 1 ms step.
+        mode: ``lockstep`` (a step is integrated once every UAV's command arrived) or
+            ``realtime`` (wall-clock timer, last commands held). Used by the node only.
+        command_timeout: real-time mode: a UAV whose command is older than this is stopped [s].
+            Used by the node only.
+        max_thrust: commands with ``|u_i|`` above this are refused as implausible [N]. Used by the
+            node (see :meth:`thrust_acceptable`); the plant itself integrates what it is given.
+    """
+
+    control_rate: float = 200.0
+    substeps: int = 5
+    mode: str = 'lockstep'
+    command_timeout: float = 0.5
+    max_thrust: float = 100.0
+
+    def __post_init__(self):
+        # the same checks as from_section, for parameters built in code
+        _check_rate(self.control_rate, lambda msg: ValueError(f'PlantParams.control_rate: {msg}'))
+        if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or self.substeps < 1:
+            raise ValueError(f'PlantParams.substeps: must be an integer >= 1, got {self.substeps!r}')
+        if self.mode not in MODES:
+            raise ValueError(f'PlantParams.mode: must be one of {", ".join(MODES)}, got {self.mode!r}')
+        if not (self.command_timeout > 0.0 and math.isfinite(self.command_timeout)):
+            raise ValueError(f'PlantParams.command_timeout: must be > 0 s, got {self.command_timeout!r}')
+        if not (self.max_thrust > 0.0 and math.isfinite(self.max_thrust)):
+            raise ValueError(f'PlantParams.max_thrust: must be > 0 N, got {self.max_thrust!r}')
+
+    @property
+    def control_period_ns(self) -> int:
+        """One control period [ns] (exact by construction)."""
+        return int(round(1e9 / self.control_rate))
+
+    @property
+    def step_seconds(self) -> float:
+        """The RK4 step h = control period / substeps [s]."""
+        return self.control_period_ns * 1e-9 / self.substeps
+
+    def thrust_acceptable(self, u_i: np.ndarray) -> bool:
+        """True when one UAV's command is a finite 3-vector with ``|u_i| <= max_thrust``."""
+        u_i = np.asarray(u_i, dtype=float)
+        return u_i.shape == (3,) and bool(np.all(np.isfinite(u_i))) and float(np.linalg.norm(u_i)) <= self.max_thrust
+
+    @classmethod
+    def from_section(cls, sec: Section) -> 'PlantParams':
+        """Read and check the ``simulator`` section; errors name the file, the key and the fix."""
+        d = cls()
+        rate = sec.float('control_rate', d.control_rate, lo=0.0, lo_open=True, what='control steps per second in Hz')
+        _check_rate(rate, lambda msg: sec.error('control_rate', msg))
+        sub = sec.int('substeps', d.substeps, lo=1, what='RK4 steps per control period, e.g. 5 at 200 Hz (1 ms steps)')
+        mode = sec.str('mode', d.mode, choices=MODES)
+        timeout = sec.float('command_timeout', d.command_timeout, lo=0.0, lo_open=True,
+                            what='seconds without a command before a UAV is stopped (realtime mode)')
+        max_thrust = sec.float('max_thrust', d.max_thrust, lo=0.0, lo_open=True,
+                               what='largest plausible |u_i| in N; larger commands are refused')
+        sec.finish()
+        return cls(rate, sub, mode, timeout, max_thrust)
+
+
+def _check_rate(rate: float, err) -> None:
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or rate <= 0.0:
+        raise err(f'must be a number > 0 Hz, got {rate!r}')
+    period = 1e9 / rate
+    if abs(period - round(period)) > 1e-6 or round(period) < 1:
+        raise err(f'1e9 / {rate} = {period!r} ns is not a whole number of nanoseconds; pick a rate '
+                  f'that divides 1e9 (e.g. 100, 200, 250, 400, 500, 1000 Hz)')
+
+
+def initial_state_hanging(system: SystemParams, x_L: np.ndarray | None = None,
+                          R: np.ndarray | None = None) -> PlantState:
+    """The paper's start (section 5.1): payload at ``x_L`` (default 0) with attitude ``R``
+    (default I), every cable vertical (``q_i = e3``), every velocity zero."""
+    n = system.n
+    x = np.zeros(3) if x_L is None else np.array(x_L, dtype=float).reshape(3)
+    r = np.eye(3) if R is None else np.array(R, dtype=float).reshape(3, 3)
+    q = np.zeros((n, 3))
+    q[:, 2] = 1.0
+    return PlantState(x, np.zeros(3), r, np.zeros(3), q, np.zeros((n, 3)))
+
+
+class Plant:
+    """The simulated system, advanced one control period at a time.
+
+    Args:
+        system: physical parameters.
+        disturbances: ``d(t) -> (d_xL, d_xi, d_RL)`` (see ``disturbances.py``).
+        control_period_ns: one control period [ns] (integer > 0).
+        substeps: RK4 steps per control period (>= 1).
+        initial_state: the state at ``stamp_ns = 0`` (copied, and projected onto the manifold).
+        initial_thrust: the thrust (N, 3) taken as "last applied" before the first
+            :meth:`step` (only used for the tension :meth:`observe` reports at stamp 0);
+            default zeros.
+
+    Counters (read them, for ``/plant/status``): ``steps``, ``slack_steps`` (control periods in
+    which some tension was <= 0 at some RK stage of some substep), ``min_tension`` (smallest
+    stage tension seen so far, +inf before the first step), ``last_min_tension`` (smallest stage
+    tension of the last step), ``last_slack`` (was the last step slack).
+    """
+
+    def __init__(self, system: SystemParams, disturbances: DisturbanceFn, control_period_ns: int,
+                 substeps: int, initial_state: PlantState, initial_thrust: np.ndarray | None = None):
+        if isinstance(control_period_ns, bool) or not isinstance(control_period_ns, (int, np.integer)) \
+                or control_period_ns <= 0:
+            raise ValueError(f'Plant: control_period_ns must be an integer > 0, got {control_period_ns!r}')
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+            raise ValueError(f'Plant: substeps must be an integer >= 1, got {substeps!r}')
+        self.system = system
+        self.model = PayloadCableModel(system)
+        self.integrator = RK4Integrator(self.model)
+        self.disturbances = disturbances
+        self.n = self.model.n
+        self.control_period_ns = int(control_period_ns)
+        self.substeps = int(substeps)
+        self.h = self.control_period_ns * 1e-9 / self.substeps
+        self.stamp_ns = 0
+        self._check_state(initial_state)
+        self._y = self.integrator.pack(initial_state)
+        self.integrator.project_flat(self._y)
+        self.last_thrust = np.zeros((self.n, 3)) if initial_thrust is None else self._check_thrust(initial_thrust)
+        self.steps = 0
+        self.slack_steps = 0
+        self.min_tension = math.inf
+        self.last_min_tension = math.inf
+        self.last_slack = False
+
+    @classmethod
+    def from_params(cls, system: SystemParams, params: PlantParams, disturbances: DisturbanceFn,
+                    initial_state: PlantState, initial_thrust: np.ndarray | None = None) -> 'Plant':
+        """A plant with the control period and substeps of ``params``."""
+        return cls(system, disturbances, params.control_period_ns, params.substeps, initial_state, initial_thrust)
+
+    # --- state -----------------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Plant time [s] = ``stamp_ns * 1e-9``."""
+        return stamp_to_seconds(self.stamp_ns)
+
+    @property
+    def state(self) -> PlantState:
+        """A copy of the current state."""
+        return self.integrator.unpack(self._y)
+
+    def set_state(self, state: PlantState) -> None:
+        """Replace the state (copied and projected); time and counters are unchanged."""
+        self._check_state(state)
+        self._y = self.integrator.pack(state)
+        self.integrator.project_flat(self._y)
+
+    # --- stepping --------------------------------------------------------------------------
+    def step(self, u: np.ndarray) -> None:
+        """Integrate one control period with thrust ``u`` (N, 3) [N; world] held, advance ``stamp_ns``.
+
+        Raises ValueError for a malformed or non-finite ``u`` (the state is left untouched) and
+        :class:`PlantDiverged` if the state becomes non-finite.
+        """
+        u = self._check_thrust(u)
+        t0 = self.t
+        y = self._y
+        t_min = math.inf
+        try:
+            for j in range(self.substeps):
+                y, tm = self.integrator.step_flat(y, u, self.disturbances, t0 + j * self.h, self.h)
+                if tm < t_min:
+                    t_min = tm
+        except np.linalg.LinAlgError as exc:
+            raise PlantDiverged(f'plant state degenerated in the step from t = {t0:.9f} s ({exc}); '
+                                f'the step h = {self.h} s is too large or the input absurd') from exc
+        if not np.all(np.isfinite(y)) or not math.isfinite(t_min):
+            raise PlantDiverged(f'plant state became non-finite in the step from t = {t0:.9f} s '
+                                f'(thrust {u.tolist()}); the step h = {self.h} s is too large or the input absurd')
+        self._y = y
+        self.last_thrust = u
+        self.stamp_ns += self.control_period_ns
+        self.steps += 1
+        self.last_min_tension = t_min
+        self.last_slack = t_min <= 0.0
+        if self.last_slack:
+            self.slack_steps += 1
+        if t_min < self.min_tension:
+            self.min_tension = t_min
+
+    # --- observation -----------------------------------------------------------------------
+    def tensions(self) -> np.ndarray:
+        """Tensions (N,) at the current state under the last applied thrust and ``d(t)`` [N]."""
+        s = self.integrator.view(self._y)
+        d = self.disturbances(self.t)
+        return self.model.tensions(s, self.last_thrust, d[0], d[1], d[2])
+
+    def observe(self) -> tuple[PayloadState, list[CableState]]:
+        """The states a controller would decode from this step's messages.
+
+        The attitude goes through the quaternion exactly as over the wire: ``orientation`` is
+        ``rotation_to_quaternion(R)`` and ``rotation`` is ``quaternion_to_rotation(orientation)``
+        (``PayloadState`` recomputes it, as ``conversions.payload_state_from_msg`` does); vectors
+        are fresh float64 arrays, scalars Python floats. ``uav_position``/``uav_velocity``
+        are computed from the plant's own ``R`` (before the round trip) as the node publishes them.
+        ``tension`` is the tension at the current state under the **last applied** thrust (the
+        command of the previous step, or ``initial_thrust`` at stamp 0) and the disturbance at the
+        current time: what a load cell would read if that command were still applied.
+        """
+        s = self.integrator.view(self._y)
+        # as conversions.payload_state_from_msg decodes it: orientation = the message's
+        # quaternion, rotation = quaternion_to_rotation(orientation) (done by PayloadState)
+        payload = PayloadState(self.stamp_ns, np.array(s.x, dtype=float), np.array(s.v, dtype=float),
+                               orientation=np.array(rotation_to_quaternion(s.R), dtype=float),
+                               angular_velocity=np.array(s.Omega, dtype=float))
+        xi = self.model.uav_positions(s)
+        vi = self.model.uav_velocities(s)
+        tension = self.tensions()
+        cables = [CableState(self.stamp_ns, i + 1, np.array(s.q[i], dtype=float), np.array(s.omega[i], dtype=float),
+                             float(self.model.l[i]), np.array(xi[i], dtype=float), np.array(vi[i], dtype=float),
+                             float(tension[i]))
+                  for i in range(self.n)]
+        return payload, cables
+
+    def uav_positions(self) -> np.ndarray:
+        """x_i (N, 3) at the current state [m; world]."""
+        return self.model.uav_positions(self.integrator.view(self._y))
+
+    def attachment_points_world(self) -> np.ndarray:
+        """x_L + R rho_i (N, 3) at the current state [m; world]."""
+        return self.model.attachment_points_world(self.integrator.view(self._y))
+
+    def energy(self) -> float:
+        """Mechanical energy at the current state [J] (see ``PayloadCableModel.energy``)."""
+        return self.model.energy(self.integrator.view(self._y))
+
+    def constraint_errors(self) -> dict[str, float]:
+        """Distance of the current state from the manifold (see ``PayloadCableModel.constraint_errors``)."""
+        return self.model.constraint_errors(self.integrator.view(self._y))
+
+    # --- checks ----------------------------------------------------------------------------
+    def _check_thrust(self, u) -> np.ndarray:
+        u = np.array(u, dtype=float)
+        if u.shape != (self.n, 3):
+            raise ValueError(f'Plant.step: thrust must have shape ({self.n}, 3), got {u.shape}')
+        if not np.all(np.isfinite(u)):
+            raise ValueError(f'Plant.step: thrust must be finite, got {u.tolist()}')
+        return u
+
+    def _check_state(self, s: PlantState) -> None:
+        n = self.n
+        shapes = {'x': (3,), 'v': (3,), 'R': (3, 3), 'Omega': (3,), 'q': (n, 3), 'omega': (n, 3)}
+        for name, shape in shapes.items():
+            a = np.asarray(getattr(s, name), dtype=float)
+            if a.shape != shape:
+                raise ValueError(f'Plant: state.{name} must have shape {shape}, got {a.shape}')
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f'Plant: state.{name} must be finite')
+        if np.any(np.abs(np.linalg.norm(np.asarray(s.q, dtype=float), axis=1) - 1.0) > 1e-6):
+            raise ValueError('Plant: every state.q[i] must be a unit vector (to 1e-6)')
+        r = np.asarray(s.R, dtype=float)
+        if np.max(np.abs(r.T @ r - np.eye(3))) > 1e-6 or np.linalg.det(r) < 0.0:
+            raise ValueError('Plant: state.R must be a rotation matrix (to 1e-6)')
