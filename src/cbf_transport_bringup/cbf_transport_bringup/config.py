@@ -64,8 +64,12 @@ class RunParams:
 
 @dataclass(frozen=True)
 class NodeSpec:
+    """Where a node's program is: ``executable`` in ``lib/<package>/`` of the workspace, or,
+    when ``command`` is given, that command line (e.g. a bridge script outside the workspace)."""
+
     package: str
     executable: str
+    command: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -87,9 +91,14 @@ class LaunchParams:
 
         def spec(name: str, default: NodeSpec) -> NodeSpec:
             s = sec.sub(name)
+            cmd = s.data.get('command', [])
+            s._read.add('command')
+            if not isinstance(cmd, list) or not all(isinstance(c, str) for c in cmd):
+                raise s.error('command', 'must be a list of strings (a program and its arguments), '
+                                         'e.g. [python3, my_bridge.py]')
             out = NodeSpec(s.str('package', default.package, what='ROS package of the node'),
                            s.str('executable', default.executable,
-                                 what='executable in lib/<package>/'))
+                                 what='executable in lib/<package>/'), tuple(cmd))
             s.finish()
             return out
 

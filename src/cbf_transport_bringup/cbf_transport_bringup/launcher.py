@@ -53,6 +53,11 @@ def describe_exit(code: int | None) -> str:
     return f'exit status {code}'
 
 
+def program(spec) -> list[str]:
+    """The command line of a ``NodeSpec``: its ``command``, or the workspace executable."""
+    return list(spec.command) if spec.command else [find_executable(spec.package, spec.executable)]
+
+
 def find_executable(package: str, executable: str) -> str:
     """``lib/<package>/<executable>`` (or ``bin/``) of the sourced workspace, as ``ros2 run``."""
     try:
@@ -155,21 +160,21 @@ class Launcher:
                 'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n})
             self.nodes.append(ManagedNode('recorder', [find_executable('cbf_transport_bringup', 'recorder_node'),
                                                        *ros_args('recorder', '', f)], out / 'logs' / 'recorder.log'))
-        exe = find_executable(ln.uav.package, ln.uav.executable)
+        exe = program(ln.uav)
         for i in range(1, n + 1):
             p = cfg.node_params('uav', counts_dir=counts)
             p['uav'] = {'index': i}
             f = write_params_file(params / f'uav{i}.yaml', f'/uav{i}/uav_controller', p)
-            self.nodes.append(ManagedNode(f'uav{i}', [exe, *ros_args('uav_controller', f'/uav{i}', f)],
+            self.nodes.append(ManagedNode(f'uav{i}', [*exe, *ros_args('uav_controller', f'/uav{i}', f)],
                                           out / 'logs' / f'uav{i}.log'))
         f = write_params_file(params / 'allocator.yaml', '/allocator',
                               cfg.node_params('allocator', counts_dir=counts))
-        self.nodes.append(ManagedNode('allocator', [find_executable(ln.allocator.package, ln.allocator.executable),
-                                                    *ros_args('allocator', '', f)], out / 'logs' / 'allocator.log'))
+        self.nodes.append(ManagedNode('allocator', [*program(ln.allocator), *ros_args('allocator', '', f)],
+                                      out / 'logs' / 'allocator.log'))
         f = write_params_file(params / 'simulator.yaml', '/simulator',
                               cfg.node_params('plant', counts_dir=counts))
-        self.nodes.append(ManagedNode('simulator', [find_executable(ln.plant.package, ln.plant.executable),
-                                                    *ros_args('simulator', '', f)], out / 'logs' / 'simulator.log'))
+        self.nodes.append(ManagedNode('simulator', [*program(ln.plant), *ros_args('simulator', '', f)],
+                                      out / 'logs' / 'simulator.log'))
 
     # -- running --------------------------------------------------------------------------------
     def run(self) -> int:
@@ -212,15 +217,15 @@ class Launcher:
 
     def _dead(self) -> ManagedNode | None:
         for nd in self.nodes:
-            if not nd.alive() and not nd.expected_exit:
+            if nd.proc is not None and not nd.alive() and not nd.expected_exit:
                 return nd
         return None
 
     def _run_graph(self, env, ex, node) -> int:
         t_start = time.monotonic()
         for nd in self.nodes:
-            _say(f'starting {nd.name}: {" ".join(nd.cmd[:1])} ...')
             nd.start(env, self.quiet)
+            _say(f'started {nd.name} (pid {nd.proc.pid}): {nd.cmd[0]}')
             if nd.name == 'recorder':
                 # the recorder must be subscribed before anything is published
                 if not self._wait(ex, lambda: ('recorder', '/') in node.get_node_names_and_namespaces()
@@ -288,6 +293,8 @@ class Launcher:
                 [nd for nd in self.nodes if nd.name == 'recorder']
         for nd in order:
             nd.expected_exit = True
+            if nd.proc is None:
+                continue
             if nd.alive():
                 nd.signal(signal.SIGINT)
                 if nd.wait(timeout) is None:
@@ -299,7 +306,9 @@ class Launcher:
     # -- the end --------------------------------------------------------------------------------
     def _report(self, code: int) -> int:
         for nd in self.nodes:
-            rc = nd.proc.returncode if nd.proc else None
+            if nd.proc is None:
+                continue
+            rc = nd.proc.returncode
             ok = rc in (0, -signal.SIGINT, 130)
             if not ok or code != EXIT_OK:
                 _say(f'  {nd.name:<10} {describe_exit(rc)}')

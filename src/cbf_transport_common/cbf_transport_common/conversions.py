@@ -192,8 +192,13 @@ def _fill_from(msg, data, skip=('header',)):
 
 
 def allocator_status_to_msg(data) -> AllocatorStatus:
-    """``allocator.AllocatorStatusData`` (same field names as the message) -> message."""
-    return _fill_from(_header(AllocatorStatus(), data.stamp_ns), data, skip=('header',))
+    """``allocator.AllocatorStatusData`` (the message's field names; the reference attitude as
+    the matrix ``reference_rotation``) -> message."""
+    from .geometry import rotation_to_quaternion
+    m = _fill_from(_header(AllocatorStatus(), data.stamp_ns), data,
+                   skip=('header', 'reference_orientation'))
+    m.reference_orientation = quat(rotation_to_quaternion(np.asarray(data.reference_rotation)))
+    return m
 
 
 def finite(*vectors) -> bool:
