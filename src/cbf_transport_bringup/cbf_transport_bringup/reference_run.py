@@ -1,0 +1,370 @@
+"""The in-process reference run: the control core and the plant stepped in a plain Python loop.
+
+Exactly the order of one lockstep control step of docs/architecture.md, on the same objects the
+nodes use, so that the run agrees with the distributed graph to round-off::
+
+    payload, cables = plant.observe()                                  # 1. plant publishes t_k
+    commands, status = allocator.step(payload, cables, prev_thrusts, prev_safety)   # 2.
+    thrust_i, safety_i = uav_i.step(payload, cables[i], commands[i])   # 3. every UAV
+    plant.step(thrusts)                                                # 4. t_k -> t_{k+1}
+
+As the simulator node does, a command that is not finite or exceeds ``simulator.max_thrust`` is
+not integrated: the UAV's last accepted command is held instead (zeros before the first), and
+the refusal is counted. The run stops cleanly -- ``diverged`` set, the reason recorded, the arrays
+cut at the last completed step -- when the plant raises :class:`PlantDiverged`, a state is not
+finite, the position error exceeds 20 m, or an angular velocity exceeds 50 rad/s.
+
+``cbf_reference --config config/paper.yaml [--variant printed] [--start smooth] [--no-cbf]
+[--duration 20] [--set KEY=VALUE] [--json out.json]`` runs one scenario and prints its metrics;
+``--matrix`` runs both variants x CBF on/off x both starts and prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cbf_transport_common.separation import separations
+from cbf_transport_common.states import SafetyStatus
+from cbf_transport_common.validation import ConfigError
+from cbf_transport_control.allocator import Allocator
+from cbf_transport_control.uav_controller import UavController
+from cbf_transport_sim.plant import Plant, PlantDiverged
+
+MAX_POSITION_ERROR = 20.0    # [m] beyond this the run is declared diverged
+MAX_RATE = 50.0              # [rad/s] payload or cable angular velocity beyond this: diverged
+
+
+def load(config: str | Path, overrides: dict | None = None):
+    """Read a scenario file with the project's loader (``cbf_transport_bringup.config``)."""
+    from .config import load_config
+    return load_config(config, overrides or {})
+
+
+def overrides_for(variant: str | None = None, cbf: bool | None = None, start: str | None = None,
+                  duration: float | None = None, sets: dict | None = None) -> dict:
+    """Nested overrides for the common switches (``variant``, CBF on/off, trajectory start)."""
+    from .config import deep_update
+    ov: dict = {}
+    if variant is not None:
+        ov.setdefault('controller', {})['variant'] = variant
+    if cbf is not None:
+        ov.setdefault('controller', {}).setdefault('cbf', {})['enabled'] = bool(cbf)
+    if start is not None:
+        ov.setdefault('trajectory', {})['start'] = start
+    if duration is not None:
+        ov.setdefault('run', {})['duration'] = float(duration)
+    return deep_update(ov, sets or {})
+
+
+@dataclass
+class ReferenceResult:
+    """Per-step arrays of one run (step k = the state observed at t_k and what it produced).
+
+    Shapes: K steps, N UAVs, P pairs. Angles in rad, SI units, world frame unless noted.
+    """
+
+    t: np.ndarray                 # (K,) [s]
+    x: np.ndarray                 # (K, 3) payload position
+    v: np.ndarray                 # (K, 3)
+    R: np.ndarray                 # (K, 3, 3)
+    Omega: np.ndarray             # (K, 3) [body]
+    x_ref: np.ndarray             # (K, 3)
+    v_ref: np.ndarray             # (K, 3)
+    R_ref: np.ndarray             # (K, 3, 3)
+    q: np.ndarray                 # (K, N, 3)
+    omega: np.ndarray             # (K, N, 3)
+    tension: np.ndarray           # (K, N) as observed (under the previous step's thrust)
+    h: np.ndarray                 # (K, N) barrier h_i = q_i . e3 - cos(theta_c)
+    D: np.ndarray                 # (K, P) separations, pairs in ``pairs`` order
+    pairs: list                   # [(i, j), ...] 1-based, sorted
+    thrust: np.ndarray            # (K, N, 3) u_i sent
+    mu_d: np.ndarray              # (K, N, 3) desired cable forces
+    qp_status: np.ndarray         # (K, N) SafetyStatus.QP_*
+    qp_time: np.ndarray           # (K, N) [s] OSQP update + solve (0 when skipped)
+    cbf_active: np.ndarray        # (K, N) the filter changed the nominal input
+    relaxation: np.ndarray        # (K, N) slack of the CBF row
+    split_status: np.ndarray      # (K,) SPLIT_*
+    estimates_held: np.ndarray    # (K,)
+    stage_min_tension: np.ndarray  # (K,) smallest RK-stage tension of the step t_k -> t_k+1
+    slack: np.ndarray             # (K,) that step had a tension <= 0 somewhere
+    allocator_time: np.ndarray    # (K,) [s] wall time of Allocator.step
+    uav_time: np.ndarray          # (K, N) [s] wall time of UavController.step
+    diverged: bool = False
+    reason: str = ''
+    rejected: int = 0
+    variant: str = ''
+    cbf: bool = True
+    start: str = ''
+    config: str = ''
+    wall_time: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def position_error(self) -> np.ndarray:
+        return np.linalg.norm(self.x - self.x_ref, axis=1)
+
+    @property
+    def attitude_error(self) -> np.ndarray:
+        """Angle of R_ref^T R [rad] per step."""
+        c = (np.einsum('kji,kji->k', self.R_ref, self.R) - 1.0) * 0.5
+        return np.arccos(np.clip(c, -1.0, 1.0))
+
+    def metrics(self, window_start: float = 5.0) -> dict:
+        """The table's numbers. Tension minima exclude step 0 (observed under the zero thrust the
+        plant assumes before the first command); ``min_tension_stage`` is the smallest tension at
+        any RK stage of any substep."""
+        n = self.q.shape[1] if self.q.ndim == 3 else 0
+        w = self.t >= window_start
+        ep = self.position_error
+        ea = self.attitude_error
+        qt = self.qp_time[self.qp_time > 0.0]
+        out = {
+            'variant': self.variant, 'cbf': self.cbf, 'start': self.start,
+            'steps': int(len(self.t)), 'end_time': float(self.t[-1]) if len(self.t) else 0.0,
+            'diverged': bool(self.diverged), 'reason': self.reason,
+            'min_h': float(np.min(self.h)) if self.h.size else math.nan,
+            'min_h_per_cable': [float(x) for x in np.min(self.h, axis=0)] if self.h.size else [],
+            'min_D': float(np.min(self.D)) if self.D.size else math.nan,
+            'min_D_per_pair': {f'{i}-{j}': float(np.min(self.D[:, k])) for k, (i, j) in enumerate(self.pairs)}
+            if self.D.size else {},
+            'min_tension': float(np.min(self.tension[1:])) if len(self.t) > 1 else math.nan,
+            'min_tension_stage': float(np.min(self.stage_min_tension)) if len(self.stage_min_tension) else math.nan,
+            'slack_steps': int(np.sum(self.slack)),
+            'position_rms': float(np.sqrt(np.mean(ep[w] ** 2))) if np.any(w) else math.nan,
+            'position_max': float(np.max(ep[w])) if np.any(w) else math.nan,
+            'attitude_rms_deg': float(np.degrees(np.sqrt(np.mean(ea[w] ** 2)))) if np.any(w) else math.nan,
+            'attitude_max_deg': float(np.degrees(np.max(ea[w]))) if np.any(w) else math.nan,
+            'cbf_active_steps': int(np.sum(np.any(self.cbf_active, axis=1))) if n else 0,
+            'relaxed_steps': int(np.sum(np.any(self.relaxation > 1e-9, axis=1))) if n else 0,
+            'fallback_steps': int(np.sum(np.any(np.isin(self.qp_status, (
+                SafetyStatus.QP_INFEASIBLE_FALLBACK, SafetyStatus.QP_ERROR_FALLBACK,
+                SafetyStatus.QP_SAFE_HOLD)), axis=1))) if n else 0,
+            'split_active_steps': int(np.sum(self.split_status >= 2)),
+            'max_thrust': float(np.max(np.linalg.norm(self.thrust, axis=2))) if self.thrust.size else math.nan,
+            'rejected_commands': int(self.rejected),
+            'qp_solves': int(qt.size),
+            'qp_time_median_us': float(np.median(qt) * 1e6) if qt.size else 0.0,
+            'qp_time_p99_us': float(np.percentile(qt, 99) * 1e6) if qt.size else 0.0,
+            'allocator_step_median_us': float(np.median(self.allocator_time) * 1e6) if len(self.t) else 0.0,
+            'allocator_step_p99_us': float(np.percentile(self.allocator_time, 99) * 1e6) if len(self.t) else 0.0,
+            'uav_step_median_us': float(np.median(self.uav_time) * 1e6) if len(self.t) else 0.0,
+            'uav_step_p99_us': float(np.percentile(self.uav_time, 99) * 1e6) if len(self.t) else 0.0,
+            'window_start': float(window_start),
+            'wall_time_s': float(self.wall_time),
+        }
+        return out
+
+
+def run(cfg, duration: float | None = None, progress: bool = False) -> ReferenceResult:
+    """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process."""
+    system = cfg['system']
+    ctrl = cfg['controller']
+    plant_params = cfg['simulator']
+    traj = cfg['trajectory']
+    T = float(cfg['run'].duration if duration is None else duration)
+    plant = Plant.from_params(system, plant_params, cfg['disturbances'], cfg['initial'].state(system))
+    alloc = Allocator(system, ctrl, traj)
+    uavs = [UavController(i + 1, system, ctrl) for i in range(system.n)]
+    n = system.n
+    steps = int(round(T / (plant_params.control_period_ns * 1e-9)))
+    pairs_idx = [(i + 1, j + 1) for i in range(n) for j in range(i + 1, n)]
+    rec: dict[str, list] = {k: [] for k in (
+        't', 'x', 'v', 'R', 'Omega', 'x_ref', 'v_ref', 'R_ref', 'q', 'omega', 'tension', 'h', 'D',
+        'thrust', 'mu_d', 'qp_status', 'qp_time', 'cbf_active', 'relaxation', 'split_status',
+        'held', 'stage', 'slack', 't_alloc', 't_uav')}
+    cos_tc = math.cos(system.cone_half_angle)
+    held = np.zeros((n, 3))
+    rejected = 0
+    prev_thrusts = prev_safety = None
+    diverged, reason = False, ''
+    wall0 = time.perf_counter()
+    for k in range(steps):
+        payload, cables = plant.observe()
+        Q = np.array([c.direction for c in cables])
+        W = np.array([c.angular_velocity for c in cables])
+        if not (np.all(np.isfinite(payload.position)) and np.all(np.isfinite(Q)) and np.all(np.isfinite(W))):
+            diverged, reason = True, f'non-finite state at t = {payload.t:.3f} s'
+            break
+        t0 = time.perf_counter()
+        commands, status = alloc.step(payload, cables, prev_thrusts, prev_safety)
+        t1 = time.perf_counter()
+        outs, tu = [], []
+        for i in range(n):
+            a = time.perf_counter()
+            outs.append(uavs[i].step(payload, cables[i], commands[i]))
+            tu.append(time.perf_counter() - a)
+        prev_thrusts = [o[0] for o in outs]
+        prev_safety = [o[1] for o in outs]
+        u = np.array([th.thrust for th in prev_thrusts])
+        for i in range(n):
+            if plant_params.thrust_acceptable(u[i]):
+                held[i] = u[i]
+            else:
+                rejected += 1
+        ep = float(np.linalg.norm(payload.position - status.reference_position))
+        pairs = separations(np.array([c.uav_position for c in cables]), plant.attachment_points_world(),
+                            system.uav_size, system.uav_thickness)
+        rec['t'].append(payload.t)
+        rec['x'].append(payload.position)
+        rec['v'].append(payload.velocity)
+        rec['R'].append(payload.rotation)
+        rec['Omega'].append(payload.angular_velocity)
+        rec['x_ref'].append(status.reference_position)
+        rec['v_ref'].append(status.reference_velocity)
+        rec['R_ref'].append(status.reference_rotation)
+        rec['q'].append(Q)
+        rec['omega'].append(W)
+        rec['tension'].append([c.tension for c in cables])
+        rec['h'].append(Q[:, 2] - cos_tc)
+        dmap = {tuple(sorted((pi, pj))): d for pi, pj, d, _ in pairs}
+        rec['D'].append([dmap[p] for p in pairs_idx])
+        rec['thrust'].append(u)
+        rec['mu_d'].append([c.desired_cable_force for c in commands])
+        rec['qp_status'].append([s.qp_status for s in prev_safety])
+        rec['qp_time'].append([s.solve_time for s in prev_safety])
+        rec['cbf_active'].append([s.constraint_active and s.qp_status != SafetyStatus.QP_DISABLED
+                                  for s in prev_safety])
+        rec['relaxation'].append([s.relaxation for s in prev_safety])
+        rec['split_status'].append(status.split_status)
+        rec['held'].append(status.estimates_held)
+        rec['t_alloc'].append(t1 - t0)
+        rec['t_uav'].append(tu)
+        if ep > MAX_POSITION_ERROR or np.max(np.abs(W)) > MAX_RATE or \
+                np.max(np.abs(payload.angular_velocity)) > MAX_RATE:
+            diverged, reason = True, (f'state blew up at t = {payload.t:.3f} s (position error {ep:.1f} m, '
+                                      f'max |omega_i| {np.max(np.abs(W)):.1f} rad/s)')
+            rec['stage'].append(math.nan)
+            rec['slack'].append(False)
+            break
+        try:
+            plant.step(held)
+        except (PlantDiverged, ValueError) as exc:
+            diverged, reason = True, f'plant diverged at t = {payload.t:.3f} s: {exc}'
+            rec['stage'].append(math.nan)
+            rec['slack'].append(True)
+            break
+        rec['stage'].append(plant.last_min_tension)
+        rec['slack'].append(plant.last_slack)
+        if progress and k % 400 == 0:
+            print(f'[reference] t = {payload.t:5.1f} s', file=sys.stderr, flush=True)
+    wall = time.perf_counter() - wall0
+    K = len(rec['t'])
+
+    def arr(name, shape):
+        return np.array(rec[name], dtype=float).reshape((K,) + shape) if K else np.zeros((0,) + shape)
+
+    return ReferenceResult(
+        t=arr('t', ()), x=arr('x', (3,)), v=arr('v', (3,)), R=arr('R', (3, 3)), Omega=arr('Omega', (3,)),
+        x_ref=arr('x_ref', (3,)), v_ref=arr('v_ref', (3,)), R_ref=arr('R_ref', (3, 3)),
+        q=arr('q', (n, 3)), omega=arr('omega', (n, 3)), tension=arr('tension', (n,)), h=arr('h', (n,)),
+        D=arr('D', (len(pairs_idx),)), pairs=pairs_idx, thrust=arr('thrust', (n, 3)), mu_d=arr('mu_d', (n, 3)),
+        qp_status=np.array(rec['qp_status'], dtype=int).reshape(K, n),
+        qp_time=arr('qp_time', (n,)), cbf_active=np.array(rec['cbf_active'], dtype=bool).reshape(K, n),
+        relaxation=arr('relaxation', (n,)), split_status=np.array(rec['split_status'], dtype=int),
+        estimates_held=np.array(rec['held'], dtype=bool), stage_min_tension=arr('stage', ()),
+        slack=np.array(rec['slack'], dtype=bool), allocator_time=arr('t_alloc', ()),
+        uav_time=arr('t_uav', (n,)), diverged=diverged, reason=reason, rejected=rejected,
+        variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
+        config=str(cfg.path), wall_time=wall)
+
+
+# -- printing ------------------------------------------------------------------------------------
+def _fmt(x, nd=3):
+    if isinstance(x, float):
+        return 'nan' if math.isnan(x) else f'{x:.{nd}f}'
+    return str(x)
+
+
+def metrics_table(rows: list[dict]) -> str:
+    """A Markdown table of :meth:`ReferenceResult.metrics` dicts."""
+    head = ['variant', 'CBF', 'start', 'outcome', 'min h', 'min D 1-2', 'min D 1-3', 'min D 2-3',
+            'min tension [N]', 'slack steps', 'RMS >5s [cm]', 'max >5s [cm]', 'CBF active steps',
+            'relaxed steps', 'max thrust [N]']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for m in rows:
+        d = m['min_D_per_pair']
+        outcome = f"diverged at {m['end_time']:.2f} s" if m['diverged'] else f"ran {m['end_time'] + 0.005:.0f} s"
+        cells = [m['variant'], 'on' if m['cbf'] else 'off', m['start'], outcome, _fmt(m['min_h'], 4),
+                 _fmt(d.get('1-2', math.nan)), _fmt(d.get('1-3', math.nan)), _fmt(d.get('2-3', math.nan)),
+                 _fmt(m['min_tension'], 2), str(m['slack_steps']),
+                 _fmt(m['position_rms'] * 100, 2), _fmt(m['position_max'] * 100, 2),
+                 str(m['cbf_active_steps']), str(m['relaxed_steps']), _fmt(m['max_thrust'], 1)]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def cost_table(rows: list[dict]) -> str:
+    head = ['variant', 'CBF', 'start', 'allocator median [us]', 'allocator p99 [us]',
+            'UAV median [us]', 'UAV p99 [us]', 'OSQP solves', 'OSQP median [us]', 'OSQP p99 [us]']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for m in rows:
+        cells = [m['variant'], 'on' if m['cbf'] else 'off', m['start'],
+                 _fmt(m['allocator_step_median_us'], 0), _fmt(m['allocator_step_p99_us'], 0),
+                 _fmt(m['uav_step_median_us'], 0), _fmt(m['uav_step_p99_us'], 0), str(m['qp_solves']),
+                 _fmt(m['qp_time_median_us'], 0), _fmt(m['qp_time_p99_us'], 0)]
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    from .config import parse_set
+    ap = argparse.ArgumentParser(prog='cbf_reference', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    ap.add_argument('--variant', choices=('robust', 'printed'), help='controller variant')
+    ap.add_argument('--start', choices=('paper', 'smooth'), help='start of the paper path')
+    ap.add_argument('--no-cbf', action='store_true', help='switch the conic CBF off')
+    ap.add_argument('--duration', type=float, help='plant seconds to run')
+    ap.add_argument('--set', action='append', default=[], metavar='KEY=VALUE',
+                    help='override a config value, e.g. --set controller.cbf.alpha=4 (repeatable)')
+    ap.add_argument('--matrix', action='store_true',
+                    help='run printed/robust x CBF on/off x paper/smooth start and print the table')
+    ap.add_argument('--json', type=Path, help='write the metrics here (a list with --matrix)')
+    ap.add_argument('--window-start', type=float, default=None, help='metrics window start [s]')
+    a = ap.parse_args(argv)
+    config = a.config
+    if config is None:
+        from .launcher import default_config
+        config = default_config()
+    try:
+        sets = parse_set(a.set)
+        if a.matrix:
+            combos = [(v, c, s) for v in ('printed', 'robust') for c in (True, False) for s in ('paper', 'smooth')]
+        else:
+            combos = [(a.variant, None if not a.no_cbf else False, a.start)]
+        cfgs = [load(config, overrides_for(v, c, s, a.duration, sets)) for v, c, s in combos]
+    except ConfigError as exc:
+        print(f'[reference] config error: {exc}', file=sys.stderr)
+        return 2
+    rows = []
+    for cfg in cfgs:
+        ws = cfg['run'].window_start if a.window_start is None else a.window_start
+        c = cfg['controller']
+        print(f'[reference] {cfg.path}: variant {c.variant}, CBF {"on" if c.cbf.enabled else "off"}, '
+              f'start {getattr(cfg["trajectory"], "start", "-")}, {cfg["run"].duration:g} s', file=sys.stderr,
+              flush=True)
+        res = run(cfg)
+        m = res.metrics(ws)
+        rows.append(m)
+        if res.diverged:
+            print(f'[reference]   DIVERGED: {res.reason}', file=sys.stderr, flush=True)
+        print(f'[reference]   done in {res.wall_time:.1f} s of wall time', file=sys.stderr, flush=True)
+    print(metrics_table(rows))
+    print()
+    print(cost_table(rows))
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps(rows if a.matrix else rows[0], indent=2))
+        print(f'[reference] metrics written to {a.json}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
