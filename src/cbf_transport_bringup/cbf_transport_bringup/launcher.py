@@ -178,6 +178,9 @@ class Launcher:
 
     # -- running --------------------------------------------------------------------------------
     def run(self) -> int:
+        if self.cfg.run.record and self.bag_path.exists():
+            raise ConfigError(f'the bag {self.bag_path} exists already: pass another --out or --bag, '
+                              'or remove it (nothing was started)')
         (self.out / 'logs').mkdir(parents=True, exist_ok=True)
         self._plan()
         with reserve_domain_id() as dom:

@@ -17,6 +17,9 @@ class GraphParams:
         record: a recorder is part of the graph: publishers wait for its subscription too.
         discovery_timeout: wall time a node waits for its peers before its first message [s].
         lockstep: the plant runs in lockstep (nodes wait for complete inputs of each step).
+        lockstep_timeout: lockstep: wall seconds the plant waits for a UAV's command of the
+            current step before it declares that UAV lost (generous: a slow machine must not
+            change a lockstep run's result).
         counts_dir: folder where the node writes ``<node>.json`` with the number of messages
             it published per topic when it shuts down ('' = don't).
     """
@@ -26,6 +29,7 @@ class GraphParams:
     discovery_timeout: float = 30.0
     lockstep: bool = True
     counts_dir: str = ''
+    lockstep_timeout: float = 10.0
 
     @classmethod
     def from_section(cls, sec: Section) -> 'GraphParams':
@@ -38,6 +42,9 @@ class GraphParams:
                                         lo_open=True, what='wall seconds to wait for peers'),
             lockstep=sec.bool('lockstep', d.lockstep,
                               what='true when the plant steps in lockstep with the controllers'),
+            lockstep_timeout=sec.float('lockstep_timeout', d.lockstep_timeout, lo=0.0, lo_open=True,
+                                       what='wall seconds a lockstep step waits for a UAV before '
+                                            'that UAV is declared lost'),
             counts_dir=sec.str('counts_dir', d.counts_dir,
                                what='folder for <node>.json with published message counts'),
         )

@@ -178,6 +178,17 @@ def isolated_env(domain_id: int | None = None, base: dict | None = None) -> dict
     return env
 
 
+def make_executor():
+    """The executor every node spins in: ``CBF_EXECUTOR=events`` (default) takes rclpy's
+    EventsExecutor, ``single`` the SingleThreadedExecutor."""
+    kind = os.environ.get('CBF_EXECUTOR', 'events')
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
+
+
 def spin_node(node_factory: Callable[[], Node], args=None) -> int:
     """The Jazzy ``main``: init, spin, clean shutdown on Ctrl-C or external shutdown.
 
@@ -188,7 +199,11 @@ def spin_node(node_factory: Callable[[], Node], args=None) -> int:
     code = 0
     try:
         node = node_factory()
-        rclpy.spin(node)
+        executor = make_executor()
+        executor.add_node(node)
+        # EventsExecutor.spin() does not return on Ctrl-C in rclpy 7.1 (it hangs); spin_once does
+        while rclpy.ok(context=node.context):
+            executor.spin_once(timeout_sec=0.2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as exc:

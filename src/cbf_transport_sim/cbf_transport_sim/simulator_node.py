@@ -152,14 +152,14 @@ class SimulatorNode(Node):
 
     def _watch_lockstep(self):
         waited = time.monotonic() - self._wait_since
-        if self.finished or waited <= self.params.command_timeout:
+        if self.finished or waited <= self.graph.lockstep_timeout:
             return
         missing = [j for j in range(1, self.n + 1) if j not in self.pending and j not in self.stopped]
         if not missing:
             return
         self.stopped.update(missing)
         self.problem = (f'UAV(s) {missing} sent no command for t = {self.plant.t:.3f} s within '
-                        f'{self.params.command_timeout:g} s: stopped (zero thrust)')
+                        f'{self.graph.lockstep_timeout:g} s (graph.lockstep_timeout): stopped (zero thrust)')
         self.get_logger().error(self.problem)
         self._advance()
 
