@@ -2,28 +2,41 @@
 
 The reference ``tests/sim/data/plant_reference.npz`` was recorded with the plant of commit
 aa673b8 (the straightforward numpy version, before any speed work; that version reproduces it
-bit for bit) by running this module as a script (``python tests/sim/test_performance_regression.py --record``). Each case is 20 s of the
-paper's 200 Hz control with 5 RK4 substeps (4000 control periods) under the 5.1 disturbances,
-closed by :func:`thrust_law`, a deterministic *stabilising* state feedback that tracks a moving,
-yawing payload set point, so the cables swing and the payload rotates, while round-off
-differences are damped instead of amplified (checked below: a 1e-12 perturbation of the initial
-state does not grow). Cases: the paper's N = 3 system from the swinging start of
-``sim_cases.swinging_state``, and an asymmetric N = 4 system (unequal masses and cable lengths)
-from a similar start.
+bit for bit) by running this module as a script
+(``python tests/sim/test_performance_regression.py --record``). Each case is 20 s of the paper's
+200 Hz control with 5 RK4 substeps (4000 control periods) under the 5.1 disturbances, closed by
+:class:`ThrustLaw`, a deterministic *stabilising* state feedback that tracks a moving, yawing
+payload set point, so the cables swing and the payload rotates, while round-off differences are
+damped instead of amplified (checked below: a 1e-12 perturbation of the initial state does not
+grow). Cases: the paper's N = 3 system from the swinging start of ``sim_cases.swinging_state``,
+and an asymmetric N = 4 system (unequal masses and cable lengths) from a similar start.
 
 What is checked, with the tolerance of each check:
 - every flat state (x_L, v_L, R, Omega, q_i, omega_i) at every one of the 4001 control stamps,
   the smallest stage tension of every control period and the observed tensions every 10th stamp
-  agree with the reference to 1e-10 (max-abs; states are O(1), tensions O(10) N);
-- the slack counters are equal (no slack period: the law keeps every cable taut);
+  agree with the reference to 1e-10 (max-abs; states are O(1), tensions O(10) N), in the mode
+  the kernels run in here (``dynamics.JIT``), and the first 2 s also with the interpreter
+  (``CBF_PLANT_JIT=0``, a child process); the slack counters are equal (no slack period);
 - the reference is stable to round-off: perturbing the initial state by 1e-12 changes no state by
   more than 1e-10 over the 20 s (so the 1e-10 above is a round-off test, not a tuning);
+- compiled and interpreted kernels (numba's ``py_func`` on lists) agree to 1e-13 on random states;
+- the projection returns a rotation to 1e-12 (R^T R - I and det R - 1) from matrices 1e-12 .. 1e-6
+  off SO(3), agrees with the SVD polar factor (``geometry.project_to_so3``) to 1e-14, and leaves
+  |q_i| = 1 and q_i . omega_i = 0 to 1e-14;
+- the disturbance models' ``flat_samples`` are bitwise their ``__call__`` values, and a step with
+  a plain callable (three ``d(t)`` calls) is bitwise the step with the model itself;
+- malformed thrusts or disturbance samples raise ValueError (the kernels do not bounds-check);
+- speed (loose, so that a shared 2-core machine does not make it flaky): the best of 3 medians of
+  100 control periods of the N = 3 plant is below 500 us compiled, 3000 us interpreted (it was
+  ~1300 us before the speed work; now ~45 us and ~350 us).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
+import subprocess
 import sys
 import time
 
@@ -32,8 +45,10 @@ import pytest
 
 from cbf_transport_common.geometry import expm_so3, project_to_so3
 from cbf_transport_common.system import SystemParams
-from cbf_transport_sim.disturbances import PaperDisturbances
+from cbf_transport_sim import dynamics
+from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances
 from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
+from cbf_transport_sim.integrator import RK4Integrator
 from cbf_transport_sim.plant import Plant
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -218,6 +233,151 @@ def test_reference_is_stable_to_round_off(reference, n):
     dev = float(np.max(np.abs(got['y'] - reference[f'n{n}_y'])))
     print(f'N = {n}: 1e-12 initial perturbation -> max-abs deviation {dev:.3e}')
     assert dev < 1e-10
+
+
+
+def _child_run(n: int, steps: int) -> dict:
+    """``run_case`` in a child process with the interpreted kernels (``CBF_PLANT_JIT=0``)."""
+    code = (f'import json, sys; sys.path.insert(0, {os.path.dirname(os.path.abspath(__file__))!r}); '
+            f'import test_performance_regression as t; from cbf_transport_sim import dynamics; '
+            f'r = t.run_case({n}, steps={steps}); '
+            f'print(json.dumps({{"jit": dynamics.JIT, "y": r["y"].tolist(), "t_min": r["t_min"].tolist()}}))')
+    env = dict(os.environ, CBF_PLANT_JIT='0')
+    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize('n', [3, 4])
+def test_interpreted_kernels_reproduce_the_reference(reference, n):
+    """The first 2 s (400 periods) with ``CBF_PLANT_JIT=0``: 1e-10 from the reference."""
+    got = _child_run(n, 400)
+    assert got['jit'] is False
+    dev = float(np.max(np.abs(np.array(got['y']) - reference[f'n{n}_y'][:401])))
+    dev_t = float(np.max(np.abs(np.array(got['t_min']) - reference[f'n{n}_t_min'][:400])))
+    print(f'N = {n}, interpreted: max-abs deviation from the reference {dev:.3e} (min tension {dev_t:.3e})')
+    assert dev < TOL and dev_t < TOL
+
+
+def _random_flat_state(rng, n: int, off: float = 0.0) -> np.ndarray:
+    """A flat state with random attitude, rates and cable directions; R, q ``off`` off the manifold."""
+    R = expm_so3(rng.normal(size=3)) @ (np.eye(3) + off * rng.normal(size=(3, 3)))
+    q = rng.normal(size=(n, 3))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    q[:, 2] = np.abs(q[:, 2]) + 0.5
+    q /= np.linalg.norm(q, axis=1)[:, None] / (1.0 + off)
+    w = rng.normal(size=(n, 3))
+    return np.concatenate((rng.normal(size=3), rng.normal(size=3), R.reshape(9), rng.normal(size=3),
+                           q.reshape(-1), w.reshape(-1)))
+
+
+@pytest.mark.skipif(not dynamics.JIT, reason='numba is not installed or CBF_PLANT_JIT=0')
+@pytest.mark.parametrize('n', [3, 4])
+def test_compiled_and_interpreted_kernels_agree(n):
+    """``_derivative`` and ``_project`` compiled (arrays) vs their ``py_func`` (lists): 1e-13."""
+    rng = np.random.default_rng(5)
+    model = PayloadCableModel(system_for(n))
+    P = model._P
+    worst = 0.0
+    for _ in range(20):
+        y = _random_flat_state(rng, n, off=1e-7)
+        u = rng.normal(scale=5.0, size=3 * n) + 15.0
+        d = rng.normal(size=6 + 3 * n)
+        dy_c, t_c = np.zeros(18 + 6 * n), np.zeros(n)
+        dy_p, t_p = [0.0] * (18 + 6 * n), [0.0] * n
+        dynamics._derivative(y, u, d, 0, P, n, dy_c, t_c)
+        dynamics._derivative.py_func(y.tolist(), u.tolist(), d.tolist(), 0, P.tolist(), n, dy_p, t_p)
+        yc, yp = y.copy(), y.tolist()
+        dynamics._project(yc, n)
+        dynamics._project.py_func(yp, n)
+        worst = max(worst, float(np.max(np.abs(dy_c - dy_p))), float(np.max(np.abs(t_c - t_p))),
+                    float(np.max(np.abs(yc - yp))))
+    print(f'N = {n}: compiled vs interpreted kernels, max-abs difference {worst:.3e}')
+    assert worst < 1e-13
+
+
+@pytest.mark.parametrize('off', [1e-12, 1e-10, 1e-9, 1e-8, 1e-6])
+def test_projection_gives_a_rotation(off):
+    """From R, q ``off`` off SO(3) x S^2 (and omega not tangent): R^T R = I and det R = 1 to 1e-12
+    (in fact ~2e-16), R equal to the SVD polar factor to 1e-14, |q_i| = 1 and q_i . omega_i = 0
+    to 1e-14 (|omega_i| ~ 2), x, v, Omega untouched."""
+    rng = np.random.default_rng(7)
+    n = 3
+    integ = RK4Integrator(PayloadCableModel(system_for(n)))
+    worst_orth = worst_polar = worst_q = 0.0
+    for _ in range(50):
+        y = _random_flat_state(rng, n, off)
+        before = y.copy()
+        R0 = y[6:15].reshape(3, 3).copy()
+        assert np.max(np.abs(R0.T @ R0 - np.eye(3))) > 0.1 * off
+        integ.project_flat(y)
+        R = y[6:15].reshape(3, 3)
+        q, w = y[18:27].reshape(3, 3), y[27:36].reshape(3, 3)
+        worst_orth = max(worst_orth, float(np.max(np.abs(R.T @ R - np.eye(3)))), abs(float(np.linalg.det(R)) - 1.0))
+        worst_polar = max(worst_polar, float(np.max(np.abs(R - project_to_so3(R0)))))
+        worst_q = max(worst_q, float(np.max(np.abs(np.linalg.norm(q, axis=1) - 1.0))),
+                      float(np.max(np.abs(np.sum(q * w, axis=1)))))
+        assert np.array_equal(y[:6], before[:6]) and np.array_equal(y[15:18], before[15:18])
+    print(f'off {off:g}: orthogonality {worst_orth:.1e}, vs SVD {worst_polar:.1e}, cables {worst_q:.1e}')
+    assert worst_orth < 1e-12 and worst_polar < 1e-14 and worst_q < 1e-14
+
+
+@pytest.mark.parametrize('n', [3, 4])
+def test_flat_samples_are_the_call_values(n):
+    """``flat_samples(times)`` is bitwise ``[d_xL, d_RL, d_x1..d_xN]`` of ``d(t)`` for every t."""
+    for dist in (PaperDisturbances(n), PaperDisturbances(n, scale=0.37), ZeroDisturbances(n)):
+        times = [0.0, 0.0005, 1.2345, 17.0001, 62.9]
+        flat = np.array(dist.flat_samples(times)).reshape(len(times), 6 + 3 * n)
+        for t, row in zip(times, flat):
+            d_xl, d_xi, d_rl = dist(t)
+            assert np.array_equal(row, np.concatenate((d_xl, d_rl, d_xi.reshape(-1))))
+
+
+def test_plain_callable_disturbances_give_the_same_step():
+    """A step with a plain function (three d(t) calls) is bitwise the step with the model."""
+    integ = RK4Integrator(PayloadCableModel(system_for(3)))
+    dist = PaperDisturbances(3, scale=1.3)
+    y = integ.pack(swinging_state())
+    u = integ.model.hover_thrust() + 1.0
+    a, ta = integ.step_flat(y, u, dist, 0.7, 1e-3)
+    b, tb = integ.step_flat(y, u, lambda t: dist(t), 0.7, 1e-3)
+    assert np.array_equal(a, b) and ta == tb
+
+
+def test_malformed_inputs_are_refused():
+    integ = RK4Integrator(PayloadCableModel(system_for(3)))
+    y = integ.pack(swinging_state())
+    u = integ.model.hover_thrust()
+    with pytest.raises(ValueError, match='step_flat'):
+        integ.step_flat(y, u[:2], PaperDisturbances(3), 0.0, 1e-3)
+    with pytest.raises(ValueError, match='step_flat'):
+        integ.step_flat(y, u, PaperDisturbances(4), 0.0, 1e-3)
+    with pytest.raises(ValueError, match='step_flat'):
+        integ.step_flat(y[:-3], u, PaperDisturbances(3), 0.0, 1e-3)
+    with pytest.raises(ValueError, match='state does not match'):
+        integ.model.accelerations(PlantState(*[np.zeros(3)] * 2, np.eye(3), np.zeros(3), np.zeros((4, 3)),
+                                             np.zeros((4, 3))), u, *PaperDisturbances(3)(0.0))
+
+
+def _period_median_us(steps: int = 100) -> float:
+    plant = Plant(system_for(3), PaperDisturbances(3), PERIOD_NS, SUBSTEPS, swinging_state())
+    law = ThrustLaw(system_for(3))
+    thrusts = [law(0.005 * k, plant.state) for k in range(steps)]
+    dt = []
+    for u in thrusts:
+        t0 = time.perf_counter()
+        plant.step(u)
+        dt.append(time.perf_counter() - t0)
+    return float(np.median(dt)) * 1e6
+
+
+def test_control_period_is_fast():
+    """Best of 3 medians of 100 control periods (N = 3, 5 substeps): < 500 us compiled,
+    < 3000 us interpreted. Loose bounds: they catch a lost speed-up, not a slow machine."""
+    best = min(_period_median_us() for _ in range(3))
+    bound = 500.0 if dynamics.JIT else 3000.0
+    print(f'control period: {best:.1f} us (JIT={dynamics.JIT})')
+    assert best < bound
 
 
 if __name__ == '__main__':

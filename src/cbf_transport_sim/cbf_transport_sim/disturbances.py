@@ -14,6 +14,10 @@ Section 5.1 (t in s)::
     Delta_RL = [0.3 + 0.2 cos(1.9 t), 0.15 + 0.15 sin(1.2 t), -0.1 - 0.05 sin(1.6 t)]
 
 each multiplied by ``scale`` (1 = the paper's). The returned arrays are fresh on every call.
+
+Both models also offer ``flat_samples(times)``: the same values for several times at once, flat,
+in the layout the integrator uses (``RK4Integrator.step_flat`` asks for the three stage times of
+a step in one call when a model has it, and calls ``d(t)`` three times otherwise).
 """
 
 from __future__ import annotations
@@ -37,6 +41,10 @@ class ZeroDisturbances:
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.zeros(3), np.zeros((self.n, 3)), np.zeros(3)
 
+    def flat_samples(self, times) -> list[float]:
+        """Zeros in the layout of :meth:`PaperDisturbances.flat_samples`."""
+        return [0.0] * (len(times) * (6 + 3 * self.n))
+
     def __repr__(self) -> str:
         return f'ZeroDisturbances(n={self.n})'
 
@@ -52,17 +60,32 @@ class PaperDisturbances:
         self.n = int(n)
         self.scale = float(scale)
 
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        c = self.scale
+    def values(self, t: float) -> tuple[list[float], list[float], list[float]]:
+        """``(Delta_xL, Delta_xi (one UAV's), Delta_RL)`` at ``t`` as lists of 3 Python floats."""
         sin, cos = math.sin, math.cos
-        d_xl = np.array([0.3 + 0.25 * sin(1.8 * t), 0.2 + 0.2 * cos(2.2 * t), 0.2 - 0.2 * sin(1.9 * t)])
-        d_i = np.array([0.25 + 0.15 * sin(2.1 * t), 0.2 - 0.1 * cos(1.8 * t), 0.1 + 0.1 * sin(2.3 * t)])
-        d_rl = np.array([0.3 + 0.2 * cos(1.9 * t), 0.15 + 0.15 * sin(1.2 * t), -0.1 - 0.05 * sin(1.6 * t)])
+        d_xl = [0.3 + 0.25 * sin(1.8 * t), 0.2 + 0.2 * cos(2.2 * t), 0.2 - 0.2 * sin(1.9 * t)]
+        d_i = [0.25 + 0.15 * sin(2.1 * t), 0.2 - 0.1 * cos(1.8 * t), 0.1 + 0.1 * sin(2.3 * t)]
+        d_rl = [0.3 + 0.2 * cos(1.9 * t), 0.15 + 0.15 * sin(1.2 * t), -0.1 - 0.05 * sin(1.6 * t)]
+        c = self.scale
         if c != 1.0:
-            d_xl *= c
-            d_i *= c
-            d_rl *= c
-        return d_xl, np.tile(d_i, (self.n, 1)), d_rl
+            return [c * v for v in d_xl], [c * v for v in d_i], [c * v for v in d_rl]
+        return d_xl, d_i, d_rl
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        d_xl, d_i, d_rl = self.values(t)
+        return np.array(d_xl), np.array([d_i] * self.n), np.array(d_rl)
+
+    def flat_samples(self, times) -> list[float]:
+        """The samples at ``times`` one after the other, each flat as ``[Delta_xL, Delta_RL,
+        Delta_x1, ..., Delta_xN]`` (6 + 3N Python floats): the integrator's layout, the same
+        numbers as :meth:`__call__` (the RK4 step asks for its three stage times at once)."""
+        out = []
+        for t in times:
+            d_xl, d_i, d_rl = self.values(t)
+            out += d_xl
+            out += d_rl
+            out += d_i * self.n
+        return out
 
     def uav_bound(self, t_end: float | None = None) -> float:
         """``max |Delta_xi(t)|`` over ``0 <= t <= t_end`` on a 0.5 ms grid.

@@ -8,8 +8,9 @@ in the embedding space R^3 x R^3 x R^{3x3} x R^3 x (R^3)^N x (R^3)^N::
 
 (with eqs. (1)-(3) from :class:`~cbf_transport_sim.dynamics.PayloadCableModel`, which are smooth
 off the manifold too), followed after every step by a projection back onto the configuration
-manifold: ``R`` to the nearest rotation (``project_to_so3``, polar decomposition), ``q_i`` to the
-unit sphere, ``omega_i`` to the plane perpendicular to the new ``q_i``.
+manifold: ``R`` to the nearest rotation (its orthogonal polar factor, by Newton-Schulz steps,
+which for the O(h^5)-close matrices here agree with ``geometry.project_to_so3``'s SVD to
+round-off), ``q_i`` to the unit sphere, ``omega_i`` to the plane perpendicular to the new ``q_i``.
 
 Order: the exact flow leaves the manifold invariant, so the RK4 step is off it by O(h^5) only
 and the projection moves the state by that much; a projection method keeps the order of its
@@ -23,6 +24,11 @@ Inputs: the thrust ``u`` is held constant over the step (zero-order hold, as the
 command over a control period); the disturbances are evaluated at the stage times
 ``t, t + h/2 (once, shared by stages 2 and 3), t + h``. Everything is deterministic: same input,
 same floating-point operations, bitwise the same result.
+
+Implementation: the stages, their combinations and the projection run in one kernel,
+``dynamics._rk4_step`` (scalar code, compiled by numba when available; see the implementation
+note of ``dynamics.py``), on flat buffers; this class packs the state and the disturbance samples
+for it.
 """
 
 from __future__ import annotations
@@ -31,9 +37,8 @@ from typing import Callable
 
 import numpy as np
 
-from cbf_transport_common.geometry import project_to_so3
-
-from .dynamics import PayloadCableModel, PlantState, cross_rows
+from . import dynamics as _dyn
+from .dynamics import PayloadCableModel, PlantState
 
 #: ``d(t) -> (d_xL (3,), d_xi (N, 3), d_RL (3,))``
 DisturbanceFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -42,9 +47,10 @@ DisturbanceFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 class RK4Integrator:
     """One RK4 step of :class:`PayloadCableModel` plus the projection (see the module docstring).
 
-    The state is packed into one flat vector ``y = [x, v, R (row-major), Omega, q, omega]`` so
-    that the stage combinations are single vector operations; the model reads views of the
-    stage vectors (no copies). ``project=False`` switches the projection off (for experiments).
+    The state is packed into one flat vector ``y = [x, v, R (row-major), Omega, q, omega]``
+    (float64, 18 + 6N), the layout of the kernels; the scratch of the stages is kept here, so one
+    integrator must not be shared between threads. ``project=False`` switches the projection off
+    (for experiments).
     """
 
     def __init__(self, model: PayloadCableModel, project: bool = True):
@@ -55,6 +61,17 @@ class RK4Integrator:
         self.size = 18 + 6 * n
         self._iq = slice(18, 18 + 3 * n)
         self._iw = slice(18 + 3 * n, 18 + 6 * n)
+        buf = _dyn._buffer
+        self._ys = buf(self.size)
+        self._K = buf(self.size, 4)
+        self._T = buf(n)
+        # numba compiles the kernel on its first call (seconds; later processes load it from the
+        # on-disk cache in milliseconds): do it now, on a hanging state at rest, not in a step
+        y = np.zeros(self.size)
+        y[6:15:4] = 1.0
+        y[20:18 + 3 * n:3] = 1.0
+        _dyn._rk4_step(_dyn._flat(y), _dyn._buffer(3 * n), _dyn._buffer(3 * (6 + 3 * n)), 1e-3, model._P, n,
+                       True, self._ys, self._K, self._T, _dyn._buffer(self.size))
 
     # --- packing ---------------------------------------------------------------------------
     def pack(self, s: PlantState) -> np.ndarray:
@@ -77,38 +94,33 @@ class RK4Integrator:
     # --- derivative ------------------------------------------------------------------------
     def derivative(self, y: np.ndarray, u: np.ndarray, d: tuple) -> tuple[np.ndarray, np.ndarray]:
         """``(y', tension)`` at the flat state ``y`` under thrust ``u`` and disturbances ``d``."""
-        n = self.n
-        R = y[6:15].reshape(3, 3)
-        Om = y[15:18]
-        q = y[self._iq].reshape(n, 3)
-        w = y[self._iw].reshape(n, 3)
-        xdd, om_dot, w_dot, tension = self.model._accelerations(R, Om, q, w, u, d[0], d[1], d[2])
-        o0, o1, o2 = Om.tolist()
-        dy = np.empty(self.size)
-        dy[0:3] = y[3:6]                                                  # x' = v
-        dy[3:6] = xdd
-        dy[6:15] = (R @ np.array([[0.0, -o2, o1], [o2, 0.0, -o0], [-o1, o0, 0.0]])).reshape(9)  # (4)
-        dy[15:18] = om_dot
-        dy[self._iq] = cross_rows(w, q).reshape(-1)                       # (5)
-        dy[self._iw] = w_dot.reshape(-1)                                  # (3)
-        return dy, tension
+        dy, T = _dyn._buffer(self.size), _dyn._buffer(self.n)
+        _dyn._derivative(_dyn._flat(y), _dyn._flat(u), _dyn._flat(d[0], d[2], d[1]), 0, self.model._P,
+                         self.n, dy, T)
+        return np.array(dy), np.array(T)
 
     # --- step ------------------------------------------------------------------------------
     def step_flat(self, y: np.ndarray, u: np.ndarray, disturbances: DisturbanceFn, t: float,
                   h: float) -> tuple[np.ndarray, float]:
         """One step of length ``h`` from ``(t, y)``; returns ``(y_new, min stage tension)``."""
-        d0 = disturbances(t)
-        dm = disturbances(t + 0.5 * h)
-        d1 = disturbances(t + h)
-        k1, t1 = self.derivative(y, u, d0)
-        k2, t2 = self.derivative(y + (0.5 * h) * k1, u, dm)
-        k3, t3 = self.derivative(y + (0.5 * h) * k2, u, dm)
-        k4, t4 = self.derivative(y + h * k3, u, d1)
-        y_new = y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        if self.project:
-            self.project_flat(y_new)
-        t_min = min(float(t1.min()), float(t2.min()), float(t3.min()), float(t4.min()))
-        return y_new, t_min
+        n = self.n
+        flat_samples = getattr(disturbances, 'flat_samples', None)
+        if flat_samples is not None:        # the models of disturbances.py: one call, same values
+            d = _dyn._from_list(flat_samples((t, t + 0.5 * h, t + h)))
+        else:
+            d0 = disturbances(t)
+            dm = disturbances(t + 0.5 * h)
+            d1 = disturbances(t + h)
+            d = _dyn._flat(d0[0], d0[2], d0[1], dm[0], dm[2], dm[1], d1[0], d1[2], d1[1])
+        y = _dyn._flat(y)
+        u = _dyn._flat(u)
+        if len(y) != self.size or len(u) != 3 * n or len(d) != 3 * (6 + 3 * n):
+            raise ValueError(f'RK4Integrator.step_flat: need y ({self.size},), u ({n}, 3) and disturbances '
+                             f'(3,), ({n}, 3), (3,); got sizes {len(y)}, {len(u)} and {len(d)} for all three')
+        out = _dyn._buffer(self.size)
+        t_min = _dyn._rk4_step(y, u, d, float(h), self.model._P, n, bool(self.project),
+                               self._ys, self._K, self._T, out)
+        return (out if _dyn.JIT else np.array(out)), float(t_min)
 
     def step(self, state: PlantState, u: np.ndarray, disturbances: DisturbanceFn, t: float,
              h: float) -> tuple[PlantState, float]:
@@ -117,10 +129,10 @@ class RK4Integrator:
         return self.view(y_new), t_min
 
     def project_flat(self, y: np.ndarray) -> None:
-        """Project the flat state ``y`` onto SO(3) x (TS^2)^N in place."""
-        n = self.n
-        y[6:15] = project_to_so3(y[6:15].reshape(3, 3)).reshape(9)
-        q = y[self._iq].reshape(n, 3)
-        q /= np.sqrt(np.einsum('ij,ij->i', q, q))[:, None]
-        w = y[self._iw].reshape(n, 3)
-        w -= q * np.einsum('ij,ij->i', q, w)[:, None]
+        """Project the flat state ``y`` onto SO(3) x (TS^2)^N in place (``dynamics._project``)."""
+        if _dyn.JIT and y.dtype == np.float64 and y.flags.c_contiguous and y.ndim == 1:
+            _dyn._project(y, self.n)
+        else:
+            z = _dyn._flat(y)
+            _dyn._project(z, self.n)
+            y[:] = z

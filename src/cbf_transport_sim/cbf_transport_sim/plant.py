@@ -128,6 +128,10 @@ class Plant:
             :meth:`step` (only used for the tension :meth:`observe` reports at stamp 0);
             default zeros.
 
+    Construction runs the integration kernels once: with numba (``dynamics.JIT``) that compiles
+    them the first time on a machine (~8 s, cached on disk beside ``dynamics.py``), and loads
+    them from that cache afterwards (~0.5 s per process, mostly numba's own start-up).
+
     Counters (read them, for ``/plant/status``): ``steps``, ``slack_steps`` (control periods in
     which some tension was <= 0 at some RK stage of some substep), ``min_tension`` (smallest
     stage tension seen so far, +inf before the first step), ``last_min_tension`` (smallest stage
