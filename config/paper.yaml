@@ -96,7 +96,7 @@ controller:
     z_min: 0.0             #   [N]
     z_max: 45.0            #   [N]
   qd_filter:               # ours: differentiator of q_i^d
-    bandwidth: 40.0        #   [rad/s]
+    bandwidth: 60.0        #   [rad/s] (third-order, lag 3/w = 50 ms)
     damping: 1.0
   qp:                      # ours: OSQP settings
     eps_abs: 1.0e-9

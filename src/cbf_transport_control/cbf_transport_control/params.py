@@ -227,12 +227,14 @@ class ThrustLimits:
 
 @dataclass(frozen=True)
 class QdFilterParams:
-    """Filtered differentiator of q_i^d (``uav_controller.py``): a critically damped second-order
-    linear filter ``z'' = w^2 (q^d - z) - 2 zeta w z'``, discretised exactly (zero-order hold over
-    the stamp interval), whose state gives (q^d)' ~ z' and (q^d)'' ~ z''. ``bandwidth`` w [rad/s]
-    = 40 (lag 2 zeta / w = 50 ms, well below the cable loop's 5.5 rad/s), ``damping`` zeta = 1."""
+    """Filtered differentiator of q_i^d (``uav_controller.QdDifferentiator``): the third-order
+    low-pass ``w^3 / ((s + w)(s^2 + 2 zeta w s + w^2))`` discretised exactly (first-order hold of the
+    input over the stamp interval), whose states give (q^d)' and (q^d)''. ``bandwidth`` w = 60 rad/s and
+    ``damping`` zeta = 1 (a triple pole): lag (2 zeta + 1) / w = 50 ms, well below the cable
+    loop's 5.5 rad/s; the 200 Hz sampling (1257 rad/s) is 20 times faster. Not from the paper
+    (it leaves open how (q^d)' and (q^d)'' are obtained)."""
 
-    bandwidth: float = 40.0
+    bandwidth: float = 60.0
     damping: float = 1.0
 
 

@@ -7,11 +7,12 @@ One step, in order (eq. numbers of the paper, corrected as in paper-notes):
 2. ``mu_i = q q^T mu_i^d`` (18), ``u_par = mu_i - m l |omega|^2 q + m q q^T a_i`` (11).
 3. ``q^d = mu^d / |mu^d|`` (19, no minus sign in this frame). If ``|mu^d| < 1e-6`` N the previous
    ``q^d`` is held (the direction is undefined; only the printed variant can get there).
-4. ``(q^d)'``, ``(q^d)''`` from a filtered differentiator: each component of ``q^d`` drives
-   ``z'' = w^2 (q^d - z) - 2 zeta w z'``, integrated exactly over the stamp interval with ``q^d``
-   of this step held (zero-order hold; transition matrix cached per interval). Then
-   ``(q^d)' ~ z'``, ``(q^d)'' ~ w^2 (q^d - z) - 2 zeta w z'``. Deterministic: it depends only on
-   the stamps and the inputs. First step (or a stamp gap > 1 s): ``z = q^d``, ``z' = 0``.
+4. ``(q^d)'``, ``(q^d)''`` from a filtered differentiator (:class:`QdDifferentiator`): each
+   component of ``q^d`` drives a third-order low-pass ``w^3 / ((s + w)(s^2 + 2 zeta w s + w^2))``
+   whose states are ``(z, z', z'')``, advanced exactly over the stamp interval with the input
+   ramping linearly between its samples (first-order hold; transition matrix cached per
+   interval); ``(q^d)' ~ z'``, ``(q^d)'' ~ z''``. Deterministic: it depends only on the stamps
+   and the inputs. First step (or a stamp gap > 1 s): ``z = q^d``, ``z' = z'' = 0``.
 5. ``omega^d = hat(q^d)(q^d)'`` (20 corrected), ``omega^d' = hat(q^d)(q^d)''`` (the derivative of
    20; ``hat((q^d)')(q^d)' = 0``).
 6. ``e_q = hat(q^d) q``, ``e_omega = omega + hat(q)^2 omega^d``;
@@ -57,49 +58,67 @@ def _dot(a, b) -> float:
 
 
 class QdDifferentiator:
-    """Second-order filtered differentiator of a 3-vector signal (see step 4 above)."""
+    """Third-order filtered differentiator of a 3-vector signal (see step 4 above).
+
+    Each component of the input ``u`` drives ``z`` through ``w^3 / p(s)`` with
+    ``p(s) = (s + w)(s^2 + 2 zeta w s + w^2)`` (a triple pole at ``-w`` for ``zeta = 1``), in
+    companion form with the states ``(z, z', z'')``. Between two stamps the input is the straight
+    line through its two samples (first-order hold), and the filter is advanced exactly over the
+    interval (``expm`` of the companion matrix augmented with the ramp, cached per interval).
+    Both choices matter at 200 Hz: with a zero-order hold the jumps of the staircase input reach
+    ``z''`` through the third derivative and bias it by about ``w^3 |u'| dt^2``; with a
+    second-order filter ``w^2 (u - z) - 2 zeta w z'`` carries the staircase directly. Lag
+    ``(2 zeta + 1) / w``.
+    """
 
     def __init__(self, bandwidth: float, damping: float):
         self.w = float(bandwidth)
         self.zeta = float(damping)
-        self.z: list[float] | None = None
-        self.zd = [0.0, 0.0, 0.0]
-        self._last_ns: int | None = None
-        self._phi: dict[int, tuple[float, float, float, float]] = {}
+        self.reset()
+        self._phi: dict[int, tuple] = {}
 
-    def _transition(self, dt_ns: int) -> tuple[float, float, float, float]:
+    def _transition(self, dt_ns: int) -> tuple:
+        """Rows of exp(A dt) for the state (z, z', z'', u(t_{k-1}), du/dt) -> (z, z', z'')."""
         phi = self._phi.get(dt_ns)
         if phi is None:
             from scipy.linalg import expm
-            w, z = self.w, self.zeta
-            m = expm(np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]]) * (dt_ns * 1e-9))
-            phi = (float(m[0, 0]), float(m[0, 1]), float(m[1, 0]), float(m[1, 1]))
+            w, c = self.w, 2.0 * self.zeta + 1.0
+            A = np.zeros((5, 5))
+            A[0, 1] = A[1, 2] = 1.0
+            A[2, :4] = [-w ** 3, -c * w * w, -c * w, w ** 3]
+            A[3, 4] = 1.0
+            m = expm(A * (dt_ns * 1e-9))
+            phi = tuple(tuple(float(x) for x in m[r]) for r in range(3))
             if len(self._phi) > 64:
                 self._phi.clear()
             self._phi[dt_ns] = phi
         return phi
 
     def reset(self) -> None:
-        self.z = None
+        self.z: list[float] | None = None
         self.zd = [0.0, 0.0, 0.0]
-        self._last_ns = None
+        self.zdd = [0.0, 0.0, 0.0]
+        self.u_prev = [0.0, 0.0, 0.0]
+        self._last_ns: int | None = None
 
     def update(self, stamp_ns: int, u) -> tuple[list[float], list[float]]:
-        """Advance to ``stamp_ns`` with input ``u`` (3 floats) held; return ``(z', z'')``."""
+        """Advance to ``stamp_ns``, the input ramping to ``u`` (3 floats); return ``(z', z'')``."""
         if self.z is None or self._last_ns is None or stamp_ns - self._last_ns > 1_000_000_000:
             self.z = [float(u[0]), float(u[1]), float(u[2])]
             self.zd = [0.0, 0.0, 0.0]
+            self.zdd = [0.0, 0.0, 0.0]
         elif stamp_ns > self._last_ns:
-            p00, p01, p10, p11 = self._transition(stamp_ns - self._last_ns)
-            z, zd = self.z, self.zd
+            dt = (stamp_ns - self._last_ns) * 1e-9
+            p0, p1, p2 = self._transition(stamp_ns - self._last_ns)
+            z, zd, zdd, up = self.z, self.zd, self.zdd, self.u_prev
             for j in range(3):
-                e = z[j] - u[j]
-                z[j] = u[j] + p00 * e + p01 * zd[j]
-                zd[j] = p10 * e + p11 * zd[j]
+                s = (z[j], zd[j], zdd[j], up[j], (u[j] - up[j]) / dt)
+                z[j] = p0[0] * s[0] + p0[1] * s[1] + p0[2] * s[2] + p0[3] * s[3] + p0[4] * s[4]
+                zd[j] = p1[0] * s[0] + p1[1] * s[1] + p1[2] * s[2] + p1[3] * s[3] + p1[4] * s[4]
+                zdd[j] = p2[0] * s[0] + p2[1] * s[1] + p2[2] * s[2] + p2[3] * s[3] + p2[4] * s[4]
+        self.u_prev = [float(u[0]), float(u[1]), float(u[2])]
         self._last_ns = stamp_ns
-        w2, c = self.w * self.w, 2.0 * self.zeta * self.w
-        z, zd = self.z, self.zd
-        return zd, [(u[j] - z[j]) * w2 - zd[j] * c for j in range(3)]
+        return self.zd, self.zdd
 
 
 class UavController:

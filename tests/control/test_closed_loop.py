@@ -1,0 +1,73 @@
+"""Closed loop on the plant, in process (the reference run), the disturbances of section 5.1 on."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from cbf_transport_bringup import reference_run as rr
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'paper.yaml'
+
+
+def run(duration, **ov):
+    sets = ov.pop('sets', {})
+    cfg = rr.load(CONFIG, rr.overrides_for(duration=duration, sets=sets, **ov))
+    return cfg, rr.run(cfg)
+
+
+@pytest.mark.slow
+def test_hover_settles_on_the_desired_directions_and_tensions(tmp_path):
+    data = yaml.safe_load(CONFIG.read_text())
+    data['trajectory'] = {'type': 'hover', 'position': [0.0, 0.0, 0.0], 'yaw': 0.0}
+    data['disturbances'] = {'enabled': False}
+    path = tmp_path / 'hover.yaml'
+    path.write_text(yaml.safe_dump(data))
+    res = rr.run(rr.load(path, rr.overrides_for(variant='robust', duration=8.0)))
+    assert not res.diverged
+    last = -1
+    qd = res.mu_d[last] / np.linalg.norm(res.mu_d[last], axis=1)[:, None]
+    ang = np.arccos(np.clip(np.einsum('ij,ij->i', qd, res.q[last]), -1, 1))
+    assert np.all(ang < 1e-4), ang                                            # q_i = q_i^d
+    np.testing.assert_allclose(res.tension[last], np.linalg.norm(res.mu_d[last], axis=1), rtol=1e-4)
+    assert res.position_error[last] < 1e-4
+    np.testing.assert_allclose(res.tension[last].sum(), 1.8 * 9.81, rtol=1e-4)    # they carry the payload
+
+
+@pytest.mark.slow
+def test_robust_cbf_smooth_start():
+    cfg, res = run(20.0, variant='robust', cbf=True, start='smooth')
+    m = res.metrics(5.0)
+    T_min = cfg['controller'].split.tension_min
+    assert not m['diverged']
+    assert m['min_h'] >= 0.0, m['min_h']
+    assert m['min_D'] > 0.0
+    assert m['min_tension'] >= T_min and m['min_tension_stage'] >= T_min, (m['min_tension'], m['min_tension_stage'])
+    assert m['slack_steps'] == 0
+    assert m['position_rms'] < 0.02, m['position_rms']
+    assert np.all(np.isfinite(res.thrust)) and m['rejected_commands'] == 0
+
+
+@pytest.mark.slow
+def test_robust_cbf_paper_start():
+    cfg, res = run(20.0, variant='robust', cbf=True, start='paper')
+    m = res.metrics(5.0)
+    assert not m['diverged'], m['reason']
+    assert m['min_h'] >= -1e-3, m['min_h']
+    assert m['min_D'] > 0.0
+    assert m['position_rms'] < 0.05, m['position_rms']
+    assert m['slack_steps'] == 0 and m['rejected_commands'] == 0
+
+
+@pytest.mark.slow
+def test_printed_divergence_is_detected_and_reported():
+    """The printed method with the CBF on the paper start diverges (findings.md): the run stops
+    cleanly with the reason instead of crashing, and the arrays end at the last step."""
+    cfg, res = run(4.0, variant='printed', cbf=True, start='paper')
+    m = res.metrics(5.0)
+    assert res.diverged and m['diverged'] and res.reason
+    assert len(res.t) < 800 and res.t.shape[0] == res.q.shape[0] == res.thrust.shape[0]
+    assert np.all(np.isfinite(res.thrust))
+    assert math.isnan(m['position_rms'])
