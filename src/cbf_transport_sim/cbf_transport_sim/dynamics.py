@@ -86,9 +86,9 @@ def _kernel(fn):
 _EPS = np.zeros((3, 3, 3))
 _EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
 _EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
-#: offset of UAV i's constants in P: P[_P0 + _PK i : ...] = m_i, m_i l_i, 1/m_i, 1/l_i, rho_i
+#: offset of UAV i's constants in P: P[_P0 + _PK i : ...] = m_i, l_i, m_i l_i, 1/m_i, 1/l_i, rho_i
 _P0 = 11
-_PK = 7
+_PK = 8
 _NAN = math.nan
 
 
@@ -149,7 +149,7 @@ def _derivative(y, u, d, do, P, n, dy, T):
     b0 = b1 = b2 = b3 = b4 = b5 = 0.0
     for i in range(n):
         p = _P0 + _PK * i
-        mi, mli, p0, p1, p2 = P[p], P[p + 1], P[p + 4], P[p + 5], P[p + 6]
+        mi, mli, p0, p1, p2 = P[p], P[p + 2], P[p + 5], P[p + 6], P[p + 7]
         k = 3 * i
         q0, q1, q2 = y[iq + k], y[iq + k + 1], y[iq + k + 2]
         w0, w1, w2 = y[iw + k], y[iw + k + 1], y[iw + k + 2]
@@ -276,7 +276,7 @@ def _derivative(y, u, d, do, P, n, dy, T):
     dy[17] = x5
     for i in range(n):
         p = _P0 + _PK * i
-        mi, mli, imi, ili, p0, p1, p2 = P[p], P[p + 1], P[p + 2], P[p + 3], P[p + 4], P[p + 5], P[p + 6]
+        mi, mli, imi, ili, p0, p1, p2 = P[p], P[p + 2], P[p + 3], P[p + 4], P[p + 5], P[p + 6], P[p + 7]
         k = 3 * i
         q0, q1, q2 = y[iq + k], y[iq + k + 1], y[iq + k + 2]
         w0, w1, w2 = y[iw + k], y[iw + k + 1], y[iw + k + 2]
@@ -378,6 +378,37 @@ def _rk4_step(y, u, d, h, P, n, project, ys, K, T, out):
     return t_min
 
 
+@_kernel
+def _kinematics(y, P, n, out):
+    """Where the cables end, at the flat state ``y``: writes ``out[0:3N]`` = the attachment points
+    ``x_L + R rho_i``, ``out[3N:6N]`` = the UAV positions ``x_i = x_L + R rho_i + l_i q_i`` and
+    ``out[6N:9N]`` = their velocities ``v_i = v_L + R (Omega x rho_i) + l_i omega_i x q_i``
+    (each [m] or [m/s]; world)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = y[6], y[7], y[8], y[9], y[10], y[11], y[12], y[13], y[14]
+    o0, o1, o2 = y[15], y[16], y[17]
+    iq = 18
+    iw = 18 + 3 * n
+    for i in range(n):
+        p = _P0 + _PK * i
+        li, p0, p1, p2 = P[p + 1], P[p + 5], P[p + 6], P[p + 7]
+        k = 3 * i
+        q0, q1, q2 = y[iq + k], y[iq + k + 1], y[iq + k + 2]
+        w0, w1, w2 = y[iw + k], y[iw + k + 1], y[iw + k + 2]
+        a0 = y[0] + (r00 * p0 + r01 * p1 + r02 * p2)
+        a1 = y[1] + (r10 * p0 + r11 * p1 + r12 * p2)
+        a2 = y[2] + (r20 * p0 + r21 * p1 + r22 * p2)
+        out[k], out[k + 1], out[k + 2] = a0, a1, a2
+        j = 3 * n + k
+        out[j], out[j + 1], out[j + 2] = a0 + li * q0, a1 + li * q1, a2 + li * q2
+        c0 = o1 * p2 - o2 * p1                              # Omega x rho_i
+        c1 = o2 * p0 - o0 * p2
+        c2 = o0 * p1 - o1 * p0
+        j = 6 * n + k
+        out[j] = y[3] + (r00 * c0 + r01 * c1 + r02 * c2) + li * (w1 * q2 - w2 * q1)
+        out[j + 1] = y[4] + (r10 * c0 + r11 * c1 + r12 * c2) + li * (w2 * q0 - w0 * q2)
+        out[j + 2] = y[5] + (r20 * c0 + r21 * c1 + r22 * c2) + li * (w0 * q1 - w1 * q0)
+
+
 # --- conversions between the public arrays and the kernels' flat buffers -----------------------
 def _flat(*parts) -> np.ndarray | list:
     """The arrays ``parts`` (any shapes) as one flat buffer of the kernels' kind, for reading
@@ -432,8 +463,8 @@ class PayloadCableModel:
         self.ge3 = np.array([0.0, 0.0, self.g])
         self.m_total = self.m_L + float(np.sum(self.m))
         # The kernels' constants P: m_L, g, J (row-major; the 6 x 6 matrix uses its upper
-        # triangle, J being symmetric), then per UAV m_i, m_i l_i, 1/m_i, 1/l_i, rho_i.
-        per_uav = np.column_stack((self.m, self.ml, 1.0 / self.m, 1.0 / self.l, self.rho))
+        # triangle, J being symmetric), then per UAV m_i, l_i, m_i l_i, 1/m_i, 1/l_i, rho_i.
+        per_uav = np.column_stack((self.m, self.l, self.ml, 1.0 / self.m, 1.0 / self.l, self.rho))
         self._P = _flat([self.m_L, self.g], self.J, per_uav)
         self._dy = _buffer(18 + 6 * self.n)
         self._T = _buffer(self.n)
@@ -476,19 +507,35 @@ class PayloadCableModel:
         """Cable tensions T_i (N,) [N] at ``state`` under thrust ``u`` and the given disturbances."""
         return self.accelerations(state, u, d_xL, d_xi, d_RL)[3]
 
+    def _tensions_flat(self, y, u, d) -> np.ndarray:
+        """:meth:`tensions` at the flat state ``y`` with one flat disturbance sample ``d`` (the
+        same numbers: the same kernel on the same inputs)."""
+        _derivative(_flat(y), _flat(u), d, 0, self._P, self.n, self._dy, self._T)
+        return np.array(self._T)
+
     # --- derived quantities ----------------------------------------------------------------
+    def _kinematics_flat(self, y) -> np.ndarray:
+        """Attachment points, UAV positions and UAV velocities at the flat state ``y``
+        (``integrator.py``'s layout): one new array (3, N, 3), see :func:`_kinematics`."""
+        out = _buffer(9 * self.n)
+        _kinematics(_flat(y), self._P, self.n, out)
+        return np.asarray(out, dtype=np.float64).reshape(3, self.n, 3)
+
+    def _kinematics_of(self, state: PlantState) -> np.ndarray:
+        return self._kinematics_flat(np.concatenate((state.x, state.v, np.reshape(state.R, 9), state.Omega,
+                                                    np.reshape(state.q, -1), np.reshape(state.omega, -1))))
+
     def attachment_points_world(self, state: PlantState) -> np.ndarray:
         """``x_L + R rho_i`` (N, 3) [m; world]."""
-        return state.x + self.rho @ state.R.T
+        return self._kinematics_of(state)[0]
 
     def uav_positions(self, state: PlantState) -> np.ndarray:
         """``x_i = x_L + R rho_i + l_i q_i`` (N, 3) [m; world]."""
-        return state.x + self.rho @ state.R.T + self.l[:, None] * state.q
+        return self._kinematics_of(state)[1]
 
     def uav_velocities(self, state: PlantState) -> np.ndarray:
         """``v_i = v_L + R (Omega x rho_i) + l_i omega_i x q_i`` (N, 3) [m/s; world]."""
-        return (state.v + np.cross(state.Omega, self.rho) @ state.R.T
-                + self.l[:, None] * cross_rows(state.omega, state.q))
+        return self._kinematics_of(state)[2]
 
     def energy(self, state: PlantState) -> float:
         """Kinetic + gravitational potential energy of the payload and the point-mass UAVs [J].

@@ -44,6 +44,21 @@ from .dynamics import PayloadCableModel, PlantState
 DisturbanceFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
+def sample_flat(disturbances: DisturbanceFn, times) -> np.ndarray | list:
+    """The disturbance samples at ``times`` one after the other, each flat as ``[d_xL, d_RL,
+    d_x1, ..., d_xN]``, as a buffer for the kernels: by ``disturbances.flat_samples(times)`` when
+    the model has it (those of ``disturbances.py``: one call, the same numbers), else by calling
+    ``disturbances(t)`` for each time in turn."""
+    flat_samples = getattr(disturbances, 'flat_samples', None)
+    if flat_samples is not None:
+        return _dyn._from_list(flat_samples(times))
+    parts = []
+    for t in times:
+        d = disturbances(t)
+        parts += (d[0], d[2], d[1])
+    return _dyn._flat(*parts)
+
+
 class RK4Integrator:
     """One RK4 step of :class:`PayloadCableModel` plus the projection (see the module docstring).
 
@@ -104,14 +119,7 @@ class RK4Integrator:
                   h: float) -> tuple[np.ndarray, float]:
         """One step of length ``h`` from ``(t, y)``; returns ``(y_new, min stage tension)``."""
         n = self.n
-        flat_samples = getattr(disturbances, 'flat_samples', None)
-        if flat_samples is not None:        # the models of disturbances.py: one call, same values
-            d = _dyn._from_list(flat_samples((t, t + 0.5 * h, t + h)))
-        else:
-            d0 = disturbances(t)
-            dm = disturbances(t + 0.5 * h)
-            d1 = disturbances(t + h)
-            d = _dyn._flat(d0[0], d0[2], d0[1], dm[0], dm[2], dm[1], d1[0], d1[2], d1[1])
+        d = sample_flat(disturbances, (t, t + 0.5 * h, t + h))
         y = _dyn._flat(y)
         u = _dyn._flat(u)
         if len(y) != self.size or len(u) != 3 * n or len(d) != 3 * (6 + 3 * n):

@@ -20,7 +20,7 @@ from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import Section
 
 from .dynamics import PayloadCableModel, PlantState
-from .integrator import DisturbanceFn, RK4Integrator
+from .integrator import DisturbanceFn, RK4Integrator, sample_flat
 
 MODES = ('lockstep', 'realtime')
 
@@ -223,9 +223,7 @@ class Plant:
     # --- observation -----------------------------------------------------------------------
     def tensions(self) -> np.ndarray:
         """Tensions (N,) at the current state under the last applied thrust and ``d(t)`` [N]."""
-        s = self.integrator.view(self._y)
-        d = self.disturbances(self.t)
-        return self.model.tensions(s, self.last_thrust, d[0], d[1], d[2])
+        return self.model._tensions_flat(self._y, self.last_thrust, sample_flat(self.disturbances, (self.t,)))
 
     def observe(self) -> tuple[PayloadState, list[CableState]]:
         """The states a controller would decode from this step's messages.
@@ -239,28 +237,29 @@ class Plant:
         command of the previous step, or ``initial_thrust`` at stamp 0) and the disturbance at the
         current time: what a load cell would read if that command were still applied.
         """
-        s = self.integrator.view(self._y)
+        y, n = self._y, self.n
         # as conversions.payload_state_from_msg decodes it: orientation = the message's
         # quaternion, rotation = quaternion_to_rotation(orientation) (done by PayloadState)
-        payload = PayloadState(self.stamp_ns, np.array(s.x, dtype=float), np.array(s.v, dtype=float),
-                               orientation=np.array(rotation_to_quaternion(s.R), dtype=float),
-                               angular_velocity=np.array(s.Omega, dtype=float))
-        xi = self.model.uav_positions(s)
-        vi = self.model.uav_velocities(s)
+        payload = PayloadState(self.stamp_ns, y[0:3].copy(), y[3:6].copy(),
+                               orientation=np.array(rotation_to_quaternion(y[6:15].reshape(3, 3)), dtype=float),
+                               angular_velocity=y[15:18].copy())
+        _, xi, vi = self.model._kinematics_flat(y)
         tension = self.tensions()
-        cables = [CableState(self.stamp_ns, i + 1, np.array(s.q[i], dtype=float), np.array(s.omega[i], dtype=float),
-                             float(self.model.l[i]), np.array(xi[i], dtype=float), np.array(vi[i], dtype=float),
-                             float(tension[i]))
-                  for i in range(self.n)]
+        q = y[18:18 + 3 * n].reshape(n, 3)
+        w = y[18 + 3 * n:18 + 6 * n].reshape(n, 3)
+        length = self.model.l
+        cables = [CableState(self.stamp_ns, i + 1, q[i].copy(), w[i].copy(), float(length[i]), xi[i].copy(),
+                             vi[i].copy(), float(tension[i]))
+                  for i in range(n)]
         return payload, cables
 
     def uav_positions(self) -> np.ndarray:
         """x_i (N, 3) at the current state [m; world]."""
-        return self.model.uav_positions(self.integrator.view(self._y))
+        return self.model._kinematics_flat(self._y)[1]
 
     def attachment_points_world(self) -> np.ndarray:
         """x_L + R rho_i (N, 3) at the current state [m; world]."""
-        return self.model.attachment_points_world(self.integrator.view(self._y))
+        return self.model._kinematics_flat(self._y)[0]
 
     def energy(self) -> float:
         """Mechanical energy at the current state [J] (see ``PayloadCableModel.energy``)."""
