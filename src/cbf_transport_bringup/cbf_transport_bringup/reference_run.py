@@ -97,6 +97,8 @@ class ReferenceResult:
     slack: np.ndarray             # (K,) that step had a tension <= 0 somewhere
     allocator_time: np.ndarray    # (K,) [s] wall time of Allocator.step
     uav_time: np.ndarray          # (K, N) [s] wall time of UavController.step
+    allocator_cpu: np.ndarray     # (K,) [s] CPU time of this thread in Allocator.step (no preemption)
+    uav_cpu: np.ndarray           # (K, N) [s] CPU time in UavController.step
     diverged: bool = False
     reason: str = ''
     rejected: int = 0
@@ -157,6 +159,10 @@ class ReferenceResult:
             'allocator_step_p99_us': float(np.percentile(self.allocator_time, 99) * 1e6) if len(self.t) else 0.0,
             'uav_step_median_us': float(np.median(self.uav_time) * 1e6) if len(self.t) else 0.0,
             'uav_step_p99_us': float(np.percentile(self.uav_time, 99) * 1e6) if len(self.t) else 0.0,
+            'allocator_cpu_median_us': float(np.median(self.allocator_cpu) * 1e6) if len(self.t) else 0.0,
+            'allocator_cpu_p99_us': float(np.percentile(self.allocator_cpu, 99) * 1e6) if len(self.t) else 0.0,
+            'uav_cpu_median_us': float(np.median(self.uav_cpu) * 1e6) if len(self.t) else 0.0,
+            'uav_cpu_p99_us': float(np.percentile(self.uav_cpu, 99) * 1e6) if len(self.t) else 0.0,
             'window_start': float(window_start),
             'wall_time_s': float(self.wall_time),
         }
@@ -179,7 +185,7 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
     rec: dict[str, list] = {k: [] for k in (
         't', 'x', 'v', 'R', 'Omega', 'x_ref', 'v_ref', 'R_ref', 'q', 'omega', 'tension', 'h', 'D',
         'thrust', 'mu_d', 'qp_status', 'qp_time', 'cbf_active', 'relaxation', 'split_status',
-        'held', 'stage', 'slack', 't_alloc', 't_uav')}
+        'held', 'stage', 'slack', 't_alloc', 't_uav', 'c_alloc', 'c_uav')}
     cos_tc = math.cos(system.cone_half_angle)
     held = np.zeros((n, 3))
     rejected = 0
@@ -193,14 +199,18 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         if not (np.all(np.isfinite(payload.position)) and np.all(np.isfinite(Q)) and np.all(np.isfinite(W))):
             diverged, reason = True, f'non-finite state at t = {payload.t:.3f} s'
             break
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         commands, status = alloc.step(payload, cables, prev_thrusts, prev_safety)
         t1 = time.perf_counter()
-        outs, tu = [], []
+        c1 = time.thread_time()
+        outs, tu, cu = [], [], []
         for i in range(n):
+            ca = time.thread_time()
             a = time.perf_counter()
             outs.append(uavs[i].step(payload, cables[i], commands[i]))
             tu.append(time.perf_counter() - a)
+            cu.append(time.thread_time() - ca)
         prev_thrusts = [o[0] for o in outs]
         prev_safety = [o[1] for o in outs]
         u = np.array([th.thrust for th in prev_thrusts])
@@ -237,6 +247,8 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         rec['held'].append(status.estimates_held)
         rec['t_alloc'].append(t1 - t0)
         rec['t_uav'].append(tu)
+        rec['c_alloc'].append(c1 - c0)
+        rec['c_uav'].append(cu)
         if ep > MAX_POSITION_ERROR or np.max(np.abs(W)) > MAX_RATE or \
                 np.max(np.abs(payload.angular_velocity)) > MAX_RATE:
             diverged, reason = True, (f'state blew up at t = {payload.t:.3f} s (position error {ep:.1f} m, '
@@ -271,7 +283,8 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         relaxation=arr('relaxation', (n,)), split_status=np.array(rec['split_status'], dtype=int),
         estimates_held=np.array(rec['held'], dtype=bool), stage_min_tension=arr('stage', ()),
         slack=np.array(rec['slack'], dtype=bool), allocator_time=arr('t_alloc', ()),
-        uav_time=arr('t_uav', (n,)), diverged=diverged, reason=reason, rejected=rejected,
+        uav_time=arr('t_uav', (n,)), allocator_cpu=arr('c_alloc', ()), uav_cpu=arr('c_uav', (n,)),
+        diverged=diverged, reason=reason, rejected=rejected,
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
         config=str(cfg.path), wall_time=wall)
 
@@ -303,12 +316,15 @@ def metrics_table(rows: list[dict]) -> str:
 
 def cost_table(rows: list[dict]) -> str:
     head = ['variant', 'CBF', 'start', 'allocator median [us]', 'allocator p99 [us]',
-            'UAV median [us]', 'UAV p99 [us]', 'OSQP solves', 'OSQP median [us]', 'OSQP p99 [us]']
+            'allocator CPU median/p99 [us]', 'UAV median [us]', 'UAV p99 [us]', 'UAV CPU median/p99 [us]',
+            'OSQP solves', 'OSQP median [us]', 'OSQP p99 [us]']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for m in rows:
         cells = [m['variant'], 'on' if m['cbf'] else 'off', m['start'],
                  _fmt(m['allocator_step_median_us'], 0), _fmt(m['allocator_step_p99_us'], 0),
-                 _fmt(m['uav_step_median_us'], 0), _fmt(m['uav_step_p99_us'], 0), str(m['qp_solves']),
+                 f"{m['allocator_cpu_median_us']:.0f} / {m['allocator_cpu_p99_us']:.0f}",
+                 _fmt(m['uav_step_median_us'], 0), _fmt(m['uav_step_p99_us'], 0),
+                 f"{m['uav_cpu_median_us']:.0f} / {m['uav_cpu_p99_us']:.0f}", str(m['qp_solves']),
                  _fmt(m['qp_time_median_us'], 0), _fmt(m['qp_time_p99_us'], 0)]
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)

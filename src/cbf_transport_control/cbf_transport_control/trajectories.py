@@ -59,8 +59,8 @@ class Reference:
 
 
 def _yaw_reference(t: float, x, v, a, j, yaw: float, yaw_rate: float, yaw_acc: float) -> Reference:
-    return Reference(t, np.asarray(x, float), np.asarray(v, float), np.asarray(a, float),
-                     np.asarray(j, float), rot_z(yaw), np.array([0.0, 0.0, yaw_rate]),
+    return Reference(t, np.array(x, dtype=float), np.array(v, dtype=float), np.array(a, dtype=float),
+                     np.array(j, dtype=float), rot_z(yaw), np.array([0.0, 0.0, yaw_rate]),
                      np.array([0.0, 0.0, yaw_acc]), yaw, yaw_rate, yaw_acc)
 
 
@@ -102,14 +102,12 @@ class PaperSine:
         self.speed = float(speed)
 
     def _path(self, s: float):
-        """Path point and its first four derivatives with respect to the path parameter s."""
+        """Path point and its first three derivatives with respect to the path parameter s
+        (tuples of floats)."""
         A, w, c = self.amplitude, self.w, self.speed
         sn, cs = math.sin(w * s), math.cos(w * s)
-        p = np.array([c * s, A * sn, 0.0])
-        d1 = np.array([c, A * w * cs, 0.0])
-        d2 = np.array([0.0, -A * w * w * sn, 0.0])
-        d3 = np.array([0.0, -A * w ** 3 * cs, 0.0])
-        return p, d1, d2, d3
+        return ((c * s, A * sn, 0.0), (c, A * w * cs, 0.0), (0.0, -A * w * w * sn, 0.0),
+                (0.0, -A * w ** 3 * cs, 0.0))
 
     @staticmethod
     def _path_yaw(d1, d2, d3) -> tuple[float, float, float]:
@@ -136,9 +134,9 @@ class PaperSine:
     def at(self, t: float) -> Reference:
         s, s1, s2, s3 = self.warp(t)
         p, d1, d2, d3 = self._path(s)
-        v = d1 * s1
-        a = d2 * (s1 * s1) + d1 * s2
-        j = d3 * (s1 ** 3) + d2 * (3.0 * s1 * s2) + d1 * s3
+        v = [d1[k] * s1 for k in range(3)]
+        a = [d2[k] * (s1 * s1) + d1[k] * s2 for k in range(3)]
+        j = [d3[k] * (s1 ** 3) + d2[k] * (3.0 * s1 * s2) + d1[k] * s3 for k in range(3)]
         py, py1, py2 = self._path_yaw(d1, d2, d3)
         if self.start == 'paper':
             return _yaw_reference(t, p, v, a, j, py, py1, py2)
