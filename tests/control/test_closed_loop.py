@@ -71,3 +71,16 @@ def test_printed_divergence_is_detected_and_reported():
     assert len(res.t) < 800 and res.t.shape[0] == res.q.shape[0] == res.thrust.shape[0]
     assert np.all(np.isfinite(res.thrust))
     assert math.isnan(m['position_rms'])
+
+
+def test_reference_cli_writes_metrics(tmp_path, capsys):
+    out = tmp_path / 'm.json'
+    assert rr.main(['--config', str(CONFIG), '--no-cbf', '--start', 'smooth', '--duration', '0.5',
+                    '--json', str(out)]) == 0
+    import json
+    m = json.loads(out.read_text())
+    assert m['cbf'] is False and m['start'] == 'smooth' and m['steps'] == 100 and not m['diverged']
+    assert set(m['min_D_per_pair']) == {'1-2', '1-3', '2-3'}
+    table = capsys.readouterr().out
+    assert '| robust | off | smooth | ran 0 s |' in table or '| robust | off | smooth | ran 1 s |' in table
+    assert rr.main(['--config', str(tmp_path / 'missing.yaml')]) == 2

@@ -1,6 +1,5 @@
 """The per-UAV QP (eq. 36) with OSQP against closed forms, with thrust limits and relaxation."""
 
-import math
 
 import numpy as np
 import pytest

@@ -95,6 +95,7 @@ class ReferenceResult:
     estimates_held: np.ndarray    # (K,)
     stage_min_tension: np.ndarray  # (K,) smallest RK-stage tension of the step t_k -> t_k+1
     slack: np.ndarray             # (K,) that step had a tension <= 0 somewhere
+    refused: np.ndarray           # (K,) some UAV's command was refused (not finite or > max_thrust)
     allocator_time: np.ndarray    # (K,) [s] wall time of Allocator.step
     uav_time: np.ndarray          # (K, N) [s] wall time of UavController.step
     allocator_cpu: np.ndarray     # (K,) [s] CPU time of this thread in Allocator.step (no preemption)
@@ -140,6 +141,9 @@ class ReferenceResult:
             'min_tension': float(np.min(self.tension[1:])) if len(self.t) > 1 else math.nan,
             'min_tension_stage': float(np.min(self.stage_min_tension)) if len(self.stage_min_tension) else math.nan,
             'slack_steps': int(np.sum(self.slack)),
+            'first_slack_time': _first(self.t, self.slack),
+            'first_cone_exit_time': _first(self.t, np.any(self.h < -1e-3, axis=1)) if self.h.size else math.nan,
+            'first_refused_time': _first(self.t, self.refused),
             'position_rms': float(np.sqrt(np.mean(ep[w] ** 2))) if np.any(w) else math.nan,
             'position_max': float(np.max(ep[w])) if np.any(w) else math.nan,
             'attitude_rms_deg': float(np.degrees(np.sqrt(np.mean(ea[w] ** 2)))) if np.any(w) else math.nan,
@@ -169,6 +173,12 @@ class ReferenceResult:
         return out
 
 
+def _first(t: np.ndarray, flags: np.ndarray) -> float:
+    """Time of the first step whose flag is set (nan if none)."""
+    k = np.flatnonzero(flags[:len(t)])
+    return float(t[k[0]]) if k.size else math.nan
+
+
 def run(cfg, duration: float | None = None, progress: bool = False) -> ReferenceResult:
     """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process."""
     system = cfg['system']
@@ -185,7 +195,7 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
     rec: dict[str, list] = {k: [] for k in (
         't', 'x', 'v', 'R', 'Omega', 'x_ref', 'v_ref', 'R_ref', 'q', 'omega', 'tension', 'h', 'D',
         'thrust', 'mu_d', 'qp_status', 'qp_time', 'cbf_active', 'relaxation', 'split_status',
-        'held', 'stage', 'slack', 't_alloc', 't_uav', 'c_alloc', 'c_uav')}
+        'held', 'stage', 'slack', 't_alloc', 't_uav', 'c_alloc', 'c_uav', 'refused')}
     cos_tc = math.cos(system.cone_half_angle)
     held = np.zeros((n, 3))
     rejected = 0
@@ -214,11 +224,14 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         prev_thrusts = [o[0] for o in outs]
         prev_safety = [o[1] for o in outs]
         u = np.array([th.thrust for th in prev_thrusts])
+        refused = False
         for i in range(n):
             if plant_params.thrust_acceptable(u[i]):
                 held[i] = u[i]
             else:
                 rejected += 1
+                refused = True
+        rec['refused'].append(refused)
         ep = float(np.linalg.norm(payload.position - status.reference_position))
         pairs = separations(np.array([c.uav_position for c in cables]), plant.attachment_points_world(),
                             system.uav_size, system.uav_thickness)
@@ -282,7 +295,8 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         qp_time=arr('qp_time', (n,)), cbf_active=np.array(rec['cbf_active'], dtype=bool).reshape(K, n),
         relaxation=arr('relaxation', (n,)), split_status=np.array(rec['split_status'], dtype=int),
         estimates_held=np.array(rec['held'], dtype=bool), stage_min_tension=arr('stage', ()),
-        slack=np.array(rec['slack'], dtype=bool), allocator_time=arr('t_alloc', ()),
+        slack=np.array(rec['slack'], dtype=bool), refused=np.array(rec['refused'], dtype=bool),
+        allocator_time=arr('t_alloc', ()),
         uav_time=arr('t_uav', (n,)), allocator_cpu=arr('c_alloc', ()), uav_cpu=arr('c_uav', (n,)),
         diverged=diverged, reason=reason, rejected=rejected,
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
@@ -300,16 +314,25 @@ def metrics_table(rows: list[dict]) -> str:
     """A Markdown table of :meth:`ReferenceResult.metrics` dicts."""
     head = ['variant', 'CBF', 'start', 'outcome', 'min h', 'min D 1-2', 'min D 1-3', 'min D 2-3',
             'min tension [N]', 'slack steps', 'RMS >5s [cm]', 'max >5s [cm]', 'CBF active steps',
-            'relaxed steps', 'max thrust [N]']
+            'relaxed steps', 'max thrust asked [N]', 'refused cmds']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for m in rows:
         d = m['min_D_per_pair']
-        outcome = f"diverged at {m['end_time']:.2f} s" if m['diverged'] else f"ran {m['end_time'] + 0.005:.0f} s"
+        if m['diverged']:
+            outcome = f"diverged at {m['end_time']:.2f} s"
+            notes = [f"{what} from {m[key]:.2f} s" for key, what in (
+                ('first_cone_exit_time', 'h < 0'), ('first_slack_time', 'slack'),
+                ('first_refused_time', 'thrust refused')) if not math.isnan(m[key])]
+            if notes:
+                outcome += ' (' + ', '.join(notes) + ')'
+        else:
+            outcome = f"ran {m['end_time'] + 0.005:.0f} s"
         cells = [m['variant'], 'on' if m['cbf'] else 'off', m['start'], outcome, _fmt(m['min_h'], 4),
                  _fmt(d.get('1-2', math.nan)), _fmt(d.get('1-3', math.nan)), _fmt(d.get('2-3', math.nan)),
                  _fmt(m['min_tension'], 2), str(m['slack_steps']),
                  _fmt(m['position_rms'] * 100, 2), _fmt(m['position_max'] * 100, 2),
-                 str(m['cbf_active_steps']), str(m['relaxed_steps']), _fmt(m['max_thrust'], 1)]
+                 str(m['cbf_active_steps']), str(m['relaxed_steps']), _fmt(m['max_thrust'], 1),
+                 str(m['rejected_commands'])]
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)
 

@@ -27,7 +27,6 @@ payload_limits.enabled          false        true        the violent start: boun
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -419,4 +418,4 @@ class ControllerParams:
 
 def cone_half_angle_for_split(theta_c: float, split: SplitParams) -> float:
     """Half-angle [rad] of the allocation's cone: theta_c minus the margin (at least 1e-3)."""
-    return max(theta_c - split.cone_margin, 1e-3) if math.isfinite(theta_c) else theta_c
+    return max(theta_c - split.cone_margin, 1e-3)

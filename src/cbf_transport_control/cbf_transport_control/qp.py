@@ -19,9 +19,11 @@ Solving:
 
 * ``skip_when_feasible``: if ``u~_nom`` satisfies the row and the box it is the unique minimiser;
   OSQP is not called (exact, and the common case).
-* otherwise OSQP with tight tolerances, warm-started from the previous solution, polishing off
-  (it prints on every solve in OSQP 1.x and is not needed at eps 1e-9). The returned status is
-  checked before the solution is used:
+* otherwise OSQP with tight tolerances (eps 1e-9), warm-started from the previous solution,
+  polishing off: OSQP 1.x prints "Polishing not needed" on every solve with polishing on, and at
+  eps 1e-9 it is not needed -- on 300 random rows the unpolished solution matches the closed-form
+  projection to 7e-10 (the tests require 1e-6), in about 50 ADMM iterations (200 at most in the
+  closed loop). The returned status is checked before the solution is used:
 
   ===================================== ========================= ===============================
   OSQP status                            SafetyStatus              input used
@@ -207,10 +209,4 @@ class CbfQp:
         return u
 
 
-def slack_needed(a: np.ndarray, b: float, lo: np.ndarray, hi: np.ndarray) -> float:
-    """Smallest violation of ``a . u <= b`` over the box (0 if the box meets the half-space)."""
-    umin = np.where(a > 0.0, lo, hi)
-    return max(float(a @ umin) - b, 0.0) if np.all(np.isfinite(umin)) else 0.0
-
-
-__all__ = ['CbfQp', 'QpResult', 'project_halfspace', 'project_halfspace_relaxed', 'slack_needed']
+__all__ = ['CbfQp', 'QpResult', 'project_halfspace', 'project_halfspace_relaxed']

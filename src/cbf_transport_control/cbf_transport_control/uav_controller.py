@@ -24,7 +24,8 @@ One step, in order (eq. numbers of the paper, corrected as in paper-notes):
    input is sent (clipped to the limits when they are enabled), status QP_DISABLED.
 8. ``u_i = u_par + u_ff + u~*`` (37).
 9. Eq. (27): the estimate ``Delta-bar_xi`` advances to the value of the next step, which goes out
-   in ``ThrustCommand.disturbance_estimate`` (``estimators.py``). Held when the allocator says so
+   in ``ThrustCommand.disturbance_estimate`` (the time stepping of ``estimators.py``, written out
+   in floats here; the tests check it against ``estimators.rate_xi``). Held when the allocator says so
    (``hold_estimates``) or, with ``hold_on_constraint``, when this step's filter changed the
    nominal input.
 
