@@ -10,7 +10,9 @@ Three timings, for N = 3 (the paper's system) and N = 4 (an asymmetric one), eac
 - ``rk4_step``: one ``RK4Integrator.step_flat`` (4 evaluations, 3 disturbance samples, the
   projection) from a state that advances every call;
 - ``control_period``: one ``Plant.step`` (200 Hz, 5 substeps, the 5.1 disturbances) under a
-  thrust that changes every period, as the closed loop calls it.
+  thrust that changes every period, as the closed loop calls it;
+- ``observe``: one ``Plant.observe()`` (the payload and cable states with tensions, as the node
+  publishes them and the in-process run reads them every control step).
 
 Reported per timing: the median and p99 over all calls of all runs [us], and the spread: the
 smallest and largest of the per-run medians [us]. The machine is shared, so read the medians;
@@ -38,8 +40,8 @@ from .integrator import RK4Integrator
 from .plant import Plant
 
 E3 = np.array([0.0, 0.0, 1.0])
-KINDS = ('evaluation', 'rk4_step', 'control_period')
-CALLS = {'evaluation': 4000, 'rk4_step': 1000, 'control_period': 400}
+KINDS = ('evaluation', 'rk4_step', 'control_period', 'observe')
+CALLS = {'evaluation': 4000, 'rk4_step': 1000, 'control_period': 400, 'observe': 1000}
 
 
 def bench_system(n: int) -> SystemParams:
@@ -114,6 +116,17 @@ def _time_calls(kind: str, n: int, calls: int) -> np.ndarray:
             u = thrusts[k % 64]
             t0 = clock()
             step(u)
+            t1 = clock()
+            if k >= warm:
+                out[k - warm] = t1 - t0
+    elif kind == 'observe':
+        plant = Plant(system, dist, 5_000_000, 5, bench_state(n))
+        for k in range(20):
+            plant.step(_thrust(plant.model, 0.005 * k))
+        observe = plant.observe
+        for k in range(warm + calls):
+            t0 = clock()
+            observe()
             t1 = clock()
             if k >= warm:
                 out[k - warm] = t1 - t0

@@ -76,7 +76,10 @@ class PlantParams:
     def thrust_acceptable(self, u_i: np.ndarray) -> bool:
         """True when one UAV's command is a finite 3-vector with ``|u_i| <= max_thrust``."""
         u_i = np.asarray(u_i, dtype=float)
-        return u_i.shape == (3,) and bool(np.all(np.isfinite(u_i))) and float(np.linalg.norm(u_i)) <= self.max_thrust
+        if u_i.shape != (3,):
+            return False
+        # np.linalg.norm's own formula; a NaN or infinite entry makes it NaN or inf: not <= max_thrust
+        return math.sqrt(float(u_i.dot(u_i))) <= self.max_thrust
 
     @classmethod
     def from_section(cls, sec: Section) -> 'PlantParams':
@@ -206,7 +209,7 @@ class Plant:
         except np.linalg.LinAlgError as exc:
             raise PlantDiverged(f'plant state degenerated in the step from t = {t0:.9f} s ({exc}); '
                                 f'the step h = {self.h} s is too large or the input absurd') from exc
-        if not np.all(np.isfinite(y)) or not math.isfinite(t_min):
+        if not np.isfinite(y).all() or not math.isfinite(t_min):
             raise PlantDiverged(f'plant state became non-finite in the step from t = {t0:.9f} s '
                                 f'(thrust {u.tolist()}); the step h = {self.h} s is too large or the input absurd')
         self._y = y
