@@ -425,7 +425,7 @@ def _flat(*parts) -> np.ndarray | list:
 
 def _from_list(values: list) -> np.ndarray | list:
     """A flat list of floats as a buffer of the kernels' kind, for reading."""
-    return np.array(values, dtype=np.float64) if JIT else values
+    return np.fromiter(values, np.float64, len(values)) if JIT else values
 
 
 def _buffer(size: int, rows: int = 0) -> np.ndarray | list:
