@@ -82,5 +82,5 @@ def test_reference_cli_writes_metrics(tmp_path, capsys):
     assert m['cbf'] is False and m['start'] == 'smooth' and m['steps'] == 100 and not m['diverged']
     assert set(m['min_D_per_pair']) == {'1-2', '1-3', '2-3'}
     table = capsys.readouterr().out
-    assert '| robust | off | smooth | ran 0 s |' in table or '| robust | off | smooth | ran 1 s |' in table
+    assert '| robust | off | smooth | ran 0.5 s |' in table
     assert rr.main(['--config', str(tmp_path / 'missing.yaml')]) == 2

@@ -132,6 +132,7 @@ class ReferenceResult:
         out = {
             'variant': self.variant, 'cbf': self.cbf, 'start': self.start,
             'steps': int(len(self.t)), 'end_time': float(self.t[-1]) if len(self.t) else 0.0,
+            'covered_time': float(self.t[-1] + (self.t[1] - self.t[0])) if len(self.t) > 1 else 0.0,
             'diverged': bool(self.diverged), 'reason': self.reason,
             'min_h': float(np.min(self.h)) if self.h.size else math.nan,
             'min_h_per_cable': [float(x) for x in np.min(self.h, axis=0)] if self.h.size else [],
@@ -326,7 +327,7 @@ def metrics_table(rows: list[dict]) -> str:
             if notes:
                 outcome += ' (' + ', '.join(notes) + ')'
         else:
-            outcome = f"ran {m['end_time'] + 0.005:.0f} s"
+            outcome = f"ran {m['covered_time']:.1f} s"
         cells = [m['variant'], 'on' if m['cbf'] else 'off', m['start'], outcome, _fmt(m['min_h'], 4),
                  _fmt(d.get('1-2', math.nan)), _fmt(d.get('1-3', math.nan)), _fmt(d.get('2-3', math.nan)),
                  _fmt(m['min_tension'], 2), str(m['slack_steps']),

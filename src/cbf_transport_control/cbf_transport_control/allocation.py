@@ -96,7 +96,8 @@ def min_norm_split(R: np.ndarray, F_d: np.ndarray, M_d: np.ndarray, rho: np.ndar
 def wrench_of(R: np.ndarray, mu: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Force [world] and moment [body] of cable forces ``mu`` (N, 3) [world]: eq. (14)."""
     nu = mu @ R
-    return mu.sum(axis=0), np.cross(rho, nu).sum(axis=0)
+    m = (rho[:, [1, 2, 0]] * nu[:, [2, 0, 1]] - rho[:, [2, 0, 1]] * nu[:, [1, 2, 0]]).sum(axis=0)
+    return mu.sum(axis=0), m
 
 
 class DualActiveSetQP:
@@ -139,57 +140,64 @@ class DualActiveSetQP:
 
     def solve(self, tol: float = 1e-10, max_iter: int = 200) -> bool:
         """Continue to the optimum of the current constraint set; False if infeasible or the
-        iteration limit is reached (``x`` is then the last iterate)."""
-        G_inv = self.G_inv
-        x, active, u = self.x, self.active, self.u
+        iteration limit is reached (``x`` is then the last iterate).
+
+        ``G^-1 N`` and ``N^T G^-1 N`` are formed once per call, so an iteration is a handful of
+        small products and one solve of the size of the active set.
+        """
+        x, active = self.x, self.active
+        u = list(self.u)
         N, b = self.N[:, :self.m], self.b[:self.m]
+        GN = self.G_inv @ N                       # (n, m)
+        NGN = N.T @ GN                            # (m, m)
         try:
             while True:
                 s = N.T @ x - b
                 p = int(np.argmin(s))
                 if s[p] >= -tol:
                     return True
-                n_p = N[:, p]
-                u_plus = np.append(u, 0.0)
+                u.append(0.0)                      # multiplier of p (last entry)
                 while True:
                     self.iterations += 1
                     if self.iterations > max_iter:
+                        u.pop()
                         return False
-                    Gn = G_inv @ n_p
                     if active:
-                        NA = N[:, active]
-                        GN = G_inv @ NA
-                        r = np.linalg.solve(NA.T @ GN, GN.T @ n_p)
-                        z = Gn - GN @ r
+                        c = NGN[active, p]
+                        r = np.linalg.solve(NGN[np.ix_(active, active)], c)
+                        z = GN[:, p] - GN[:, active] @ r
+                        zn = float(NGN[p, p] - c @ r)
+                        rl = r.tolist()
                     else:
-                        r = np.zeros(0)
-                        z = Gn
+                        z = GN[:, p]
+                        zn = float(NGN[p, p])
+                        rl = []
                     t1, k = math.inf, -1
-                    for j in range(len(r)):
-                        if r[j] > 1e-12:
-                            ratio = u_plus[j] / r[j]
+                    for j, rj in enumerate(rl):
+                        if rj > 1e-12:
+                            ratio = u[j] / rj
                             if ratio < t1:
                                 t1, k = ratio, j
-                    zn = float(z @ n_p)
-                    t2 = -(float(n_p @ x) - b[p]) / zn if zn > 1e-14 else math.inf
+                    t2 = -(float(N[:, p] @ x) - b[p]) / zn if zn > 1e-14 else math.inf
                     t = min(t1, t2)
                     if t == math.inf:
+                        u.pop()
                         return False                                   # infeasible
-                    u_plus[:-1] -= t * r
-                    u_plus[-1] += t
+                    for j, rj in enumerate(rl):
+                        u[j] -= t * rj
+                    u[-1] += t
                     if t2 == math.inf:                                 # dual step only
                         active.pop(k)
-                        u_plus = np.delete(u_plus, k)
+                        u.pop(k)
                         continue
                     x = x + t * z
                     if t == t2:                                        # full step: p joins
                         active.append(p)
-                        u = u_plus
                         break
                     active.pop(k)                                      # partial step: k leaves
-                    u_plus = np.delete(u_plus, k)
+                    u.pop(k)
         finally:
-            self.x, self.active, self.u = x, active, u
+            self.x, self.active, self.u = x, active, np.array(u)
 
 
 def dual_active_set_qp(G_inv: np.ndarray, a: np.ndarray, N: np.ndarray, b: np.ndarray,
@@ -324,11 +332,11 @@ class ConstrainedSplit:
         feasible to round-off by the order of the round-off."""
         out = np.array(mu, dtype=float)
         out[:, 2] = np.maximum(out[:, 2], self.T_min)
-        for i in range(self.n):
-            worst = float(np.max(self.G[:, :2] @ out[i, :2]))
-            lim = self.tan_in * out[i, 2]
-            if worst > lim:
-                out[i, :2] *= lim / worst
+        worst = (out[:, :2] @ self.G[:, :2].T).max(axis=1)
+        lim = self.tan_in * out[:, 2]
+        over = worst > lim
+        if over.any():
+            out[over, :2] *= (lim[over] / worst[over])[:, None]
         return out
 
     def _constraints(self, R: np.ndarray) -> None:
