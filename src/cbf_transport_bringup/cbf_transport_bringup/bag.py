@@ -39,13 +39,17 @@ import sys
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from functools import lru_cache
-from io import StringIO
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rosbags.interfaces import (
+    Connection,
+    ConnectionExtRosbag2,
+    MessageDefinition,
+    MessageDefinitionFormat,
+)
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
@@ -148,14 +152,6 @@ class _Segment:
         return sum(self.counts.values())
 
 
-def _dump_yaml(obj: Any) -> str:
-    yaml = YAML(typ='safe')
-    yaml.default_flow_style = False
-    out = StringIO()
-    yaml.dump(obj, out)
-    return out.getvalue()
-
-
 def _atomic_write(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + '.tmp')
     with open(tmp, 'w', encoding='utf8') as f:
@@ -165,50 +161,97 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _write_metadata(bag: Path, storage: str, segments: list[_Segment],
-                    topics: Mapping[str, tuple[str, str]], custom: Mapping[str, str]) -> None:
-    """metadata.yaml of rosbag2 version 9 listing ``segments`` (atomic)."""
+def _q(v: str) -> str:
+    """A YAML single-quoted scalar."""
+    return "'" + str(v).replace("'", "''") + "'"
+
+
+def _metadata_text(storage: str, segments: list[_Segment],
+                   topics: Mapping[str, tuple[str, str]], custom: Mapping[str, str]) -> str:
+    """metadata.yaml text of rosbag2 version 9 listing ``segments``.
+
+    Emitted by hand (block style, every string single-quoted): it is rewritten at every flush,
+    and ruamel takes ~2 ms per listed file, which a long recording cannot afford.
+    """
     start = min((s.start for s in segments if s.count), default=0)
     end = max((s.end for s in segments if s.count), default=0)
     totals = {t: sum(s.counts.get(t, 0) for s in segments) for t in topics}
-    total = sum(totals.values())
-    info = {
-        'version': 9,
-        'storage_identifier': storage,
-        'relative_file_paths': [s.name for s in segments],
-        'duration': {'nanoseconds': max(0, end - start)},
-        'starting_time': {'nanoseconds_since_epoch': start},
-        'message_count': total,
-        'topics_with_message_count': [
-            {
-                'topic_metadata': {
-                    'name': name,
-                    'type': msgtype,
-                    'serialization_format': 'cdr',
-                    'offered_qos_profiles': dump_qos_v9([]),
-                    'type_description_hash': digest,
-                },
-                'message_count': totals[name],
-            }
-            # a topic is listed once a closed segment defines it (readers need its definition)
-            for name, (msgtype, digest) in topics.items()
-        ],
-        'compression_format': '',
-        'compression_mode': '',
-        'files': [
-            {
-                'path': s.name,
-                'starting_time': {'nanoseconds_since_epoch': s.start if s.count else 0},
-                'duration': {'nanoseconds': max(0, s.end - s.start) if s.count else 0},
-                'message_count': s.count,
-            }
-            for s in segments
-        ],
-        'custom_data': dict(custom) or None,
-        'ros_distro': 'jazzy',
-    }
-    _atomic_write(bag / 'metadata.yaml', _dump_yaml({'rosbag2_bagfile_information': info}))
+    lines = [
+        'rosbag2_bagfile_information:',
+        '  version: 9',
+        f'  storage_identifier: {_q(storage)}',
+        '  relative_file_paths:' + ('' if segments else ' []'),
+        *[f'  - {_q(s.name)}' for s in segments],
+        f'  duration:\n    nanoseconds: {max(0, end - start)}',
+        f'  starting_time:\n    nanoseconds_since_epoch: {start}',
+        f'  message_count: {sum(totals.values())}',
+        '  topics_with_message_count:' + ('' if topics else ' []'),
+    ]
+    for name, (msgtype, digest) in topics.items():
+        lines += [
+            '  - topic_metadata:',
+            f'      name: {_q(name)}',
+            f'      type: {_q(msgtype)}',
+            "      serialization_format: 'cdr'",
+            '      offered_qos_profiles: []',
+            f'      type_description_hash: {_q(digest)}',
+            f'    message_count: {totals[name]}',
+        ]
+    lines += ["  compression_format: ''", "  compression_mode: ''",
+              '  files:' + ('' if segments else ' []')]
+    for s in segments:
+        lines += [
+            f'  - path: {_q(s.name)}',
+            f'    starting_time:\n      nanoseconds_since_epoch: {s.start if s.count else 0}',
+            f'    duration:\n      nanoseconds: {max(0, s.end - s.start) if s.count else 0}',
+            f'    message_count: {s.count}',
+        ]
+    lines.append('  custom_data:' + ('' if custom else ' null'))
+    lines += [f'    {_q(k)}: {_q(v)}' for k, v in custom.items()]
+    lines.append("  ros_distro: 'jazzy'")
+    return '\n'.join(lines) + '\n'
+
+
+def _write_metadata(bag: Path, storage: str, segments: list[_Segment],
+                    topics: Mapping[str, tuple[str, str]], custom: Mapping[str, str]) -> None:
+    """Atomically replace ``bag/metadata.yaml`` (temp file, fsync, rename)."""
+    _atomic_write(bag / 'metadata.yaml', _metadata_text(storage, segments, topics, custom))
     _fsync_dir(bag)
+
+
+class _SegmentWriter(Writer):
+    """rosbags' Writer for one storage file, without its per-call ruamel YAML dumps.
+
+    ``Writer.add_connection`` dumps the QoS list with ruamel (~5 ms a topic) and
+    ``Writer.close`` dumps the metadata twice (~100 ms): together ~0.2-0.4 s per segment, which
+    would stall the recorder at every flush. Connections here come with their definition and
+    hash precomputed (once per type), no QoS profiles, and the storage gets this module's
+    metadata text; the storage plugins themselves are rosbags' (pinned at 0.11.9). The
+    bag-level metadata.yaml is BagWriter's job, so none is written into the segment directory.
+    """
+
+    def add_connection_fast(self, topic: str, msgtype: str, msgdef: str, rihs01: str):
+        assert self.storage is not None
+        conn = Connection(
+            id=len(self.connections) + 1, topic=topic, msgtype=msgtype,
+            msgdef=MessageDefinition(MessageDefinitionFormat.MSG, msgdef), digest=rihs01,
+            msgcount=0, ext=ConnectionExtRosbag2(serialization_format='cdr',
+                                                 offered_qos_profiles=[]),
+            owner=self)
+        if msgtype not in self.added_types:
+            self.storage.add_msgtype(conn)
+            self.added_types.add(msgtype)
+        self.storage.add_connection(conn, '[]')
+        self.connections.append(conn)
+        self.counts[conn.id] = 0
+        return conn
+
+    def close_fast(self, segment: _Segment, topics: Mapping[str, tuple[str, str]]) -> None:
+        assert self.storage is not None
+        text = _metadata_text(self.storage_plugin.name.lower(), [segment], topics, {})
+        inner = '\n'.join(line[2:] for line in text.splitlines()[1:])
+        self.storage.close(self.version, inner)
+        self.storage = None
 
 
 def _fsync_dir(path: Path) -> None:
@@ -256,6 +299,7 @@ class BagWriter:
         self.typestore = typestore or make_typestore()
         self._ext = EXTENSIONS[storage]
         self._topics: dict[str, tuple[str, str]] = {}      # topic -> (msgtype, rihs01)
+        self._msgdefs: dict[str, str] = {}                 # msgtype -> definition text
         self._listed: dict[str, tuple[str, str]] = {}      # topics defined in closed segments
         self._segments: list[_Segment] = []
         self._writer: Writer | None = None
@@ -288,6 +332,9 @@ class BagWriter:
             raise BagError(f'message type {msgtype} of topic {topic} is unknown to the bag '
                            f'typestore; register its .msg file (bag.register_msg_dir)')
         self._topics[topic] = (msgtype, self.typestore.hash_rihs01(msgtype))
+        if msgtype not in self._msgdefs:
+            msgdef, _ = self.typestore.generate_msgdef(msgtype, ros_version=2)
+            self._msgdefs[msgtype] = msgdef
         self._written[topic] = 0
         if self._writer is not None:
             self._add_connection(topic)
@@ -339,7 +386,7 @@ class BagWriter:
         writer, seg = self._writer, self._seg
         self._writer, self._seg, self._conns = None, None, {}
         open_dir = writer.path
-        writer.close()
+        writer.close_fast(seg, self._topics)
         src = open_dir / f'{open_dir.name}{self._ext}'
         os.replace(src, self.path / seg.name)          # atomic; the kill window ends here...
         self._segments.append(seg)
@@ -391,7 +438,7 @@ class BagWriter:
             shutil.rmtree(open_dir)
         self._seg = _Segment(f'{self.path.name}_{self._index}{self._ext}')
         self._index += 1
-        self._writer = Writer(open_dir, version=9, storage_plugin=STORAGES[self.storage])
+        self._writer = _SegmentWriter(open_dir, version=9, storage_plugin=STORAGES[self.storage])
         self._writer.open()
         self._conns = {}
         for topic in self._topics:
@@ -399,8 +446,9 @@ class BagWriter:
 
     def _add_connection(self, topic: str) -> None:
         assert self._writer is not None
-        msgtype, _ = self._topics[topic]
-        self._conns[topic] = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
+        msgtype, rihs01 = self._topics[topic]
+        self._conns[topic] = self._writer.add_connection_fast(topic, msgtype,
+                                                              self._msgdefs[msgtype], rihs01)
 
     def _merge(self) -> None:
         """Merge the closed segments into ``<name><ext>``; the switch is one atomic rename of
@@ -408,17 +456,18 @@ class BagWriter:
         merge_dir = self.path / _MERGE_DIR
         shutil.rmtree(merge_dir, ignore_errors=True)
         merged = _Segment(f'{self.path.name}{self._ext}')
-        writer = Writer(merge_dir, version=9, storage_plugin=STORAGES[self.storage])
+        writer = _SegmentWriter(merge_dir, version=9, storage_plugin=STORAGES[self.storage])
         writer.open()
-        conns = {t: writer.add_connection(t, m, typestore=self.typestore)
-                 for t, (m, _) in self._listed.items()}
-        with Reader(self.path) as reader:
-            for conn, ts, data in reader.messages():
-                writer.write(conns[conn.topic], ts, data)
-                merged.counts[conn.topic] = merged.counts.get(conn.topic, 0) + 1
-                merged.start = min(merged.start, ts)
-                merged.end = max(merged.end, ts)
-        writer.close()
+        conns = {t: writer.add_connection_fast(t, m, self._msgdefs[m], h)
+                 for t, (m, h) in self._listed.items()}
+        for seg in self._segments:            # one file open at a time, in time order
+            with Reader(self.path / seg.name) as reader:
+                for conn, ts, data in reader.messages():
+                    writer.write(conns[conn.topic], ts, data)
+                    merged.counts[conn.topic] = merged.counts.get(conn.topic, 0) + 1
+                    merged.start = min(merged.start, ts)
+                    merged.end = max(merged.end, ts)
+        writer.close_fast(merged, self._listed)
         if merged.counts != {t: c for t, c in self.flushed_counts.items() if c}:
             shutil.rmtree(merge_dir, ignore_errors=True)   # keep the split bag: it is complete
             _write_metadata(self.path, self.storage, self._segments, self._listed, self._custom)
