@@ -290,10 +290,13 @@ class Launcher:
         return False
 
     def _shutdown(self) -> None:
-        """SIGINT in reverse start order, the recorder last; SIGKILL what does not exit."""
+        """SIGINT to the controllers, then the plant, the recorder last (it drains what is still
+        in flight before it closes the bag); SIGKILL what does not exit in time. The plant goes
+        after the controllers so its last publication (the "finished" status the launcher
+        reacts to) is complete before it is told to stop."""
         timeout = self.cfg.launch.shutdown_timeout
-        order = [nd for nd in reversed(self.nodes) if nd.name != 'recorder'] + \
-                [nd for nd in self.nodes if nd.name == 'recorder']
+        rank = {'simulator': 1, 'recorder': 2}
+        order = sorted(self.nodes, key=lambda nd: rank.get(nd.name, 0))
         for nd in order:
             nd.expected_exit = True
             if nd.proc is None:
@@ -362,7 +365,7 @@ def build_overrides(a) -> dict:
         ov.setdefault('trajectory', {})['start'] = a.start
     if a.duration is not None:
         ov.setdefault('run', {})['duration'] = a.duration
-    if a.no_record:
+    if getattr(a, 'no_record', False):
         ov.setdefault('run', {})['record'] = False
     if a.realtime:
         ov.setdefault('simulator', {})['mode'] = 'realtime'

@@ -145,6 +145,10 @@ class RecorderNode(Node):
             write(topic, data)
         return callback
 
+    def activity(self) -> int:
+        """Messages written so far (``spin_node`` drains until this stops moving)."""
+        return sum(self.bag.counts.values())
+
     def close(self) -> None:
         """Close the bag cleanly, log and write the counts (idempotent)."""
         if self._closed:
@@ -176,7 +180,8 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    return spin_node(RecorderNode, args=args)
+    # on SIGINT/SIGTERM keep taking what peers already sent, then close (nothing is lost)
+    return spin_node(RecorderNode, args=args, drain=True)
 
 
 if __name__ == '__main__':

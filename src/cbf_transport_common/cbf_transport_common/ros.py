@@ -5,6 +5,7 @@ the Jazzy-style ``main``. The only module of this package that imports rclpy; it
 from __future__ import annotations
 
 import os
+import time
 from typing import Callable
 
 import numpy as np
@@ -189,21 +190,50 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
-def spin_node(node_factory: Callable[[], Node], args=None) -> int:
+def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,
+              quiet_period: float = 0.5, max_drain: float = 15.0) -> int:
     """The Jazzy ``main``: init, spin, clean shutdown on Ctrl-C or external shutdown.
+
+    ``drain=True`` (the recorder): SIGINT/SIGTERM do not stop the node at once; it keeps
+    taking messages until ``node.activity()`` (a counter of messages handled) has not moved for
+    ``quiet_period`` seconds (at most ``max_drain``), so messages already sent by peers that
+    stopped a moment earlier are not lost; then ``node.close()`` runs.
 
     A ConfigError while building the node is logged as one clear line and exits with 2.
     """
-    rclpy.init(args=args)
+    import signal as _signal
+    stop = {'requested': False}
+    if drain:
+        from rclpy.signals import SignalHandlerOptions
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (_signal.SIGINT, _signal.SIGTERM):
+            _signal.signal(sig, lambda *_: stop.__setitem__('requested', True))
+    else:
+        rclpy.init(args=args)
     node = None
     code = 0
     try:
         node = node_factory()
         executor = make_executor()
         executor.add_node(node)
+        last_count, last_change, drain_start = None, 0.0, None
         # EventsExecutor.spin() does not return on Ctrl-C in rclpy 7.1 (it hangs); spin_once does
         while rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=0.2)
+            try:
+                executor.spin_once(timeout_sec=0.05 if stop['requested'] else 0.2)
+            except Exception:
+                if rclpy.ok(context=node.context):
+                    raise
+                break      # a callback interrupted by shutdown (Ctrl-C / SIGTERM): not an error
+            if stop['requested']:
+                now = time.monotonic()
+                count = node.activity()
+                if drain_start is None:
+                    drain_start, last_count, last_change = now, count, now
+                elif count != last_count:
+                    last_count, last_change = count, now
+                if now - last_change >= quiet_period or now - drain_start >= max_drain:
+                    break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as exc:

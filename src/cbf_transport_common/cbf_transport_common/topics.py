@@ -17,14 +17,16 @@ class QosSpec:
     depth: int = 100
 
 
-# Lockstep traffic: every message matters and arrives in order; depth covers bursts while a
-# subscriber is busy (the recorder in particular).
-LOCKSTEP = QosSpec(reliable=True, transient_local=False, depth=100)
+# Every topic is reliable with a deep history: a reliable writer drops a sample a slow reader
+# has not acknowledged once its KEEP_LAST history is full, and the recorder (which writes to
+# disk) can lag the control loop by hundreds of messages; with 1000 a bag still holds every
+# message published (checked at the end of every launch). Controllers read one message per step.
+LOCKSTEP = QosSpec(reliable=True, transient_local=False, depth=1000)
 # Status and diagnostics: reliable too, so the recorder's counts equal the published counts.
-STATUS = QosSpec(reliable=True, transient_local=False, depth=100)
-# /clock, as rclpy's time source subscribes to it (best effort, depth 1) -- but published
-# reliable so a reliable recorder can also take it.
-CLOCK = QosSpec(reliable=True, transient_local=False, depth=10)
+STATUS = QosSpec(reliable=True, transient_local=False, depth=1000)
+# /clock: rclpy's time source subscribes best effort, depth 1, which a reliable writer serves;
+# reliable and deep so the recorder gets every tick too.
+CLOCK = QosSpec(reliable=True, transient_local=False, depth=1000)
 
 CLOCK_TOPIC = '/clock'
 PAYLOAD_STATE = '/payload/state'

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from cbf_transport_common import conversions as cv
@@ -63,7 +64,9 @@ class AllocatorNode(Node):
         self.prev_feedback: dict | None = None
         self.connected = False
         self.started_wait = time.monotonic()
-        self.create_timer(0.05, self._try_step)   # retries while waiting for subscribers
+        # retries while waiting for subscribers; on the steady clock: with use_sim_time the ROS
+        # clock stands still until the plant steps, which it does only once we have answered
+        self.create_timer(0.05, self._try_step, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'{n} UAVs, variant {self.params.variant}, split '
                                f'{self.params.split.mode}, CBF {"on" if self.params.cbf.enabled else "off"}')
 
@@ -83,7 +86,10 @@ class AllocatorNode(Node):
         need = expected_subscribers('allocator_command', self.n, self.graph.record)
         self.connected = all(p.get_subscription_count() >= need for p in self.pub_cmd) and (
             not self.graph.record or self.pub_status.get_subscription_count() >= 1)
-        if not self.connected and time.monotonic() - self.started_wait > self.graph.discovery_timeout:
+        if self.connected:
+            self.get_logger().info(f'every UAV subscribed to its command after '
+                                   f'{time.monotonic() - self.started_wait:.2f} s')
+        elif time.monotonic() - self.started_wait > self.graph.discovery_timeout:
             self.get_logger().error('UAV nodes not subscribed to their commands yet',
                                     throttle_duration_sec=10.0)
         return self.connected

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from cbf_transport_common import conversions as cv
@@ -56,7 +57,9 @@ class UavNode(Node):
         self.sync = StepSync({'payload', 'cable', 'command'})
         self.connected = False
         self.started_wait = time.monotonic()
-        self.create_timer(0.05, self._try_step)
+        # retries while waiting for subscribers; on the steady clock: with use_sim_time the ROS
+        # clock stands still until the plant steps, which it does only once we have answered
+        self.create_timer(0.05, self._try_step, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'UAV {i}: variant {self.params.variant}, CBF '
                                f'{"on" if self.params.cbf.enabled else "off"}')
 
@@ -70,7 +73,10 @@ class UavNode(Node):
             self.connected = (
                 self.pub_thrust.get_subscription_count() >= expected_subscribers('thrust_command', self.system.n, rec)
                 and self.pub_safety.get_subscription_count() >= expected_subscribers('safety_status', self.system.n, rec))
-            if not self.connected and time.monotonic() - self.started_wait > self.graph.discovery_timeout:
+            if self.connected:
+                self.get_logger().info(f'plant and allocator subscribed after '
+                                       f'{time.monotonic() - self.started_wait:.2f} s')
+            elif time.monotonic() - self.started_wait > self.graph.discovery_timeout:
                 self.get_logger().error('plant or allocator not subscribed to this UAV yet',
                                         throttle_duration_sec=10.0)
         return self.connected

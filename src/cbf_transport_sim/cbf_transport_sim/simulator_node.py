@@ -134,6 +134,11 @@ class SimulatorNode(Node):
             return
         stamp = cv.stamp_ns_of(msg)
         u = self._valid(i, msg)
+        if i in self.stopped and self.lockstep:
+            self.late += 1
+            self.get_logger().warn(f'UAV {i} is stopped (it was lost): its command for '
+                                   f't = {stamp * 1e-9:.3f} s is ignored', throttle_duration_sec=5.0)
+            return
         if self.lockstep:
             if stamp != self.plant.stamp_ns:
                 self.late += 1
@@ -152,14 +157,16 @@ class SimulatorNode(Node):
 
     def _watch_lockstep(self):
         waited = time.monotonic() - self._wait_since
-        if self.finished or waited <= self.graph.lockstep_timeout:
+        # the first answer may wait for the controllers' own discovery (discovery_timeout)
+        limit = self.graph.lockstep_timeout if self.plant.steps else self.graph.discovery_timeout
+        if self.finished or waited <= limit:
             return
         missing = [j for j in range(1, self.n + 1) if j not in self.pending and j not in self.stopped]
         if not missing:
             return
         self.stopped.update(missing)
         self.problem = (f'UAV(s) {missing} sent no command for t = {self.plant.t:.3f} s within '
-                        f'{self.graph.lockstep_timeout:g} s (graph.lockstep_timeout): stopped (zero thrust)')
+                        f'{limit:g} s: stopped (zero thrust) for the rest of the run')
         self.get_logger().error(self.problem)
         self._advance()
 
