@@ -354,9 +354,21 @@ def test_malformed_inputs_are_refused():
         integ.step_flat(y, u, PaperDisturbances(4), 0.0, 1e-3)
     with pytest.raises(ValueError, match='step_flat'):
         integ.step_flat(y[:-3], u, PaperDisturbances(3), 0.0, 1e-3)
-    with pytest.raises(ValueError, match='state does not match'):
+    s = swinging_state()
+    for args in [(u[:2], *PaperDisturbances(3)(0.0)), (u, *PaperDisturbances(4)(0.0))]:
+        with pytest.raises(ValueError, match='accelerations'):
+            integ.model.accelerations(s, *args)
+    with pytest.raises(ValueError, match='accelerations'):
         integ.model.accelerations(PlantState(*[np.zeros(3)] * 2, np.eye(3), np.zeros(3), np.zeros((4, 3)),
                                              np.zeros((4, 3))), u, *PaperDisturbances(3)(0.0))
+    with pytest.raises(ValueError, match='derivative'):
+        integ.derivative(y, u[:2], PaperDisturbances(3)(0.0))
+    with pytest.raises(ValueError, match='project_flat'):
+        integ.project_flat(y[:-1])
+    bad = swinging_state()
+    bad.q, bad.omega = bad.q[:2], bad.omega[:2]
+    with pytest.raises(ValueError, match='N = 3'):
+        integ.model.uav_velocities(bad)
 
 
 def _period_median_us(steps: int = 100) -> float:

@@ -493,14 +493,22 @@ class PayloadCableModel:
             between threads).
         """
         n = self.n
-        y = _flat(state.x, state.v, state.R, state.Omega, state.q, state.omega)
-        if len(y) != 18 + 6 * n:
-            raise ValueError(f'PayloadCableModel.accelerations: state does not match N = {n}')
-        dy, T = self._dy, self._T
-        _derivative(y, _flat(u), _flat(d_xL, d_RL, d_xi), 0, self._P, n, dy, T)
-        iw = 18 + 3 * n
+        self._evaluate(_flat(state.x, state.v, state.R, state.Omega, state.q, state.omega), u,
+                       _flat(d_xL, d_RL, d_xi), 'PayloadCableModel.accelerations')
+        dy, iw = self._dy, 18 + 3 * n
         return (np.array(dy[3:6]), np.array(dy[15:18]), np.array(dy[iw:iw + 3 * n]).reshape(n, 3),
-                np.array(T))
+                np.array(self._T))
+
+    def _evaluate(self, y, u, d, where: str) -> None:
+        """:func:`_derivative` at the flat state ``y`` under the thrust ``u`` (any array-like) and
+        one flat disturbance sample ``d``, into ``self._dy`` and ``self._T``. The sizes are checked
+        first: the compiled kernel does not check its indices."""
+        n = self.n
+        y, u = _flat(y), _flat(u)
+        if len(y) != 18 + 6 * n or len(u) != 3 * n or len(d) != 6 + 3 * n:
+            raise ValueError(f'{where}: need a state of N = {n} UAVs, thrusts ({n}, 3) and disturbances (3,), '
+                             f'({n}, 3), (3,); got {len(y)}, {len(u)} and {len(d)} numbers')
+        _derivative(y, u, d, 0, self._P, n, self._dy, self._T)
 
     def tensions(self, state: PlantState, u: np.ndarray, d_xL: np.ndarray, d_xi: np.ndarray,
                  d_RL: np.ndarray) -> np.ndarray:
@@ -510,15 +518,19 @@ class PayloadCableModel:
     def _tensions_flat(self, y, u, d) -> np.ndarray:
         """:meth:`tensions` at the flat state ``y`` with one flat disturbance sample ``d`` (the
         same numbers: the same kernel on the same inputs)."""
-        _derivative(_flat(y), _flat(u), d, 0, self._P, self.n, self._dy, self._T)
+        self._evaluate(y, u, d, 'Plant.tensions')
         return np.array(self._T)
 
     # --- derived quantities ----------------------------------------------------------------
     def _kinematics_flat(self, y) -> np.ndarray:
         """Attachment points, UAV positions and UAV velocities at the flat state ``y``
         (``integrator.py``'s layout): one new array (3, N, 3), see :func:`_kinematics`."""
+        y = _flat(y)
+        if len(y) != 18 + 6 * self.n:
+            raise ValueError(f'PayloadCableModel: need a state of N = {self.n} UAVs ({18 + 6 * self.n} numbers), '
+                             f'got {len(y)} numbers')
         out = _buffer(9 * self.n)
-        _kinematics(_flat(y), self._P, self.n, out)
+        _kinematics(y, self._P, self.n, out)
         return np.asarray(out, dtype=np.float64).reshape(3, self.n, 3)
 
     def _kinematics_of(self, state: PlantState) -> np.ndarray:

@@ -109,10 +109,9 @@ class RK4Integrator:
     # --- derivative ------------------------------------------------------------------------
     def derivative(self, y: np.ndarray, u: np.ndarray, d: tuple) -> tuple[np.ndarray, np.ndarray]:
         """``(y', tension)`` at the flat state ``y`` under thrust ``u`` and disturbances ``d``."""
-        dy, T = _dyn._buffer(self.size), _dyn._buffer(self.n)
-        _dyn._derivative(_dyn._flat(y), _dyn._flat(u), _dyn._flat(d[0], d[2], d[1]), 0, self.model._P,
-                         self.n, dy, T)
-        return np.array(dy), np.array(T)
+        m = self.model
+        m._evaluate(y, u, _dyn._flat(d[0], d[2], d[1]), 'RK4Integrator.derivative')
+        return np.array(m._dy), np.array(m._T)
 
     # --- step ------------------------------------------------------------------------------
     def step_flat(self, y: np.ndarray, u: np.ndarray, disturbances: DisturbanceFn, t: float,
@@ -138,6 +137,8 @@ class RK4Integrator:
 
     def project_flat(self, y: np.ndarray) -> None:
         """Project the flat state ``y`` onto SO(3) x (TS^2)^N in place (``dynamics._project``)."""
+        if len(y) != self.size:
+            raise ValueError(f'RK4Integrator.project_flat: need y ({self.size},), got {len(y)} numbers')
         if _dyn.JIT and y.dtype == np.float64 and y.flags.c_contiguous and y.ndim == 1:
             _dyn._project(y, self.n)
         else:
