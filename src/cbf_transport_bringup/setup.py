@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'cbf_launch = cbf_transport_bringup.launcher:main',
             'cbf_paper = cbf_transport_bringup.paper:main',
+            'cbf_results = cbf_transport_bringup.paper:matrix_main',
             'cbf_analyze = cbf_transport_bringup.analysis:main',
             'cbf_reference = cbf_transport_bringup.reference_run:main',
             'cbf_smoke = cbf_transport_bringup.smoke:main',
