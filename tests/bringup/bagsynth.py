@@ -72,6 +72,7 @@ ACTIVE = {2: range(100, 150), 3: range(120, 170)}      # union: 70 steps
 SLACK = {1: range(200, 203), 2: range(202, 203)}       # union: 3 steps
 MIN_TENSION = -0.5
 SLOW_SOLVES = 0.02            # fraction of QP solves taking 900 us (others 50 us)
+SKIPPED = 5                   # steps k with k % 10 == SKIPPED: no QP ran (solve_time 0)
 
 
 def _quat_z(angle: float):
@@ -144,12 +145,14 @@ def synthetic_messages(store, *, cbf: bool = True, n: int = 3, steps: int = STEP
             h = {1: 0.05, 2: 0.02, 3: 0.01}.get(i, 0.03)
             if i == 2 and k == 300:
                 h = H2_MIN
-            if cbf:
+            if cbf and k % 10 == SKIPPED:
+                solve = 0.0                    # the filter did not need the QP this step
+            elif cbf:
                 solve_k += 1
                 solve = 9e-4 if solve_k % slow_every == 0 else 5e-5
             out.append((T.safety_status(i), M['cbf_transport_msgs/msg/SafetyStatus'](
                 header=hdr, uav_index=i, barrier=h, barrier_rate=0.0, constraint_margin=0.1,
-                relaxation=0.0, constraint_active=bool(cbf and k in ACTIVE.get(i, ())),
+                relaxation=0.0, constraint_active=k in ACTIVE.get(i, ()),
                 qp_status=0 if cbf else 4, solve_time=solve if cbf else 0.0,
                 correction=0.0)))
         for topic, msg in out:

@@ -49,9 +49,13 @@ def test_metrics_have_the_known_answers(series):
     assert m['slack_steps'] == 3
     assert m['min_tension_N'] == pytest.approx(S.MIN_TENSION)
     assert m['min_tension_per_cable_N'] == pytest.approx({'1': S.MIN_TENSION, '2': 0.0, '3': 5.0})
-    assert m['qp_solves'] == 3 * S.STEPS
+    assert m['filter_steps'] == 3 * S.STEPS
+    assert m['qp_solves'] == 3 * S.STEPS * 9 // 10          # the skipped steps are not solves
     assert m['qp_solve_time_median_s'] == pytest.approx(5e-5)
     assert m['qp_solve_time_p99_s'] == pytest.approx(9e-4)
+    assert m['qp_solve_time_max_s'] == pytest.approx(9e-4)
+    assert m['filter_time_median_s'] == pytest.approx(5e-5)
+    assert m['corrected_steps_cbf_disabled'] == 0
     assert m['qp_status_counts'] == {'QP_SOLVED': 3 * S.STEPS}
     assert m['split_solve_time_median_s'] == pytest.approx(2e-5)
     assert set(m['message_counts'].values()) == {S.STEPS} and len(m['message_counts']) == 17
@@ -85,6 +89,7 @@ def test_cli_two_bags_side_by_side(bags, tmp_path, capsys):
     assert [r['label'] for r in doc['runs']] == ['with CBF', 'without CBF']
     without = doc['runs'][1]
     assert without['cbf'] is False and without['cbf_active_steps'] == 0
+    assert without['corrected_steps_cbf_disabled'] == 70    # active flags with QP_DISABLED
     assert without['qp_solves'] == 0 and without['qp_solve_time_median_s'] is None
     assert without['position_error_rms_m'] == pytest.approx(S.POS_ERR, abs=1e-12)
     names = {'position.png', 'attitude.png', 'tracking_error.png', 'separation_23.png',

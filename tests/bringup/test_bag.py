@@ -222,8 +222,11 @@ def test_writer_survives_sigkill(tmp_path, storage):
                     break
             assert time.monotonic() < deadline, 'writer child too slow'
         assert len(flushed) == 4, f'writer child stopped early (exit {proc.poll()})'
-        # kill half-way to the next flush: the open segment holds unflushed messages
-        time.sleep(interval / 2)   # not a wait for a condition: it places the kill mid-segment
+        # kill once the open segment holds unflushed messages (about half-way to the next flush)
+        target = flushed[-1]['/payload/state'] + int(rate * interval / 2)
+        while struct.unpack('<q', counter.read_bytes()[:8])[0] < target:
+            assert time.monotonic() < deadline and proc.poll() is None, 'writer child stalled'
+            time.sleep(0.005)
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
         rest = proc.stdout.read()
@@ -238,18 +241,25 @@ def test_writer_survives_sigkill(tmp_path, storage):
     last = flushed[-1]
     assert last['/payload/state'] > 0
     assert written['/payload/state'] > last['/payload/state'], 'kill came after a flush'
-    # the bag opens as it is, with exactly the flushed messages
+    # the bag opens as it is, with exactly the flushed messages (or, if the kill fell between a
+    # flush and its announcement on stdout, with that later flush: more, still a prefix)
     run = bag.load_run(path)
-    assert run.counts == last
+    # (the child updates its counter after each pair of writes: it may lag one message)
+    assert run.counts == last or (
+        last['/payload/state'] < run.counts['/payload/state'] <= written['/payload/state'] + 1), \
+        (run.counts, flushed, written)
+    last = run.counts
     seq = run['/payload/state']['position.x']
     np.testing.assert_array_equal(seq, np.arange(last['/payload/state']))
+    np.testing.assert_array_equal(run['/separations']['header.stamp.sec'],
+                                  np.arange(last['/separations']))
     assert any('open segment' in p for p in run.problems)
     assert run.clean_close is False
     out = read_in_clean_env(path, tmp_path)
     assert out['anyreader_counts'] == last
     if storage == 'mcap':
         assert out['mcap_counts'] == last
-    lost = written['/payload/state'] - last['/payload/state']
+    lost = max(0, written['/payload/state'] - last['/payload/state'])
     print(f'\n[{storage}] flush {interval} s at {rate:.0f} msg/s: written '
           f'{written["/payload/state"]}, survived {last["/payload/state"]}, lost {lost}')
     assert lost <= rate * interval * 2

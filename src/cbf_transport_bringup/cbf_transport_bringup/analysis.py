@@ -12,9 +12,12 @@ Conventions
     attitude error is the angle of ``R_d^T R`` [rad] (``2 acos|q_d . q|``); roll/pitch/yaw are
     ZYX angles (``geometry.roll_pitch_yaw``). RMS and max errors use ``t >= window_start``;
     minima (D, h, tension) and counts use the whole run. A "step" is one plant stamp: the CBF is
-    active in a step when any UAV's ``constraint_active`` is set, a step is slack when any cable
-    tension is <= 0. QP solve times pool every UAV's ``solve_time`` over the solves that ran
-    (``qp_status != QP_DISABLED``).
+    active in a step when any UAV's ``constraint_active`` is set with the filter enabled
+    (``qp_status != QP_DISABLED``; with it disabled a correction is input clipping, counted as
+    ``corrected_steps_cbf_disabled``); a step is slack when any cable tension is <= 0. QP solve
+    times pool every UAV's ``solve_time`` over the QPs that ran (``solve_time > 0``: the filter
+    skips the QP when the nominal input satisfies the row); ``filter_time_*`` include the
+    skipped steps (0).
 """
 
 from __future__ import annotations
@@ -235,9 +238,19 @@ def compute_metrics(series: RunSeries, window_start: float = DEFAULT_WINDOW) -> 
     m['min_barrier'] = {str(i): _min(v) for i, (_, v, _) in h.items()}
     m['min_barrier_overall'] = min((v for v in m['min_barrier'].values() if v is not None),
                                    default=None)
-    active = s.per_uav(T.safety_status, 'constraint_active')
-    m['cbf_active_steps'] = _steps_where(active, lambda v: v.astype(bool)) if active else None
+    # the CBF is active where it changed the input and was enabled; with QP_DISABLED a
+    # non-zero correction is the input clipping (uav_controller), counted apart
+    active, clipped = {}, {}
+    for i in range(1, s.n_uavs + 1):
+        d = s.uav_topic(T.safety_status, i)
+        if d is not None:
+            on = d['qp_status'] != QP_DISABLED
+            act = d['constraint_active'].astype(bool)
+            active[i] = (None, act & on, d['stamp_ns'])
+            clipped[i] = (None, act & ~on, d['stamp_ns'])
+    m['cbf_active_steps'] = _steps_where(active, lambda v: v) if active else None
     m['cbf_active_steps_per_uav'] = {str(i): int(np.sum(v)) for i, (_, v, _) in active.items()}
+    m['corrected_steps_cbf_disabled'] = _steps_where(clipped, lambda v: v) if clipped else None
     # tensions
     ten = s.per_uav(T.cable_state, 'tension')
     m['slack_steps'] = _steps_where(ten, lambda v: v <= 0) if ten else None
@@ -245,16 +258,24 @@ def compute_metrics(series: RunSeries, window_start: float = DEFAULT_WINDOW) -> 
     m['min_tension_N'] = min((v for v in m['min_tension_per_cable_N'].values() if v is not None),
                              default=None)
     # solver
-    solve, status = [], []
+    # solve_time is 0 in the steps where the filter did not need to run the QP (the nominal
+    # input satisfies the row): the QP statistics use the solves that ran (solve_time > 0), the
+    # filter statistics every step with the filter enabled
+    filt, status = [], []
     for i in range(1, s.n_uavs + 1):
         d = s.uav_topic(T.safety_status, i)
         if d is not None:
-            solve.append(d['solve_time'][d['qp_status'] != QP_DISABLED])
+            filt.append(d['solve_time'][d['qp_status'] != QP_DISABLED].astype(float))
             status.append(d['qp_status'])
-    solve_all = np.concatenate(solve) if solve else np.empty(0)
-    m['qp_solves'] = int(len(solve_all))
-    m['qp_solve_time_median_s'] = float(np.median(solve_all)) if len(solve_all) else None
-    m['qp_solve_time_p99_s'] = float(np.percentile(solve_all, 99)) if len(solve_all) else None
+    filt_all = np.concatenate(filt) if filt else np.empty(0)
+    solves = filt_all[filt_all > 0]
+    m['filter_steps'] = int(len(filt_all))
+    m['filter_time_median_s'] = float(np.median(filt_all)) if len(filt_all) else None
+    m['filter_time_p99_s'] = float(np.percentile(filt_all, 99)) if len(filt_all) else None
+    m['qp_solves'] = int(len(solves))
+    m['qp_solve_time_median_s'] = float(np.median(solves)) if len(solves) else None
+    m['qp_solve_time_p99_s'] = float(np.percentile(solves, 99)) if len(solves) else None
+    m['qp_solve_time_max_s'] = float(np.max(solves)) if len(solves) else None
     if status:
         vals, cnt = np.unique(np.concatenate(status), return_counts=True)
         m['qp_status_counts'] = {QP_STATUS.get(int(v), str(int(v))): int(c)
@@ -295,6 +316,7 @@ _ROWS = [
     ('steps with CBF active', 'cbf_active_steps', '{:d}'),
     ('slack-cable steps', 'slack_steps', '{:d}'),
     ('min tension [N]', 'min_tension_N', '{:.3f}'),
+    ('QP solves run', 'qp_solves', '{:d}'),
     ('QP solve median [us]', 'qp_solve_time_median_s', 'us'),
     ('QP solve p99 [us]', 'qp_solve_time_p99_s', 'us'),
     ('real-time factor', 'real_time_factor', '{:.2f}'),
@@ -434,7 +456,7 @@ def make_figures(runs: list[RunSeries], out: Path, window_start: float = DEFAULT
     # tracking errors, overlaid
     if any(r.e_pos is not None for r in runs):
         fig, axes = plt.subplots(2, 1, figsize=(8.5, 5.6), sharex=True, layout='constrained')
-        fig.suptitle('Payload tracking error', fontsize=13)
+        fig.suptitle('Payload tracking error (the metrics use the white part)', fontsize=13)
         for c, r in enumerate(runs):
             if r.e_pos is None:
                 continue
@@ -445,10 +467,10 @@ def make_figures(runs: list[RunSeries], out: Path, window_start: float = DEFAULT
         for k, ax in enumerate(axes):
             _window(ax, t0, window_start, None if k else
                     f'before t = {window_start:g} s: not in RMS/max')
-            ax.grid(alpha=0.3)
-            ax.set_ylim(bottom=0)
-        axes[0].set_ylabel(r'$|x_L - x_L^d|$ [m]')
-        axes[1].set_ylabel('attitude error angle [deg]')
+            ax.grid(alpha=0.3, which='both')
+            ax.set_yscale('log')      # the start-up transient is metres, the tracking error cm
+        axes[0].set_ylabel(r'$|x_L - x_L^d|$ [m] (log)')
+        axes[1].set_ylabel('attitude error angle [deg] (log)')
         axes[1].set_xlabel('time t [s]')
         axes[0].legend(loc='best', fontsize=8)
         _save(fig, out, 'tracking_error.png', files)
