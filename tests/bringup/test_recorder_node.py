@@ -59,23 +59,20 @@ def _wait_subscribed(pubs, rec, timeout=30):
              'the recorder to subscribe to every topic')
 
 
-def test_recorder_counts_equal_published_counts(ros, tmp_path):
-    from rosutil import wait_for
+@pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM])
+def test_recorder_counts_equal_published_counts(ros, tmp_path, stop):
+    """Stopped right after the last publish (as the launcher does), the recorder still takes
+    every message already sent before it closes the bag."""
     path = tmp_path / 'run'
     pubs, msgs = _publishers(ros)
     rec = _start_recorder(ros, tmp_path, path)
     try:
         _wait_subscribed(pubs, rec)
         rounds = 150
-        t0 = time.monotonic()
         _publish(pubs, msgs, rounds)
         expected = {t: rounds for t in T.graph_topics(N)} | {'/extra/clock': 0}
-        wait_for(lambda: bag.bag_counts(path) == expected, 30,
-                 f'the bag to hold {rounds} messages per topic')
-        rate = rounds * len(pubs) / (time.monotonic() - t0)
-        # a clean stop on SIGTERM, as the launcher does
-        os.killpg(rec.proc.pid, signal.SIGTERM)
-        rec.proc.wait(timeout=20)
+        os.killpg(rec.proc.pid, stop)
+        rec.proc.wait(timeout=30)
         assert rec.proc.returncode == 0, rec.output()
     finally:
         rec.stop()
@@ -92,7 +89,6 @@ def test_recorder_counts_equal_published_counts(ros, tmp_path):
     assert ps['position.x'][0] == sent.position.x and ps['header.frame_id'][0] == sent.header.frame_id
     sep = run[T.SEPARATIONS]['pairs.distance']
     assert sep.shape == (rounds, len(msgs[T.SEPARATIONS].pairs))
-    print(f'\nrecorder: {rounds * len(pubs)} messages at {rate:.0f} msg/s offered, all recorded')
 
 
 def test_recorder_killed_keeps_everything_flushed(ros, tmp_path):
