@@ -755,7 +755,7 @@ def load_run(bag_path: Path | str, topics: Iterable[str] | None = None) -> Run:
         with AnyReader([bag], default_typestore=default) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             msgtypes = {c.topic: c.msgtype for c in reader.connections}
-            counts = {c.topic: 0 for c in reader.connections}
+            counts = {c.topic: int(c.msgcount) for c in reader.connections}   # from metadata
             rows: dict[str, list[dict[str, Any]]] = {c.topic: [] for c in conns}
             logt: dict[str, list[int]] = {c.topic: [] for c in conns}
             for conn, ts, raw in (reader.messages(connections=conns) if conns else ()):
@@ -776,10 +776,8 @@ def load_run(bag_path: Path | str, topics: Iterable[str] | None = None) -> Run:
         raise BagError(f'cannot read bag {bag}: {type(err).__name__}: {err}; if its writer was '
                        f'killed, run `{REPAIR_HINT.format(path=bag)}`') from None
     data = {t: _topic_arrays(t, msgtypes[t], rows[t], logt[t]) for t in rows}
-    for t in data:
+    for t in data:                                   # decoded topics: what was actually read
         counts[t] = data[t].count
-    if wanted is None:
-        counts = {t: len(rows[t]) for t in msgtypes}
     for t in msgtypes:                               # topics not decoded keep an empty entry
         data.setdefault(t, TopicData(t, msgtypes[t], {}, 0))
     return Run(bag, storage, data, msgtypes, counts, custom, problems)
