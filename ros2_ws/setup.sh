@@ -62,7 +62,7 @@ if [ "$FORCE" = 1 ] || [ "$(cat "$VENV/.cbf_deps_stamp" 2>/dev/null)" != "$deps_
     || fail "installed packages are inconsistent ('$PY -m pip check' lists them); run 'ros2_ws/setup.sh --relock'."
   "$PY" - <<'PYEOF' || fail "a dependency is installed but does not import (message above); run 'ros2_ws/setup.sh --force'."
 import importlib, sys
-for mod in ("rclpy", "numpy", "osqp", "rosbags", "yaml", "matplotlib", "mcap_ros2", "pytest", "colcon_core"):
+for mod in ("rclpy", "numpy", "numba", "osqp", "rosbags", "yaml", "matplotlib", "mcap_ros2", "pytest", "colcon_core"):
     try:
         importlib.import_module(mod)
     except Exception as exc:  # report every broken import, not just the first
