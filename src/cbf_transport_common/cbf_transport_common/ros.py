@@ -194,22 +194,21 @@ def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,
               quiet_period: float = 0.5, max_drain: float = 15.0) -> int:
     """The Jazzy ``main``: init, spin, clean shutdown on Ctrl-C or external shutdown.
 
-    ``drain=True`` (the recorder): SIGINT/SIGTERM do not stop the node at once; it keeps
-    taking messages until ``node.activity()`` (a counter of messages handled) has not moved for
-    ``quiet_period`` seconds (at most ``max_drain``), so messages already sent by peers that
-    stopped a moment earlier are not lost; then ``node.close()`` runs.
+    SIGINT/SIGTERM set a flag that the loop checks between callbacks, so a callback is never
+    cut in half (rclpy's own handler would raise inside it and log a FATAL at every stop).
+    ``drain=True`` (the recorder): the node then keeps taking messages until
+    ``node.activity()`` (a counter of messages handled) has not moved for ``quiet_period``
+    seconds (at most ``max_drain``), so messages already sent by peers that stopped a moment
+    earlier are not lost; then ``node.close()`` runs.
 
     A ConfigError while building the node is logged as one clear line and exits with 2.
     """
     import signal as _signal
+    from rclpy.signals import SignalHandlerOptions
     stop = {'requested': False}
-    if drain:
-        from rclpy.signals import SignalHandlerOptions
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        for sig in (_signal.SIGINT, _signal.SIGTERM):
-            _signal.signal(sig, lambda *_: stop.__setitem__('requested', True))
-    else:
-        rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (_signal.SIGINT, _signal.SIGTERM):
+        _signal.signal(sig, lambda *_: stop.__setitem__('requested', True))
     node = None
     code = 0
     try:
@@ -225,6 +224,8 @@ def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,
                 if rclpy.ok(context=node.context):
                     raise
                 break      # a callback interrupted by shutdown (Ctrl-C / SIGTERM): not an error
+            if stop['requested'] and not drain:
+                break
             if stop['requested']:
                 now = time.monotonic()
                 count = node.activity()

@@ -164,7 +164,13 @@ class DualActiveSetQP:
                         return False
                     if active:
                         c = NGN[active, p]
-                        r = np.linalg.solve(NGN[np.ix_(active, active)], c)
+                        try:
+                            r = np.linalg.solve(NGN[np.ix_(active, active)], c)
+                        except np.linalg.LinAlgError:
+                            # p is linearly dependent on the active set (degenerate faces);
+                            # give up: the caller falls back to the projected min-norm split
+                            u.pop()
+                            return False
                         z = GN[:, p] - GN[:, active] @ r
                         zn = float(NGN[p, p] - c @ r)
                         rl = r.tolist()
