@@ -14,6 +14,7 @@ section         reader                                nodes that get it as ROS p
 ``trajectory``  ``trajectory_from_section``           allocator
 ``controller``  ``ControllerParams``                  allocator, UAV nodes
 ``launch``      :class:`LaunchParams` (here)          launcher
+``faults``      :class:`FaultParams` (here)           launcher (kills); ``graph.*`` of every node
 =============== ===================================== =========================================
 """
 
@@ -109,6 +110,67 @@ class LaunchParams:
         return out
 
 
+@dataclass(frozen=True)
+class FaultParams:
+    """The ``faults`` section: timeouts of the fault handling and injected faults.
+
+    ``kill`` lists ``node:t`` strings (``uav2:8.0``): the launcher SIGKILLs that node once the
+    plant time reaches ``t`` s (the run goes on without it). ``link_delay`` / ``link_drop`` act
+    on the allocator -> UAV commands and need ``simulator.mode: realtime`` (in lockstep a dropped
+    command would only stall the step until ``peer_timeout``).
+    """
+
+    peer_timeout: float = 5.0
+    lockstep_timeout: float = 10.0
+    link_delay: float = 0.0
+    link_drop: float = 0.0
+    link_seed: int = 0
+    uav_loss: str = 'hold'
+    kill: tuple = ()                 # ((node, plant time), ...)
+
+    @classmethod
+    def from_section(cls, sec: Section, n: int = 3) -> 'FaultParams':
+        d = cls()
+        kills = sec.data.get('kill', [])
+        sec._read.add('kill')
+        if not isinstance(kills, list):
+            raise sec.error('kill', 'must be a list of "node:time" strings, e.g. [uav2:8.0]')
+        names = {'allocator', 'simulator'} | {f'uav{i}' for i in range(1, n + 1)}
+        parsed = []
+        for k in kills:
+            node, _, t = str(k).partition(':')
+            try:
+                tv = float(t)
+            except ValueError:
+                tv = float('nan')
+            if node not in names or not tv >= 0.0 or tv == float('inf'):
+                raise sec.error('kill', f'entry {k!r}: expected "node:time" with node one of '
+                                        f'{", ".join(sorted(names))} and a plant time >= 0 s, '
+                                        'e.g. uav2:8.0')
+            parsed.append((node, tv))
+        out = cls(
+            peer_timeout=sec.float('peer_timeout', d.peer_timeout, lo=0.0, lo_open=True,
+                                   what='wall seconds of silence before a peer is declared silent'),
+            lockstep_timeout=sec.float('lockstep_timeout', d.lockstep_timeout, lo=0.0, lo_open=True,
+                                       what='lockstep: wall seconds the plant waits for a UAV '
+                                            'before it stops that UAV'),
+            link_delay=sec.float('link_delay', d.link_delay, lo=0.0, hi=10.0,
+                                 what='real time: wall seconds each allocator command is delayed'),
+            link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
+                                what='real time: probability an allocator command is dropped'),
+            link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
+            uav_loss=sec.str('uav_loss', d.uav_loss, choices=('hold',),
+                             what='a lost UAV: hold = zero thrust, its mass stays on its cable'),
+            kill=tuple(parsed))
+        sec.finish()
+        return out
+
+    def graph(self) -> dict:
+        return {'peer_timeout': self.peer_timeout, 'lockstep_timeout': self.lockstep_timeout,
+                'link_delay': self.link_delay, 'link_drop': self.link_drop,
+                'link_seed': self.link_seed, 'uav_loss': self.uav_loss}
+
+
 def _readers(n: int) -> dict[str, Callable[[Section], Any]]:
     from cbf_transport_control.params import ControllerParams
     from cbf_transport_control.trajectories import trajectory_from_section
@@ -123,6 +185,7 @@ def _readers(n: int) -> dict[str, Callable[[Section], Any]]:
         'trajectory': trajectory_from_section,
         'controller': ControllerParams.from_section,
         'launch': LaunchParams.from_section,
+        'faults': lambda s: FaultParams.from_section(s, n),
     }
 
 
@@ -162,6 +225,7 @@ class ScenarioConfig:
         g = {'duration': float(self.run.duration), 'record': bool(self.run.record),
              'discovery_timeout': float(self.run.discovery_timeout),
              'lockstep': plant.mode == 'lockstep'}
+        g.update(self.objects['faults'].graph())
         g.update(extra)
         sec = Section(g, self.path, 'graph')
         GraphParams.from_section(sec)
@@ -238,6 +302,11 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
     for name in objects:   # one trace for the whole file: split it by section
         params[name] = trace_to_params([p for p in top.trace if p.key.startswith(name + '.')])
     top.finish()
+    f = objects['faults']
+    if objects['simulator'].mode == 'lockstep' and (f.link_delay > 0 or f.link_drop > 0):
+        raise ConfigError(f'{where}: faults.link_delay / faults.link_drop emulate a real-time link; '
+                          'with simulator.mode: lockstep they would only stall the steps: set '
+                          'simulator.mode: realtime (or --realtime), or remove them')
     holds, lhs, rhs = objects['system'].cone_condition()
     cfg = ScenarioConfig(where, data, objects, params)
     cfg.warnings = [] if holds else [

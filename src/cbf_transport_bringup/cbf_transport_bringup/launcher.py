@@ -13,6 +13,16 @@ reverse order, the recorder last so the bag holds everything. Ctrl-C does the sa
 node dies, the launcher says which and with what status, stops the rest (the recorder closes
 the bag with everything up to then) and exits 1. A bad config file stops the launch before any
 node starts (exit 2).
+
+Faults: ``faults.kill`` / ``--kill-at uav2:8.0`` SIGKILLs a node once the plant time reaches
+8 s (the run goes on; that node's topics are left out of the published-vs-recorded check, its
+counts died with it). When the plant reports that fewer than 3 UAVs are left, the payload's
+attitude is uncontrollable: the launcher says so, lets the fail-safe run for 0.5 s of plant
+time (so the bag shows it) and ends the run with exit 1.
+
+Several hosts: ``Launcher(host_for=...)`` (or ``--hosts FILE``, a JSON object
+``{node: {"prefix": [...], "env": {...}}}``) runs each node behind a command prefix (e.g.
+``ip netns exec <ns>``) with extra environment (e.g. ``ROS_STATIC_PEERS``).
 """
 
 from __future__ import annotations
@@ -129,7 +139,7 @@ class ManagedNode:
 
 class Launcher:
     def __init__(self, cfg: ScenarioConfig, out_dir: Path, *, bag_path: Path | None = None,
-                 quiet: bool = False, progress_interval: float = 2.0):
+                 quiet: bool = False, progress_interval: float = 2.0, host_for=None):
         self.cfg = cfg
         self.out = Path(out_dir)
         self.bag_path = bag_path or self.out / 'bag'
@@ -139,6 +149,21 @@ class Launcher:
         self.status = None          # last /plant/status
         self.interrupted = False
         self.failure: str | None = None
+        # host_for(node name) -> (command prefix, extra environment), e.g. a network namespace
+        self.host_for = host_for
+        # (plant time, what, action) run once when the plant time reaches it
+        self.actions: list[tuple[float, str, object]] = [
+            (t, f'SIGKILL {name} (faults.kill)', lambda name=name: self._kill(name))
+            for name, t in cfg['faults'].kill]
+        self.killed: set[str] = set()
+        self.too_few_since: float | None = None
+
+    def _kill(self, name: str) -> None:
+        for nd in self.nodes:
+            if nd.name == name:
+                nd.expected_exit = True
+                self.killed.add(name)
+                nd.signal(signal.SIGKILL)
 
     # -- building the graph ---------------------------------------------------------------------
     def _plan(self) -> None:
@@ -227,7 +252,12 @@ class Launcher:
     def _run_graph(self, env, ex, node) -> int:
         t_start = time.monotonic()
         for nd in self.nodes:
-            nd.start(env, self.quiet)
+            if self.host_for is not None:
+                prefix, extra = self.host_for(nd.name)
+                nd.cmd = [*prefix, *nd.cmd]
+                nd.start(dict(env, **extra), self.quiet)
+            else:
+                nd.start(env, self.quiet)
             _say(f'started {nd.name} (pid {nd.proc.pid}): {nd.cmd[0]}')
             if nd.name == 'recorder':
                 # the recorder must be subscribed before anything is published
@@ -254,6 +284,22 @@ class Launcher:
             if self.interrupted:
                 return EXIT_INTERRUPTED
             st = self.status
+            while self.actions and st is not None and self._t() >= min(self.actions)[0]:
+                act = min(self.actions, key=lambda a: a[0])
+                self.actions.remove(act)
+                _say(f'fault at plant t = {self._t():.3f} s: {act[1]}')
+                act[2]()
+            if st is not None:
+                left = self.cfg.system.n - len(st.stopped_uavs)
+                if left < 3 and self.too_few_since is None:
+                    self.too_few_since = self._t()
+                    _say(f'ERROR: only {left} UAV(s) left (stopped: {list(st.stopped_uavs)}): the payload '
+                         'attitude is uncontrollable with fewer than 3 cables; the allocator fails safe '
+                         '(SPLIT_DEGRADED: the remaining UAVs hold the payload weight); ending the run')
+                if self.too_few_since is not None and self._t() >= self.too_few_since + 0.5:
+                    self.failure = (f'only {left} UAV(s) left at t = {self.too_few_since:.3f} s: the attitude '
+                                    'is uncontrollable; the run was ended after 0.5 s of fail-safe hold')
+                    return EXIT_FAILED
             if st is not None and t_run is None and st.steps > 0:
                 t_run = time.monotonic()
             now = time.monotonic()
@@ -320,7 +366,7 @@ class Launcher:
                 _say(f'  {nd.name:<10} {describe_exit(rc)}')
         if self.failure:
             _say(f'FAILED: {self.failure}')
-        if self.cfg.run.record and code == EXIT_OK:
+        if self.cfg.run.record and code == EXIT_OK or self.too_few_since is not None:
             if not self.check_counts():
                 code = EXIT_FAILED
         if self.cfg.run.record and (self.bag_path.exists()):
@@ -330,6 +376,9 @@ class Launcher:
     def check_counts(self) -> bool:
         """Messages per topic in the bag == messages published (shown as a table)."""
         published: dict[str, int] = {}
+        if self.killed:
+            _say(f'killed by a fault: {", ".join(sorted(self.killed))}; their topics are not checked '
+                 '(their counts died with them)')
         for f in sorted((self.out / 'counts').glob('*.json')):
             for topic, n in json.loads(f.read_text()).items():
                 published[topic] = published.get(topic, 0) + n
@@ -414,9 +463,20 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=Path, help='output folder (default: out/run-<time>)')
     ap.add_argument('--no-record', action='store_true', help='run without the recorder')
     ap.add_argument('--quiet', action='store_true', help='stream only warnings and errors of the nodes')
+    ap.add_argument('--kill-at', action='append', default=[], metavar='NODE:T',
+                    help='SIGKILL NODE (uav2, allocator, ...) at plant time T s (repeatable; adds '
+                         'to faults.kill)')
+    ap.add_argument('--hosts', type=Path, help='JSON {node: {"prefix": [...], "env": {...}}}: run '
+                                               'each node behind a prefix (e.g. ip netns exec NS)')
     a = ap.parse_args(argv)
     try:
-        cfg = load_config(a.config or default_config(), build_overrides(a))
+        ov = build_overrides(a)
+        if a.kill_at:
+            from .config import load_yaml
+            base = load_yaml(a.config or default_config()).get('faults', {}) or {}
+            kills = list(ov.get('faults', {}).get('kill', base.get('kill', []) or []))
+            ov.setdefault('faults', {})['kill'] = kills + list(a.kill_at)
+        cfg = load_config(a.config or default_config(), ov)
     except ConfigError as exc:
         print(f'[launch] config error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
@@ -424,7 +484,12 @@ def main(argv=None) -> int:
         _say(f'WARNING: {w}')
     out = a.out or Path('out') / time.strftime('run-%Y%m%d-%H%M%S')
     try:
-        return Launcher(cfg, out, bag_path=a.bag, quiet=a.quiet).run()
+        host_for = None
+        if a.hosts:
+            table = json.loads(a.hosts.read_text())
+            host_for = lambda name: (list(table.get(name, {}).get('prefix', [])),  # noqa: E731
+                                     dict(table.get(name, {}).get('env', {})))
+        return Launcher(cfg, out, bag_path=a.bag, quiet=a.quiet, host_for=host_for).run()
     except ConfigError as exc:
         print(f'[launch] config error: {exc}', file=sys.stderr)
         return EXIT_CONFIG

@@ -22,6 +22,17 @@ class GraphParams:
             change a lockstep run's result).
         counts_dir: folder where the node writes ``<node>.json`` with the number of messages
             it published per topic when it shuts down ('' = don't).
+        peer_timeout: wall seconds without a message from a peer the node is waiting for after
+            which that peer is declared silent (logged, reported in the node's status; a UAV
+            node sends its safe-hold input, the allocator drops a silent UAV from the split).
+        link_delay: real time only: wall seconds every allocator -> UAV command is held back
+            before it is sent (emulated link latency; 0 = none).
+        link_drop: real time only: probability that an allocator -> UAV command is dropped
+            (emulated lossy link; 0 = none), drawn from a RNG seeded with ``link_seed``.
+        link_seed: seed of the drop RNG (runs with the same seed drop the same messages).
+        uav_loss: what the plant does with a lost UAV: ``hold`` = its thrust is zero and its
+            mass stays on its cable (hangs from the payload). Dropping the cable from the
+            dynamics is not implemented.
     """
 
     duration: float = 0.0
@@ -30,6 +41,11 @@ class GraphParams:
     lockstep: bool = True
     counts_dir: str = ''
     lockstep_timeout: float = 10.0
+    peer_timeout: float = 5.0
+    link_delay: float = 0.0
+    link_drop: float = 0.0
+    link_seed: int = 0
+    uav_loss: str = 'hold'
 
     @classmethod
     def from_section(cls, sec: Section) -> 'GraphParams':
@@ -47,6 +63,16 @@ class GraphParams:
                                             'that UAV is declared lost'),
             counts_dir=sec.str('counts_dir', d.counts_dir,
                                what='folder for <node>.json with published message counts'),
+            peer_timeout=sec.float('peer_timeout', d.peer_timeout, lo=0.0, lo_open=True,
+                                   what='wall seconds of silence after which a peer is declared '
+                                        'silent (safe hold / dropped from the split)'),
+            link_delay=sec.float('link_delay', d.link_delay, lo=0.0, hi=10.0,
+                                 what='real time: wall seconds each allocator command is delayed'),
+            link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
+                                what='real time: probability an allocator command is dropped'),
+            link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
+            uav_loss=sec.str('uav_loss', d.uav_loss, choices=('hold',),
+                             what='a lost UAV: hold = zero thrust, its mass stays on its cable'),
         )
         sec.finish()
         return out

@@ -22,6 +22,13 @@ and the UAVs' ThrustCommand / SafetyStatus of t_{k-1}:
    goes to every UAV in ``AllocatorCommand.hold_estimates``;
 6. the payload estimators (eqs. 25-26) advance to the value of the next step.
 
+Lost UAVs (:meth:`Allocator.set_active`): the split is rebuilt over the remaining UAVs' rho_i
+(any N >= 3 spans the wrench space unless the points are collinear); a lost UAV gets no command,
+and the force its cable still applies to the payload (``tension_j q_j`` from its cable state:
+with ``graph.uav_loss: hold`` its mass hangs on the cable) is taken off the desired wrench
+before the split and counted in the predicted accelerations. With fewer than 3 UAVs left the
+attitude is uncontrollable: every step is degraded (below) over the remaining UAVs.
+
 Degraded inputs (a wrong number of cable states, or any non-finite number): every UAV is asked
 for its hover share of the payload weight, vertical (``mu_i^d = m_L g / N e3``), with zero
 predicted accelerations and ``hold_estimates``; status SPLIT_DEGRADED.
@@ -102,8 +109,30 @@ class Allocator:
         else:
             self.split = MinNormSplit(self.rho)
         self._zeros = np.zeros((self.n, 3))
+        self.active = list(range(1, self.n + 1))
+        self.full_split = self.split
         # [hat(rho_1) ... hat(rho_N)] (3 x 3N): sum_i rho_i x v_i = Hrho @ v.ravel()
         self.Hrho = np.hstack([hat(r) for r in self.rho])
+
+    def set_active(self, active) -> bool:
+        """Split over the UAVs ``active`` (1-based) only; False when fewer than 3 remain
+        (every later step is degraded: the payload attitude cannot be controlled)."""
+        active = sorted(set(int(i) for i in active))
+        if active == self.active:
+            return len(active) >= 3
+        self.active = active
+        if len(active) == self.n:
+            self.split = self.full_split
+        elif len(active) >= 3:
+            rho = self.rho[[i - 1 for i in active]]
+            sp = self.p.split
+            if sp.mode == 'constrained':
+                self.split = ConstrainedSplit(rho, cone_half_angle_for_split(self.sys.cone_half_angle, sp),
+                                              sp.facets, sp.tension_min, sp.moment_weight,
+                                              sp.regularization, self.p.qp, sp.solver)
+            else:
+                self.split = MinNormSplit(rho)
+        return len(active) >= 3
 
     def step(self, payload: PayloadState, cables: list[CableState],
              prev_thrusts: list[ThrustCommand] | None = None,
@@ -117,7 +146,7 @@ class Allocator:
             for c in prev_thrusts:
                 D[c.uav_index - 1] = c.disturbance_estimate
         x, v, R, Om = payload.position, payload.velocity, payload.rotation, payload.angular_velocity
-        if len(cables) != n:
+        if len(cables) != n or len(self.active) < 3:
             return self._degraded(stamp, ref)
         Q = np.array([c.direction for c in cables])                   # (N, 3)
         W = np.array([c.angular_velocity for c in cables])
@@ -127,10 +156,24 @@ class Allocator:
         par_F = Dpar.sum(axis=0)
         par_M = self.Hrho @ (Dpar @ R).ravel()                        # sum hat(rho_i) R^T D^par
         F, M, err = self.ctrl.wrench(x, v, R, Om, ref, par_F, par_M)
-        res = self.split(R, F, M)
-        mu_d = res.mu
+        full = len(self.active) == n
+        if full:
+            res = self.split(R, F, M)
+            mu_d = res.mu
+        else:
+            lost = [j for j in range(n) if j + 1 not in self.active]
+            f_lost = np.array([cables[j].tension * Q[j] for j in lost])
+            f_lost = np.where(np.isfinite(f_lost), f_lost, 0.0)
+            F_rest = F - f_lost.sum(axis=0)
+            M_rest = M - sum(np.cross(self.rho[j], R.T @ f) for j, f in zip(lost, f_lost))
+            res = self.split(R, F_rest, M_rest)
+            mu_d = np.zeros((n, 3))
+            mu_d[[i - 1 for i in self.active]] = res.mu
         # predicted accelerations (explicit, from mu_i = q_i q_i^T mu_i^d and the estimates)
         mu = Q * np.einsum('ij,ij->i', Q, mu_d)[:, None]
+        if not full:
+            for j, f in zip(lost, f_lost):
+                mu[j] = f
         f_c = mu + Dpar
         D_xL = self.ctrl.est_xL.value
         D_RL = self.ctrl.est_RL.value
@@ -145,20 +188,21 @@ class Allocator:
                 prev_safety is not None and any(s.constraint_active for s in prev_safety))
         status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, F, M, res.residual, res.status,
                                      res.solve_time, D_xL.copy(), D_RL.copy(), held,
-                                     list(range(1, n + 1)))
+                                     list(self.active))
         self.ctrl.update_estimates(stamp, err, held)
-        cmds = [AllocatorCommand(stamp, i + 1, mu_d[i].copy(), xdd, Omd, err.e_x, err.e_v, err.e_R,
-                                 err.e_Omega, held) for i in range(n)]
+        cmds = [AllocatorCommand(stamp, i, mu_d[i - 1].copy(), xdd, Omd, err.e_x, err.e_v, err.e_R,
+                                 err.e_Omega, held) for i in self.active]
         return cmds, status
 
     def _degraded(self, stamp: int, ref) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
         t0 = time.perf_counter()
-        share = np.array([0.0, 0.0, self.m_L * self.sys.gravity / self.n])
+        k = max(len(self.active), 1)
+        share = np.array([0.0, 0.0, self.m_L * self.sys.gravity / k])
         z = np.zeros(3)
-        cmds = [AllocatorCommand(stamp, i + 1, share.copy(), z.copy(), z.copy(), z.copy(), z.copy(),
-                                 z.copy(), z.copy(), True) for i in range(self.n)]
-        status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, share * self.n, z.copy(), 0.0,
+        cmds = [AllocatorCommand(stamp, i, share.copy(), z.copy(), z.copy(), z.copy(), z.copy(),
+                                 z.copy(), z.copy(), True) for i in self.active]
+        status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, share * k, z.copy(), 0.0,
                                      SPLIT_DEGRADED, time.perf_counter() - t0,
                                      self.ctrl.est_xL.value.copy(), self.ctrl.est_RL.value.copy(),
-                                     True, [])
+                                     True, list(self.active) if len(self.active) < 3 else [])
         return cmds, status

@@ -32,6 +32,14 @@ One step, in order (eq. numbers of the paper, corrected as in paper-notes):
 Never NaN/inf: if any input is not finite, or the result is not finite, the *safe hold* input
 ``(m_i + m_L / N) g e3`` (this UAV's hover share, vertical; clipped to the limits) is sent with
 status QP_SAFE_HOLD, and the estimate is not updated.
+
+Stale inputs (the allocator silent for ``graph.peer_timeout``, see ``uav_node.py``):
+:meth:`UavController.hold` sends the *hold on the current cable geometry* input
+``u = m_i g e3 + T_h q_i - c m_i v_i`` with ``T_h = (m_L g / N) / max(q_i . e3, 0.5)`` (the
+tension whose vertical part carries this UAV's hover share of the payload, along its cable),
+damping ``c = HOLD_DAMPING`` on the UAV's own velocity (the team comes to rest where it is),
+clipped to the thrust limits; status QP_SAFE_HOLD. With a non-finite cable state it is the
+vertical safe hold above.
 """
 
 from __future__ import annotations
@@ -120,6 +128,9 @@ class QdDifferentiator:
         self.u_prev = [float(u[0]), float(u[1]), float(u[2])]
         self._last_ns = stamp_ns
         return self.zd, self.zdd
+
+
+HOLD_DAMPING = 1.5     # [1/s] velocity damping of the hold input (UavController.hold)
 
 
 class UavController:
@@ -291,6 +302,23 @@ class UavController:
             return cbfmod.tilt_row(q, om, self.m, self.l, c.tilt_horizon, c.tilt_rate, self.sin_tc,
                                    c.delta, c.bound)
         return cbfmod.hocbf_row(q, om, self.m, self.l, c.alpha, c.beta, self.cos_tc, c.delta, c.bound)
+
+    def hold(self, stamp: int, cable: CableState) -> tuple[ThrustCommand, SafetyStatus]:
+        """The hold-on-current-geometry input for stale inputs (see the module docstring)."""
+        q = np.asarray(cable.direction, dtype=float)
+        om = np.asarray(cable.angular_velocity, dtype=float)
+        v = np.asarray(cable.uav_velocity, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.all(np.isfinite(om))):
+            return self._safe_hold(stamp, q, om)
+        t_h = self.m_L * self.g / self.sys.n / max(float(q[2]), 0.5)
+        u = np.array([0.0, 0.0, self.m * self.g]) + t_h * q - HOLD_DAMPING * self.m * v
+        if self.limits:
+            u = np.clip(u, self.u_min, self.u_max)
+        h = float(q[2]) - self.cos_tc
+        hd = float(om[0] * q[1] - om[1] * q[0])
+        thrust = ThrustCommand(stamp, self.index, u, np.array(self.D))
+        safety = SafetyStatus(stamp, self.index, h, hd, 0.0, 0.0, True, SafetyStatus.QP_SAFE_HOLD, 0.0, 0.0)
+        return thrust, safety
 
     def _safe_hold(self, stamp: int, q, om) -> tuple[ThrustCommand, SafetyStatus]:
         try:

@@ -3,11 +3,25 @@
 Run once per vehicle in the namespace ``/uav<i>`` with parameter ``uav.index = i``. Subscribes
 to ``/payload/state`` and its own ``cable_state`` (bridge contract) and ``allocator_command``;
 publishes ``thrust_command`` (the thrust u_i and its disturbance estimate) and
-``safety_status``. The step of stamp t_k runs once all three inputs of t_k are in.
+``safety_status``. Lockstep: the step of stamp t_k runs once all three inputs of t_k are in.
+Real time: each new state (payload + cable of one stamp) runs a step with the newest allocator
+command (a zero-order hold of the command; the thrust carries the state's stamp).
+
+Stale or bad inputs (the documented safe input, ``UavController.hold``: hold on the current
+cable geometry, status QP_SAFE_HOLD, ERROR in the log):
+
+* lockstep: the state of a step is in but its allocator command has not come within
+  ``graph.peer_timeout`` wall seconds: the allocator is declared silent and this and every
+  following step without a command is answered with the hold input at once (the plant keeps
+  stepping); a command that arrives again resumes normal control;
+* real time: the newest command was received more than ``graph.peer_timeout`` ago (or none yet);
+* NaN/inf in any input: ``UavController.step`` sends its safe hold (unchanged).
+* a silent plant (no state for ``peer_timeout`` once running) is logged (throttled).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from rclpy.clock import Clock, ClockType
@@ -54,18 +68,67 @@ class UavNode(Node):
                                  lambda m: self._put(m, 'cable', cv.cable_state_from_msg), q)
         self.create_subscription(AllocatorCommand, topics.allocator_command(i),
                                  lambda m: self._put(m, 'command', cv.allocator_command_from_msg), q)
-        self.sync = StepSync({'payload', 'cable', 'command'})
+        self.lockstep = self.graph.lockstep
+        self.sync = StepSync({'payload', 'cable', 'command'} if self.lockstep else {'payload', 'cable'})
         self.connected = False
         self.started_wait = time.monotonic()
+        self.command = None                 # newest allocator command (real time)
+        self.command_rx: float | None = None
+        self.first_seen: dict[int, float] = {}   # lockstep: wall time a stamp's state came in
+        self.stale = False                  # the allocator is silent: answering with the hold
+        self.holds = 0
+        self.last_state_rx: float | None = None
         # retries while waiting for subscribers; on the steady clock: with use_sim_time the ROS
         # clock stands still until the plant steps, which it does only once we have answered
-        self.create_timer(0.05, self._try_step, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self._try_step, clock=steady)
+        self.create_timer(0.05, self._watch, clock=steady)
         self.get_logger().info(f'UAV {i}: variant {self.params.variant}, CBF '
                                f'{"on" if self.params.cbf.enabled else "off"}')
 
     def _put(self, msg, slot, convert):
-        self.sync.put(cv.stamp_ns_of(msg), slot, convert(msg))
+        stamp = cv.stamp_ns_of(msg)
+        now = time.monotonic()
+        if slot == 'command':
+            self.command, self.command_rx = convert(msg), now
+            if self.stale:
+                self.stale = False
+                self.get_logger().warn(f'UAV {self.index}: allocator commands again (t = {stamp * 1e-9:.3f} s): '
+                                       'normal control resumes')
+            if not self.lockstep:
+                return
+        else:
+            self.last_state_rx = now
+            if self.lockstep:
+                self.first_seen.setdefault(stamp, now)
+        self.sync.put(stamp, slot, convert(msg) if slot != 'command' else self.command)
         self._try_step()
+
+    def _watch(self):
+        # steady 20 Hz: in lockstep, a state without its command for peer_timeout -> stale
+        now = time.monotonic()
+        limit = self.graph.peer_timeout
+        if self.lockstep and not self.stale and self.sync.pending and self.connected:
+            stamp = min(self.sync.pending)
+            d = self.sync.pending[stamp]
+            if 'command' not in d and {'payload', 'cable'} <= d.keys() and \
+                    now - self.first_seen.get(stamp, now) > limit:
+                self.stale = True
+                self.get_logger().error(
+                    f'UAV {self.index}: no allocator command for t = {stamp * 1e-9:.3f} s within '
+                    f'graph.peer_timeout = {limit:g} s: the allocator is silent; sending the safe '
+                    'hold (current cable geometry) until it commands again')
+                self._try_step()
+        if self.last_state_rx is not None and now - self.last_state_rx > limit:
+            self.get_logger().error(f'UAV {self.index}: the plant is silent: no state for '
+                                    f'{now - self.last_state_rx:.1f} s (graph.peer_timeout {limit:g} s)',
+                                    throttle_duration_sec=5.0)
+
+    def _hold(self, stamp, cable, why):
+        self.holds += 1
+        self.get_logger().error(f'UAV {self.index}: {why}: safe hold at t = {stamp * 1e-9:.3f} s '
+                                f'({self.holds} steps so far)', throttle_duration_sec=2.0)
+        return self.core.hold(stamp, cable)
 
     def _ready_to_publish(self) -> bool:
         if not self.connected:
@@ -83,11 +146,30 @@ class UavNode(Node):
 
     def _try_step(self):
         while self.sync.pending and self._ready_to_publish():
-            got = self.sync.pop_ready(in_order=self.graph.lockstep)
+            got = self.sync.pop_ready(in_order=self.lockstep)
+            if got is None and self.lockstep and self.stale:
+                stamp = min(self.sync.pending)
+                d = self.sync.pending[stamp]
+                if {'payload', 'cable'} <= d.keys():
+                    self.sync.pending.pop(stamp)
+                    self.sync.last_done = stamp
+                    got = (stamp, d)
             if got is None:
                 return
-            _, d = got
-            thrust, safety = self.core.step(d['payload'], d['cable'], d['command'])
+            stamp, d = got
+            self.first_seen.pop(stamp, None)
+            if self.lockstep:
+                if 'command' in d:
+                    thrust, safety = self.core.step(d['payload'], d['cable'], d['command'])
+                else:
+                    thrust, safety = self._hold(stamp, d['cable'], 'allocator silent')
+            elif self.command is None or time.monotonic() - self.command_rx > self.graph.peer_timeout:
+                age = 'no command yet' if self.command is None else \
+                    f'newest command {time.monotonic() - self.command_rx:.2f} s old'
+                thrust, safety = self._hold(stamp, d['cable'], f'stale allocator command ({age})')
+            else:
+                cmd = dataclasses.replace(self.command, stamp_ns=stamp)
+                thrust, safety = self.core.step(d['payload'], d['cable'], cmd)
             self.pub_thrust.publish(cv.thrust_command_to_msg(thrust))
             self.pub_safety.publish(cv.safety_status_to_msg(safety))
 

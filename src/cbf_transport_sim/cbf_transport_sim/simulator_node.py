@@ -16,11 +16,21 @@ Publishes ``/clock``, ``/payload/state``, ``/uavN/cable_state``, ``/separations`
 A command that holds NaN/inf, exceeds ``max_thrust`` or names a UAV that is not configured is
 never integrated: it is counted, logged (throttled) and reported in ``/plant/status``; the UAV's
 last valid command is held in its place.
+
+Rogue publishers: the node subscribes only to the configured UAVs' thrust topics, so a
+``/uav7/thrust_command`` of a 3-UAV run is never taken. Once a second (steady clock) it looks
+at the ROS graph; a publisher on a ``/uav<k>/thrust_command`` with k not in 1..N is reported
+(ERROR naming the topic and the publishing node, and in ``/plant/status.message`` for the rest
+of the run, with the count of such topics) and ignored.
+
+A lost UAV (``graph.uav_loss: hold``, the only mode): its thrust is zero from then on and its
+mass stays on its cable, hanging from the payload; ``/plant/status.stopped_uavs`` lists it.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import numpy as np
@@ -50,7 +60,8 @@ class SimulatorNode(Node):
         n = self.system.n
         dist = declare_config(self, lambda s: disturbances_from_section(s, n), 'disturbances')
         init = declare_config(self, InitialConditions.from_section, 'initial')
-        self.plant = Plant.from_params(self.system, self.params, dist, init.state(self.system))
+        self.plant = Plant.from_params(self.system, self.params, dist, init.state(self.system),
+                                       init.thrust(self.system))
         self.n = n
         self.lockstep = self.params.mode == 'lockstep'
 
@@ -79,6 +90,8 @@ class SimulatorNode(Node):
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.gate = self.create_timer(0.02, self._gate, clock=self.steady)
+        self.rogue: dict[str, list[str]] = {}
+        self.create_timer(1.0, self._look_for_rogues, clock=self.steady)
         self.watchdog = None
         self.get_logger().info(
             f'{n} UAVs, {self.params.mode} at {self.params.control_rate:g} Hz with '
@@ -112,6 +125,21 @@ class SimulatorNode(Node):
                 f'(payload subscribers {self.pub_payload.get_subscription_count()}, thrust publishers '
                 f'{[s.get_publisher_count() for s in self.subs]}); still waiting',
                 throttle_duration_sec=10.0)
+
+    def _look_for_rogues(self):
+        for name, _ in self.get_topic_names_and_types():
+            m = re.fullmatch(r'/uav(\d+)/thrust_command', name)
+            if not m or 1 <= int(m.group(1)) <= self.n or name in self.rogue:
+                continue
+            pubs = self.get_publishers_info_by_topic(name)
+            if not pubs:
+                continue
+            nodes = sorted({f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs})
+            self.rogue[name] = nodes
+            self.get_logger().error(
+                f'rogue publisher(s) {nodes} on {name}: UAV {m.group(1)} is not one of the {self.n} '
+                'configured UAVs; its commands are ignored (not subscribed). Stop that node or fix '
+                'system.attachment_points')
 
     # -- commands ----------------------------------------------------------------------------
     def _valid(self, i: int, msg: ThrustCommand) -> np.ndarray | None:
@@ -244,7 +272,12 @@ class SimulatorNode(Node):
         m.min_tension = self.plant.min_tension if math.isfinite(self.plant.min_tension) else 0.0
         m.rejected_commands, m.late_commands, m.missing_commands = self.rejected, self.late, self.missing
         m.stopped_uavs = sorted(self.stopped)
-        m.message = ('finished: ' if self.finished else '') + self.problem
+        note = self.problem
+        if self.rogue:
+            note = (note + '; ' if note else '') + (
+                f'ignored rogue thrust publishers on {len(self.rogue)} topic(s): ' + ', '.join(
+                    f'{t} ({", ".join(n)})' for t, n in sorted(self.rogue.items())))
+        m.message = ('finished: ' if self.finished else '') + note
         self.pub_status.publish(m)
 
 
