@@ -101,7 +101,7 @@ def test_lockstep_states_equal_the_plain_model(ros, tmp_path):
     system = SystemParams()
     plant = Plant.from_params(system, PlantParams(), disturbances_from_section(
         __import__('cbf_transport_common.validation', fromlist=['Section']).Section({}), N),
-        InitialConditions().state(system))
+        InitialConditions().state(system), InitialConditions().thrust(system))
     stamps = sorted(got['payload'])
     assert len(stamps) == steps + 1 and stamps[0] == 0
     worst = 0.0

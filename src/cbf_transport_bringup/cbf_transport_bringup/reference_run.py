@@ -187,7 +187,8 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
     plant_params = cfg['simulator']
     traj = cfg['trajectory']
     T = float(cfg['run'].duration if duration is None else duration)
-    plant = Plant.from_params(system, plant_params, cfg['disturbances'], cfg['initial'].state(system))
+    plant = Plant.from_params(system, plant_params, cfg['disturbances'], cfg['initial'].state(system),
+                              cfg['initial'].thrust(system))
     alloc = Allocator(system, ctrl, traj)
     uavs = [UavController(i + 1, system, ctrl) for i in range(system.n)]
     n = system.n

@@ -27,6 +27,13 @@ class InitialConditions:
     def state(self, system: SystemParams) -> PlantState:
         return initial_state_hanging(system, self.position, rot_z(self.yaw))
 
+    def thrust(self, system: SystemParams) -> np.ndarray:
+        """The thrust (N, 3) holding the initial state still: the UAVs hover with the payload
+        hanging from vertical cables (the paper starts from rest). The plant reports the
+        tensions of the first step under it, instead of those of a team in free fall."""
+        from .dynamics import PayloadCableModel
+        return PayloadCableModel(system).hover_thrust()
+
     @classmethod
     def from_section(cls, sec: Section) -> 'InitialConditions':
         out = cls(sec.array('position', [0.0, 0.0, 0.0], shape=(3,),
