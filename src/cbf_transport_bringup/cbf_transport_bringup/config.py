@@ -159,8 +159,9 @@ class FaultParams:
             link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
                                 what='real time: probability an allocator command is dropped'),
             link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
-            uav_loss=sec.str('uav_loss', d.uav_loss, choices=('hold',),
-                             what='a lost UAV: hold = zero thrust, its mass stays on its cable'),
+            uav_loss=sec.str('uav_loss', d.uav_loss, choices=('hold', 'hover'),
+                             what='a lost UAV: hold = zero thrust, its mass hangs on its cable; '
+                                  'hover = its own autopilot carries its weight (m_i g e3)'),
             kill=tuple(parsed))
         sec.finish()
         return out

@@ -23,8 +23,11 @@ at the ROS graph; a publisher on a ``/uav<k>/thrust_command`` with k not in 1..N
 (ERROR naming the topic and the publishing node, and in ``/plant/status.message`` for the rest
 of the run, with the count of such topics) and ignored.
 
-A lost UAV (``graph.uav_loss: hold``, the only mode): its thrust is zero from then on and its
-mass stays on its cable, hanging from the payload; ``/plant/status.stopped_uavs`` lists it.
+A lost UAV (``/plant/status.stopped_uavs`` lists it), as ``graph.uav_loss`` says: ``hold`` =
+its thrust is zero from then on and its mass stays on its cable, hanging from the payload (a
+heavy swinging load for the others); ``hover`` = its own autopilot's fail-safe carries its own
+weight (thrust ``m_i g e3``), so its cable carries no static load: the nearest this rigid-cable
+model gets to dropping the UAV (removing a cable from the dynamics is not implemented).
 """
 
 from __future__ import annotations
@@ -203,6 +206,8 @@ class SimulatorNode(Node):
         u = np.zeros((self.n, 3))
         for j in range(1, self.n + 1):
             if j in self.stopped:
+                if self.graph.uav_loss == 'hover':
+                    u[j - 1, 2] = self.system.uav_mass[j - 1] * self.system.gravity
                 continue
             u[j - 1] = self.pending.get(j, self.held[j - 1]) if self.lockstep else self.held[j - 1]
         return u

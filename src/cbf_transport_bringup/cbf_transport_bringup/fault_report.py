@@ -1,0 +1,135 @@
+"""``python -m cbf_transport_bringup.fault_report BAG [--out DIR]``: what a lost UAV did to a run.
+
+From the bag alone: the last command of each lost UAV (when it went silent), the plant time at
+which the plant listed it in ``/plant/status.stopped_uavs`` and the allocator dropped it from
+``AllocatorStatus.active_uavs`` (detection), the payload tracking error before the fault, its
+peak in the transient and the time until it is back under ``max(2 x pre-fault RMS, 5 cm)``
+(recovery), the smallest h_i of the survivors after the fault and the smallest D. Writes
+``fault.png`` (error, tensions, h_i and active UAVs over time, the fault marked) and
+``fault.json``; prints a summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .bag import load_run
+
+
+def fault_metrics(run, n: int | None = None) -> dict:
+    ps = run['/payload/state']
+    alloc = run['/allocator/status']
+    t_a = alloc['stamp_ns'] * 1e-9
+    ref = alloc.vec('reference_position')
+    x = ps.vec('position')
+    k = min(len(ref), len(x))
+    t = t_a[:k]
+    err = np.linalg.norm(x[:k] - ref[:k], axis=1)
+    n = n or sum(1 for tp in run.topics if tp.endswith('/cable_state'))
+    active = [set(int(v) for v in a) for a in alloc['active_uavs']]
+    lost = sorted(set(range(1, n + 1)) - (active[-1] if active else set()))
+    out = {'uavs': n, 'lost': lost, 'per_uav': {}}
+    st = run['/plant/status']
+    t_s = st['stamp_ns'] * 1e-9
+    for j in lost:
+        th = run.get(f'/uav{j}/thrust_command')
+        last = float(th['stamp_ns'].max() * 1e-9) if th is not None and th.count else None
+        stopped = [tt for tt, s in zip(t_s, st['stopped_uavs']) if j in set(int(v) for v in s)]
+        dropped = [tt for tt, a in zip(t_a, active) if j not in a]
+        out['per_uav'][j] = {'last_command_t': last,
+                             'plant_stopped_t': float(stopped[0]) if stopped else None,
+                             'allocator_dropped_t': float(dropped[0]) if dropped else None}
+    t_f = min((v['last_command_t'] for v in out['per_uav'].values() if v['last_command_t'] is not None),
+              default=None)
+    out['fault_t'] = t_f
+    out['wall_detection_s'] = None
+    if t_f is not None:
+        pre = err[(t > max(t_f - 3.0, 0.0)) & (t <= t_f)]
+        post = err[t > t_f]
+        tp = t[t > t_f]
+        thr = max(2.0 * float(np.sqrt(np.mean(pre ** 2))) if len(pre) else 0.05, 0.05)
+        above = np.nonzero(post > thr)[0]
+        rec = float(tp[above[-1] + 1] - t_f) if len(above) and above[-1] + 1 < len(tp) else (
+            0.0 if not len(above) else None)
+        out.update(pre_rms=float(np.sqrt(np.mean(pre ** 2))) if len(pre) else None,
+                   peak_error=float(post.max()) if len(post) else None,
+                   peak_t=float(tp[np.argmax(post)]) if len(post) else None,
+                   recovery_threshold=thr, recovery_s=rec,
+                   final_error=float(err[-1]))
+        hmin = {}
+        for i in range(1, n + 1):
+            if i in lost:
+                continue
+            ss = run[f'/uav{i}/safety_status']
+            sel = ss['stamp_ns'] * 1e-9 > t_f
+            hmin[i] = float(ss['barrier'][sel].min()) if sel.any() else None
+        out['min_h_after'] = hmin
+    sep = run.get('/separations')
+    if sep is not None and sep.count:
+        out['min_D'] = float(np.min(sep['pairs.distance']))
+    out['_series'] = (t, err)
+    return out
+
+
+def plot(run, m: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    t, err = m['_series']
+    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    ax[0].plot(t, err)
+    ax[0].set_ylabel('|x_L - x_L^d| [m]')
+    for i in range(1, m['uavs'] + 1):
+        cs = run[f'/uav{i}/cable_state']
+        ax[1].plot(cs['stamp_ns'] * 1e-9, cs['tension'], label=f'T{i}')
+        ss = run.get(f'/uav{i}/safety_status')
+        if ss is not None and ss.count:
+            ax[2].plot(ss['stamp_ns'] * 1e-9, ss['barrier'], label=f'h{i}')
+    ax[1].set_ylabel('tension [N]')
+    ax[1].legend(ncol=4, fontsize=8)
+    ax[2].axhline(0.0, color='k', lw=0.5)
+    ax[2].set_ylabel('h_i [-]')
+    ax[2].legend(ncol=4, fontsize=8)
+    alloc = run['/allocator/status']
+    ax[3].step(alloc['stamp_ns'] * 1e-9, [len(a) for a in alloc['active_uavs']], where='post')
+    ax[3].set_ylabel('UAVs in the split')
+    ax[3].set_xlabel('plant time [s]')
+    if m.get('fault_t') is not None:
+        for a in ax:
+            a.axvline(m['fault_t'], color='r', ls='--', lw=0.8)
+        for j, v in m['per_uav'].items():
+            if v['allocator_dropped_t'] is not None:
+                for a in ax:
+                    a.axvline(v['allocator_dropped_t'], color='g', ls=':', lw=0.8)
+        title = (f'UAV(s) {m["lost"]} lost at t = {m["fault_t"]:.3f} s (red), dropped from the split '
+                 f'(green); peak error {m.get("peak_error", float("nan")):.3f} m, recovery '
+                 f'{m.get("recovery_s")} s')
+        ax[0].set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='fault_report', description=__doc__.split('\n\n')[0])
+    ap.add_argument('bag', type=Path)
+    ap.add_argument('--out', type=Path, help='folder for fault.png / fault.json (default: next to the bag)')
+    a = ap.parse_args(argv)
+    run = load_run(a.bag)
+    m = fault_metrics(run)
+    out = a.out or a.bag.parent
+    out.mkdir(parents=True, exist_ok=True)
+    plot(run, m, out / 'fault.png')
+    m.pop('_series')
+    (out / 'fault.json').write_text(json.dumps(m, indent=1, default=str))
+    print(json.dumps(m, indent=1, default=str))
+    print(f'figure: {out / "fault.png"}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
