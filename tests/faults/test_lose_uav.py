@@ -21,39 +21,39 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     import yaml
     from rosutil import CONFIG
     data = yaml.safe_load((CONFIG / 'paper_4uav_fault.yaml').read_text())
-    data['run']['duration'] = 7.0
-    data['faults'].update(kill=['uav2:3.0'], lockstep_timeout=1.5, peer_timeout=3.0)
+    data['run']['duration'] = 10.5
+    data['faults'].update(kill=['uav2:8.0'], lockstep_timeout=1.5, peer_timeout=3.0)
     cfg = tmp_path / 'fault4.yaml'
     cfg.write_text(yaml.safe_dump(data))
     code, log, out = launch(tmp_path, cfg)
     assert code == 0, log[-4000:]
-    assert 'fault at plant t = 3.0' in log and 'SIGKILL uav2' in log
+    assert 'fault at plant t = 8.0' in log and 'SIGKILL uav2' in log
     assert 'every one of' in log, log[-3000:]          # every message of the survivors is in the bag
     run = load_run(out / 'bag')
     ps = run['/payload/state']
-    assert ps.count == 7 * 200 + 1                        # the run went on to the end
+    assert ps.count == 2101                       # the run went on to the end
     alloc = run['/allocator/status']
     t_a = t_of(alloc)
     active = alloc['active_uavs']
-    after = [list(a) for a, t in zip(active, t_a) if t > 3.1]
+    after = [list(a) for a, t in zip(active, t_a) if t > 8.1]
     assert after and all(a == [1, 3, 4] for a in after), after[:3]
-    before = [list(a) for a, t in zip(active, t_a) if t < 2.9]
+    before = [list(a) for a, t in zip(active, t_a) if t < 7.9]
     assert all(a == [1, 2, 3, 4] for a in before)
     assert not np.any(alloc['split_status'] == SPLIT_DEGRADED)
     # UAV 2's thrusts: every step up to the kill is in the bag (nothing already recorded is lost)
     th2 = t_of(run['/uav2/thrust_command'])
-    assert th2.max() >= 2.99 and len(th2) >= 600
+    assert th2.max() >= 7.99 and len(th2) >= 1600
     # tracking: the payload error returns to the pre-fault level after the transient
     ref = alloc.vec('reference_position')
     x = ps.vec('position')[:len(ref)]
     err = np.linalg.norm(x - ref, axis=1)
     t = t_a[:len(err)]
     assert np.all(np.isfinite(err))
-    assert err[t > 3.0].max() < 0.4, err[t > 3.0].max()
+    assert err[t > 8.0].max() < 0.4, err[t > 8.0].max()
     # the three survivors' cables stay in the cone (h_i >= 0) after the fault
     for i in (1, 3, 4):
         ss = run[f'/uav{i}/safety_status']
-        assert np.min(ss['barrier'][t_of(ss) > 3.0]) > -0.01
+        assert np.min(ss['barrier'][t_of(ss) > 8.0]) > -0.01
 
 
 def test_three_uavs_lose_one_fail_safe_and_loudly(tmp_path):

@@ -1,0 +1,75 @@
+"""``python -m cbf_transport_bringup.link_sweep [--out DIR] [--duration S]``: how much delay and
+loss on the allocator -> UAV links the controller tolerates (issue 6, item 6).
+
+Runs the paper scenario (smooth start) in real time once per (link_delay, link_drop) pair of
+the grid, each with its own bag, and prints a table: min h_i over every UAV (h_i < 0: a cable
+left its cone), min D over every pair (D <= 0: UAVs collide), the RMS and max payload error
+after 5 s, and the steps answered with the safe hold. Writes ``sweep.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+GRID = [(0.0, 0.0), (0.02, 0.0), (0.05, 0.0), (0.1, 0.0), (0.2, 0.0),
+        (0.0, 0.2), (0.0, 0.5), (0.0, 0.8), (0.05, 0.5)]
+
+
+def one(base: Path, out: Path, delay: float, drop: float, duration: float) -> dict:
+    from .bag import load_run
+    data = yaml.safe_load(base.read_text())
+    data['run']['duration'] = duration
+    data['trajectory']['start'] = 'smooth'
+    data['simulator']['mode'] = 'realtime'
+    data['faults'] = {'link_delay': delay, 'link_drop': drop, 'link_seed': 1, 'peer_timeout': 1.0}
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = out / 'scenario.yaml'
+    cfg.write_text(yaml.safe_dump(data))
+    env = dict(os.environ)
+    env.pop('ROS_DOMAIN_ID', None)
+    r = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.launcher', '--config', str(cfg),
+                        '--out', str(out / 'run'), '--quiet'], env=env, capture_output=True, text=True)
+    run = load_run(out / 'run' / 'bag')
+    n = sum(1 for t in run.topics if t.endswith('/cable_state'))
+    h = min(float(np.min(run[f'/uav{i}/safety_status']['barrier'])) for i in range(1, n + 1))
+    holds = sum(int(np.sum(run[f'/uav{i}/safety_status']['qp_status'] == 5)) for i in range(1, n + 1))
+    D = float(np.min(run['/separations']['pairs.distance']))
+    a = run['/allocator/status']
+    ps = run['/payload/state']
+    k = min(a.count, ps.count)
+    err = np.linalg.norm(ps.vec('position')[:k] - a.vec('reference_position')[:k], axis=1)
+    t = a['stamp_ns'][:k] * 1e-9
+    w = err[t >= 5.0] if np.any(t >= 5.0) else err
+    return {'delay_ms': delay * 1e3, 'drop': drop, 'exit': r.returncode, 'min_h': h, 'min_D': D,
+            'rms_err': float(np.sqrt(np.mean(w ** 2))), 'max_err': float(w.max()), 'safe_holds': holds}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='link_sweep', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--out', type=Path, default=Path('out') / time.strftime('links-%Y%m%d-%H%M%S'))
+    ap.add_argument('--config', type=Path, default=Path('config/paper.yaml'))
+    ap.add_argument('--duration', type=float, default=10.0)
+    a = ap.parse_args(argv)
+    rows = []
+    print('| delay [ms] | drop | exit | min h_i | min D [m] | RMS err [m] | max err [m] | safe holds |')
+    print('| --- | --- | --- | --- | --- | --- | --- | --- |')
+    for delay, drop in GRID:
+        r = one(a.config, a.out / f'd{int(delay * 1e3)}_p{int(drop * 100)}', delay, drop, a.duration)
+        rows.append(r)
+        print(f'| {r["delay_ms"]:g} | {r["drop"]:g} | {r["exit"]} | {r["min_h"]:.4f} | {r["min_D"]:.3f} | '
+              f'{r["rms_err"]:.3f} | {r["max_err"]:.3f} | {r["safe_holds"]} |', flush=True)
+    (a.out / 'sweep.json').write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

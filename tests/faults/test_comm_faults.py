@@ -1,0 +1,38 @@
+"""Communication faults (issue 6, item 6): in real time, faults.link_drop / link_delay act on the
+allocator -> UAV commands: the bag shows the dropped commands (fewer allocator commands than
+allocator steps), the log counts them, and the run goes on (UAVs hold the newest command)."""
+
+import re
+
+import numpy as np
+import pytest
+
+from cbf_transport_bringup.bag import load_run
+from faultutil import launch, scenario
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def test_lossy_delayed_link_in_real_time(tmp_path):
+    cfg = scenario(tmp_path, run={'duration': 3.0}, trajectory={'start': 'smooth'},
+                   simulator={'mode': 'realtime'},
+                   faults={'link_drop': 0.3, 'link_delay': 0.01, 'link_seed': 1, 'peer_timeout': 1.0})
+    code, log, out = launch(tmp_path, cfg)
+    assert code == 0, log[-3000:]
+    alog = (out / 'logs' / 'allocator.log').read_text()
+    m = re.search(r'emulated link: (\d+) commands dropped, (\d+) delayed', alog)
+    assert m, alog[-2000:]
+    dropped, delayed = int(m.group(1)), int(m.group(2))
+    run = load_run(out / 'bag', topics=['/allocator/status', '/uav1/allocator_command', '/payload/state'])
+    steps = run['/allocator/status'].count
+    sent = run['/uav1/allocator_command'].count
+    assert dropped > 0.2 * 3 * steps and delayed > 0
+    assert sent < 0.8 * steps                     # about 30 % of UAV 1's commands never came
+    assert np.all(np.isfinite(run['/payload/state'].vec('position')))
+
+
+def test_link_faults_need_real_time(tmp_path):
+    from cbf_transport_bringup.config import load_config
+    from cbf_transport_common.validation import ConfigError
+    with pytest.raises(ConfigError, match='simulator.mode: realtime'):
+        load_config(scenario(tmp_path, faults={'link_drop': 0.1}))
