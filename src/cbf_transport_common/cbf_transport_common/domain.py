@@ -55,3 +55,29 @@ def reserve_domain_id(env: dict | None = None) -> DomainReservation:
         return DomainReservation(did, handle)
     raise RuntimeError(f'every ROS domain id {FIRST}..{LAST} is in use by other cbf_transport runs '
                        f'on this machine; stop some, or set ROS_DOMAIN_ID explicitly')
+
+
+def main(argv=None) -> int:
+    """``python -m cbf_transport_common.domain CMD ARGS...``: run CMD with a reserved
+    ``ROS_DOMAIN_ID`` (held until CMD exits) and loopback discovery, unless the caller set
+    ``ROS_DOMAIN_ID`` explicitly."""
+    import subprocess
+    import sys
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args:
+        print('usage: python -m cbf_transport_common.domain CMD [ARGS...]', file=sys.stderr)
+        return 2
+    with reserve_domain_id() as res:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(res.domain_id))
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST'
+        try:
+            return subprocess.call(args, env=env)
+        except FileNotFoundError:
+            print(f'{args[0]}: command not found', file=sys.stderr)
+            return 127
+        except KeyboardInterrupt:
+            return 130
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
