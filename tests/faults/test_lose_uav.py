@@ -26,10 +26,7 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     cfg = tmp_path / 'fault4.yaml'
     cfg.write_text(yaml.safe_dump(data))
     code, log, out = launch(tmp_path, cfg)
-    # known flake (not of this feature): the survivors' very last safety status, published as
-    # the run ends, can miss the bag by one message; anything else is a failure
-    mism = [ln for ln in log.splitlines() if 'MISMATCH' in ln]
-    assert code == 0 or (mism and all(int(ln.split()[2]) - int(ln.split()[4]) == 1 for ln in mism)), log[-4000:]
+    assert code == 0, log[-4000:]
     assert 'fault at plant t = 8.0' in log and 'SIGKILL uav2' in log
     run = load_run(out / 'bag')
     ps = run['/payload/state']

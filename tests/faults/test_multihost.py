@@ -53,9 +53,10 @@ def test_graph_across_hosts_equals_one_host_then_a_cut_link_loses_one_uav(tmp_pa
         assert code == 0, log[-3000:]
     assert not hosts.existing()
     a, b = load_run(one / 'bag'), load_run(multi / 'bag')
-    for topic, fields in [('/payload/state', ['position', 'velocity', 'angular_velocity']),
-                          ('/uav1/thrust_command', ['thrust']), ('/uav3/cable_state', ['direction'])]:
-        assert a[topic].count == b[topic].count == 101
+    # 101 states (t = 0 .. 1 s); the final one is not answered, so 100 thrusts
+    for topic, fields, n in [('/payload/state', ['position', 'velocity', 'angular_velocity'], 101),
+                             ('/uav1/thrust_command', ['thrust'], 100), ('/uav3/cable_state', ['direction'], 101)]:
+        assert a[topic].count == b[topic].count == n
         for f in fields:
             assert np.max(np.abs(a[topic].vec(f) - b[topic].vec(f))) <= 1e-9, (topic, f)
 

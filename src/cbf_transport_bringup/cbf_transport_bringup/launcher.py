@@ -389,12 +389,17 @@ class Launcher:
             _say(f'cannot read the recorder\'s counts ({exc})')
             return False
         width = max(map(len, published), default=10)
+        # a UAV the plant declared lost (link cut) published into the void: what it sent after
+        # the cut cannot be in the bag, so its own topics are shown but not held against the run
+        lost = set(self.status.stopped_uavs) if self.status is not None else set()
+        lost_topics = {f'/uav{i}/{t}' for i in lost for t in ('thrust_command', 'safety_status')}
         bad = []
         lines = []
         for topic in sorted(published):
             p, r = published[topic], recorded.get(topic, 0)
-            lines.append(f'  {topic:<{width}}  published {p:>7}  recorded {r:>7}' + ('' if p == r else '   MISMATCH'))
-            if p != r:
+            note = '' if p == r else ('   (its UAV was lost)' if topic in lost_topics else '   MISMATCH')
+            lines.append(f'  {topic:<{width}}  published {p:>7}  recorded {r:>7}{note}')
+            if p != r and topic not in lost_topics:
                 bad.append(topic)
         _say('messages per topic:\n' + '\n'.join(lines))
         if bad:

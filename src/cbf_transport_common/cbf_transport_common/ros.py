@@ -242,6 +242,14 @@ def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,
         code = 2
     finally:
         if node is not None:
+            # what was published last (e.g. the answer to the final step) must reach the
+            # recorder: wait until every reliable reader has acknowledged it before exiting
+            from rclpy.duration import Duration
+            for pub in list(node.publishers):
+                try:
+                    pub.wait_for_all_acked(Duration(seconds=2.0))
+                except Exception:  # noqa: BLE001 - best effort at shutdown
+                    pass
             close = getattr(node, 'close', None)
             if callable(close):
                 close()

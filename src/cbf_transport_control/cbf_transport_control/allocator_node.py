@@ -107,7 +107,12 @@ class AllocatorNode(Node):
 
     def _put(self, msg, slot, convert):
         self.last_state_rx = time.monotonic()
-        self.sync.put(cv.stamp_ns_of(msg), slot, convert(msg))
+        stamp = cv.stamp_ns_of(msg)
+        if self.graph.duration and stamp >= round(self.graph.duration * 1e9):
+            # the final state of the run: the plant will not step again, so it is not answered
+            # (every run then ends with the same messages, whatever the shutdown timing)
+            return
+        self.sync.put(stamp, slot, convert(msg))
         self._try_step()
 
     def _feedback(self, msg, slot, convert):
