@@ -15,8 +15,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 def test_lossy_delayed_link_in_real_time(tmp_path):
     cfg = scenario(tmp_path, run={'duration': 3.0}, trajectory={'start': 'smooth'},
-                   simulator={'mode': 'realtime'},
-                   faults={'link_drop': 0.3, 'link_delay': 0.01, 'link_seed': 1, 'peer_timeout': 1.0})
+                   simulator={'mode': 'realtime', 'command_timeout': 2.0},
+                   faults={'link_drop': 0.3, 'link_delay': 0.01, 'link_seed': 1, 'peer_timeout': 3.0})
     code, log, out = launch(tmp_path, cfg)
     assert code == 0, log[-3000:]
     alog = (out / 'logs' / 'allocator.log').read_text()

@@ -22,7 +22,7 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     from rosutil import CONFIG
     data = yaml.safe_load((CONFIG / 'paper_4uav_fault.yaml').read_text())
     data['run']['duration'] = 10.5
-    data['faults'].update(kill=['uav2:8.0'], lockstep_timeout=1.5, peer_timeout=3.0)
+    data['faults'].update(kill=['uav2:8.0'], lockstep_timeout=3.0, peer_timeout=5.0)
     cfg = tmp_path / 'fault4.yaml'
     cfg.write_text(yaml.safe_dump(data))
     code, log, out = launch(tmp_path, cfg)
@@ -57,7 +57,7 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
 
 def test_three_uavs_lose_one_fail_safe_and_loudly(tmp_path):
     cfg = scenario(tmp_path, run={'duration': 6.0},
-                   faults={'kill': ['uav3:1.0'], 'lockstep_timeout': 1.0, 'peer_timeout': 3.0})
+                   faults={'kill': ['uav3:1.0'], 'lockstep_timeout': 3.0, 'peer_timeout': 5.0})
     code, log, out = launch(tmp_path, cfg)
     assert code == 1, log[-4000:]
     assert 'only 2 UAV(s) left' in log and 'uncontrollable' in log

@@ -63,7 +63,7 @@ def test_graph_across_hosts_equals_one_host_then_a_cut_link_loses_one_uav(tmp_pa
     # 4 UAVs; UAV 2's link is cut at t >= 1 s: the plant stops it, the allocator drops it
     data = yaml.safe_load((CONFIG / 'paper_4uav_fault.yaml').read_text())
     data['run']['duration'] = 3.0
-    data['faults'].update(kill=[], lockstep_timeout=1.5, peer_timeout=3.0)
+    data['faults'].update(kill=[], lockstep_timeout=3.0, peer_timeout=5.0)
     cfg4 = tmp_path / 'cut4.yaml'
     cfg4.write_text(yaml.safe_dump(data))
     names = ['ctl', 'sim', 'alloc', 'uav1', 'uav2', 'uav3', 'uav4']

@@ -308,6 +308,9 @@ class Launcher:
                 rtf = self._t() / (now - t_run) if t_run and now > t_run else 0.0
                 _say(f'progress: t = {self._t():7.2f} / {duration:.2f} s   real-time factor '
                      f'{rtf:5.2f}x   slack steps {st.slack_steps}   rejected {st.rejected_commands}')
+            if st is not None and 'every UAV is lost' in st.message:
+                self.failure = st.message
+                return EXIT_FAILED
             if st is not None and st.message.startswith('finished'):
                 self.wall = now - (t_run or now)
                 _say(f'the plant finished at t = {self._t():.3f} s ({st.steps} steps) in '

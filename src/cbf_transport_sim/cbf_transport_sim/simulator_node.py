@@ -199,6 +199,16 @@ class SimulatorNode(Node):
         self.problem = (f'UAV(s) {missing} sent no command for t = {self.plant.t:.3f} s within '
                         f'{limit:g} s: stopped (zero thrust) for the rest of the run')
         self.get_logger().error(self.problem)
+        if len(self.stopped) == self.n:
+            # nobody is left to answer: stepping on would only integrate a falling team, and
+            # waiting would hang the run; end it, loudly
+            self.problem = (f'plant stopped: every UAV is lost at t = {self.plant.t:.3f} s '
+                            f'(none answered within {limit:g} s); if the machine is just slow, '
+                            f'raise graph.lockstep_timeout')
+            self.get_logger().fatal(self.problem)
+            self.finished = True
+            self._publish_status()
+            return
         self._advance()
 
     # -- stepping ------------------------------------------------------------------------------
