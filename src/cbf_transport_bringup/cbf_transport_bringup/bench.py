@@ -97,9 +97,12 @@ def run_graph(config, out: Path, rate: int, duration: float, mode: str) -> dict:
             'simulator': {'control_rate': float(rate), 'substeps': SUBSTEPS[rate], 'mode': mode}}
     cfg = load_config(config, over)
     t0 = time.monotonic()
-    code = launcher.Launcher(cfg, out, quiet=True, progress_interval=1e9).run()
-    if code != 0:
+    launch = launcher.Launcher(cfg, out, quiet=True, progress_interval=1e9)
+    code = launch.run()
+    if code != 0 and (mode != 'realtime' or not (out / 'bag').exists()):
         raise RuntimeError(f'graph run at {rate} Hz ({mode}) failed with exit {code}; logs in {out}/logs')
+    # real time: a graph that cannot keep pace loses its UAVs (their commands come too late)
+    # and the run ends early -- that is a measurement, reported as such
     from .bag import load_run
     n = cfg.system.n
     topics = ['/payload/state', '/clock', '/plant/status'] + \
@@ -107,7 +110,8 @@ def run_graph(config, out: Path, rate: int, duration: float, mode: str) -> dict:
         [f'/uav{i}/thrust_command' for i in range(1, n + 1)]
     run = load_run(out / 'bag', topics=topics)
     st = run['/plant/status']
-    res = {'wall_s': time.monotonic() - t0}
+    res = {'wall_s': time.monotonic() - t0, 'exit': code, 'failure': launch.failure,
+           'ended_at_s': float(st['t'][-1]) if st.count else None}
     state = run['/payload/state']
     t_state = dict(zip(state['stamp_ns'].tolist(), state['log_time_ns'].tolist()))
     stamps = sorted(t_state)
@@ -227,7 +231,9 @@ def report(doc: dict) -> str:
                      f"{_f(r['rtf']['min'], '.2f') + '..' + _f(r['rtf']['max'], '.2f'):>13}   " + '   '.join(cells))
     lines.append('Graph in real time')
     for rate, r in doc['realtime'].items():
-        lines.append(f"  {rate:>4}Hz for {doc['realtime_duration']:g} s: missed {_f(r['missed']['median'], '.0f')}, "
+        ended = r['ended_at_s']['median']
+        early = '' if not r['failures'] else f" -- ended early at t = {_f(ended, '.2f')} s: {r['failures'][0][:120]}"
+        lines.append(f"  {rate:>4}Hz for {doc['realtime_duration']:g} s{early}\n        missed {_f(r['missed']['median'], '.0f')}, "
                      f"late {_f(r['late']['median'], '.0f')}, jitter median {_f(r['jitter_ms']['median']['median'], '.3f')} ms, "
                      f"p99 {_f(r['jitter_ms']['p99']['median'], '.3f')} ms")
     lines.append('Targets')
@@ -282,7 +288,9 @@ def main(argv=None) -> int:
     for rate in a.realtime_rates:
         runs = [run_graph(config, tmp / f'rt{rate}_{k}', rate, a.realtime_duration, 'realtime')
                 for k in range(max(1, a.repeats // 2))]
-        doc['realtime'][rate] = {'missed': spread([r['missed'] for r in runs]),
+        doc['realtime'][rate] = {'ended_at_s': spread([r['ended_at_s'] for r in runs]),
+                                 'failures': [r['failure'] for r in runs if r['failure']],
+                                 'missed': spread([r['missed'] for r in runs]),
                                  'late': spread([r['late'] for r in runs]),
                                  'jitter_ms': {s: spread([r['jitter_ms'][s] for r in runs]) for s in ('median', 'p99')}}
         print(f'[bench] real time {rate} Hz done', flush=True)
