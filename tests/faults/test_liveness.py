@@ -18,7 +18,6 @@ from cbf_transport_msgs.msg import SafetyStatus, ThrustCommand
 from rosutil import Child, wait_for
 
 pytestmark = [pytest.mark.ros]
-NOT_YET = pytest.mark.xfail(reason="the UAV node does not see the test's two thrust subscriptions as matched (expected_subscribers); unfinished", strict=False)
 
 
 def uav_child(ros, tmp_path, peer_timeout):
@@ -27,6 +26,7 @@ def uav_child(ros, tmp_path, peer_timeout):
     cfg = load_config(CONFIG / 'paper.yaml', {'faults': {'peer_timeout': peer_timeout}})
     p = cfg.node_params('uav')
     p['uav'] = {'index': 1}
+    p['graph']['record'] = False        # no recorder here: the test's subscriptions stand in for plant + allocator
     f = write_params_file(tmp_path / 'uav1.yaml', '/uav1/uav_controller', p)
     from cbf_transport_bringup.launcher import find_executable
     exe = find_executable('cbf_transport_control', 'uav_node')
@@ -35,7 +35,6 @@ def uav_child(ros, tmp_path, peer_timeout):
                  tmp_path / 'uav1.log', 'uav1'), cfg
 
 
-@NOT_YET
 def test_silent_allocator_gives_safe_hold_and_nan_too(ros, tmp_path):
     child, cfg = uav_child(ros, tmp_path, peer_timeout=0.5)
     node = ros.node('fake_graph')
