@@ -46,6 +46,7 @@ simulator:
   mode: lockstep          # ours: integrate a step once every UAV's command arrived
   command_timeout: 0.5    # ours: a UAV silent this long is stopped [s]
   max_thrust: 100.0       # ours: |u_i| above this is refused as implausible [N]
+  status_period: 0.05     # ours: plant seconds between /plant/status messages (changes at once)
 
 trajectory:
   type: paper_sine   # paper: x_L^d = [t, 2.5 sin(0.2 pi t), 0], yaw along the path, roll = pitch = 0

@@ -87,6 +87,16 @@ def find_executable(package: str, executable: str) -> str:
                       f'({prefix}/lib/{package}/); fix launch.*.executable')
 
 
+def process_cpu_seconds(pid: int) -> float | None:
+    """utime + stime of a live process from /proc/<pid>/stat, in seconds."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(')') + 2:].split()      # after the command name, field 3 on
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
 @dataclass
 class ManagedNode:
     name: str
@@ -116,6 +126,11 @@ class ManagedNode:
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
+
+    def cpu_seconds(self) -> float | None:
+        """User + system CPU seconds the node's process has used so far (Linux /proc; None
+        when it has exited or /proc is not there)."""
+        return process_cpu_seconds(self.proc.pid) if self.alive() else None
 
     def signal(self, sig) -> None:
         if self.alive():
@@ -147,6 +162,8 @@ class Launcher:
         self.progress_interval = progress_interval
         self.nodes: list[ManagedNode] = []
         self.status = None          # last /plant/status
+        self.cpu_start: dict[str, float | None] = {}
+        self.cpu: dict | None = None  # CPU per node while the plant ran (also <out>/cpu.json)
         self.interrupted = False
         self.failure: str | None = None
         # host_for(node name) -> (command prefix, extra environment), e.g. a network namespace
@@ -176,8 +193,10 @@ class Launcher:
             args = ['--ros-args', '-r', f'__node:={name}']
             if ns:
                 args += ['-r', f'__ns:={ns}']
-            return args + ['--params-file', str(file), '-p', 'use_sim_time:=' +
-                           ('false' if name in ('simulator', 'recorder') else 'true')]
+            # every node runs on its own steady/system clock: the controllers are driven by the
+            # stamps of their inputs, not by /clock (which is for tools and bag replay), and the
+            # /clock deliveries to 4+ controllers per step would cost a fifth of the step
+            return args + ['--params-file', str(file), '-p', 'use_sim_time:=false']
 
         if cfg.run.record:
             f = write_params_file(params / 'recorder.yaml', '/recorder', {
@@ -302,6 +321,7 @@ class Launcher:
                     return EXIT_FAILED
             if st is not None and t_run is None and st.steps > 0:
                 t_run = time.monotonic()
+                self.cpu_start = {nd.name: nd.cpu_seconds() for nd in self.nodes}
             now = time.monotonic()
             if st is not None and now - last_print >= self.progress_interval:
                 last_print = now
@@ -313,10 +333,30 @@ class Launcher:
                 return EXIT_FAILED
             if st is not None and st.message.startswith('finished'):
                 self.wall = now - (t_run or now)
+                self._cpu_report(st.steps)
                 _say(f'the plant finished at t = {self._t():.3f} s ({st.steps} steps) in '
                      f'{self.wall:.1f} s of wall time ({self._t() / max(self.wall, 1e-9):.2f}x real time)'
                      + (f'; {st.message[len("finished: "):]}' if len(st.message) > 10 else ''))
                 return EXIT_OK
+
+    def _cpu_report(self, steps: int) -> None:
+        """CPU seconds each node used while the plant ran (from its first step to the end), per
+        step and as a share of the wall time; written to ``<out>/cpu.json``."""
+        rows = {}
+        for nd in self.nodes:
+            a, b = self.cpu_start.get(nd.name), nd.cpu_seconds()
+            if a is not None and b is not None:
+                rows[nd.name] = {'cpu_s': b - a, 'per_step_us': (b - a) / max(steps, 1) * 1e6,
+                                 'share_of_wall': (b - a) / max(self.wall, 1e-9)}
+        if not rows:
+            return
+        self.cpu = {'wall_s': self.wall, 'steps': steps, 'nodes': rows}
+        (self.out / 'cpu.json').write_text(json.dumps(self.cpu, indent=1) + '\n')
+        if not self.quiet:
+            total = sum(r['cpu_s'] for r in rows.values())
+            _say(f'CPU while the plant ran ({self.wall:.1f} s wall, {steps} steps; {total:.1f} CPU s, '
+                 f'{total / max(self.wall, 1e-9):.2f} of {os.cpu_count()} cores): ' + ', '.join(
+                     f'{k} {r["cpu_s"]:.1f} s ({r["per_step_us"]:.0f} us/step)' for k, r in rows.items()))
 
     def _t(self) -> float:
         st = self.status

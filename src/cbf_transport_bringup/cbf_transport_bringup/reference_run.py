@@ -4,7 +4,7 @@ Exactly the order of one lockstep control step of docs/architecture.md, on the s
 nodes use, so that the run agrees with the distributed graph to round-off::
 
     payload, cables = plant.observe()                                  # 1. plant publishes t_k
-    commands, status = allocator.step(payload, cables, prev_thrusts, prev_safety)   # 2.
+    commands, status = allocator.step(payload, cables, prev_thrusts)   # 2.
     thrust_i, safety_i = uav_i.step(payload, cables[i], commands[i])   # 3. every UAV
     plant.step(thrusts)                                                # 4. t_k -> t_{k+1}
 
@@ -213,7 +213,7 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
             break
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        commands, status = alloc.step(payload, cables, prev_thrusts, prev_safety)
+        commands, status = alloc.step(payload, cables, prev_thrusts)
         t1 = time.perf_counter()
         c1 = time.thread_time()
         outs, tu, cu = [], [], []

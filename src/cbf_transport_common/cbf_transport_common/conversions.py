@@ -125,12 +125,13 @@ def thrust_command_to_msg(s: states.ThrustCommand) -> ThrustCommand:
     m.uav_index = int(s.uav_index)
     m.thrust = vec(s.thrust)
     m.disturbance_estimate = vec(s.disturbance_estimate)
+    m.constraint_active = bool(s.constraint_active)
     return m
 
 
 def thrust_command_from_msg(m: ThrustCommand) -> states.ThrustCommand:
     return states.ThrustCommand(stamp_ns_of(m), int(m.uav_index), arr(m.thrust),
-                                arr(m.disturbance_estimate))
+                                arr(m.disturbance_estimate), bool(m.constraint_active))
 
 
 def safety_status_to_msg(s: states.SafetyStatus) -> SafetyStatus:

@@ -85,8 +85,8 @@ def expected_subscribers(topic_kind: str, n: int, record: bool) -> int:
 
     ``payload_state``: allocator + n UAVs; ``cable_state``: allocator + that UAV;
     ``allocator_command``: that UAV; ``thrust_command``: plant + allocator;
-    ``safety_status``: allocator; statuses, separations and ``clock``: nobody but the recorder.
+    statuses (``safety_status`` too), separations and ``clock``: nobody but the recorder.
     """
     base = {'payload_state': 1 + n, 'cable_state': 2, 'allocator_command': 1,
-            'thrust_command': 2, 'safety_status': 1}.get(topic_kind, 0)
+            'thrust_command': 2}.get(topic_kind, 0)
     return base + (1 if record else 0)

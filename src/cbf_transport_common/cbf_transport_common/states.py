@@ -91,6 +91,7 @@ class ThrustCommand:
     uav_index: int
     thrust: np.ndarray                 # u_i [N; world]
     disturbance_estimate: np.ndarray   # Delta-bar_xi for the next step [N; world]
+    constraint_active: bool = False    # the CBF row changed the nominal input (anti-windup flag)
 
 
 @dataclass

@@ -1,7 +1,7 @@
 """The allocator: payload controller, force split, predicted payload accelerations, anti-windup.
 
 One step (docs/architecture.md, step 2), from the payload state and every cable state of t_k
-and the UAVs' ThrustCommand / SafetyStatus of t_{k-1}:
+and the UAVs' ThrustCommand of t_{k-1} (estimate and CBF-active flag):
 
 1. reference ``at(t_k)``; the UAVs' estimates ``Delta-bar_xi`` from ``prev_thrusts[i].
    disturbance_estimate`` (zeros at the first step), their parallel parts
@@ -18,7 +18,7 @@ and the UAVs' ThrustCommand / SafetyStatus of t_{k-1}:
    explicit: no algebraic loop and no numerical differentiation of the state;
 5. the anti-windup flag ``hold`` (with ``estimators.hold_on_constraint``): a cone or tension
    constraint of the split binds now, or some UAV's filter changed its nominal input at t_{k-1}
-   (``prev_safety[i].constraint_active``); the same flag pauses the payload estimators here and
+   (``prev_thrusts[i].constraint_active``); the same flag pauses the payload estimators here and
    goes to every UAV in ``AllocatorCommand.hold_estimates``;
 6. the payload estimators (eqs. 25-26) advance to the value of the next step.
 
@@ -43,8 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cbf_transport_common.geometry import hat, rotation_to_quaternion
-from cbf_transport_common.states import (AllocatorCommand, CableState, PayloadState,
-                                         SafetyStatus, ThrustCommand)
+from cbf_transport_common.states import AllocatorCommand, CableState, PayloadState, ThrustCommand
 from cbf_transport_common.system import SystemParams
 
 from .allocation import (SPLIT_CONSTRAINED, SPLIT_CONSTRAINED_ACTIVE, SPLIT_DEGRADED,
@@ -135,8 +134,7 @@ class Allocator:
         return len(active) >= 3
 
     def step(self, payload: PayloadState, cables: list[CableState],
-             prev_thrusts: list[ThrustCommand] | None = None,
-             prev_safety: list[SafetyStatus] | None = None
+             prev_thrusts: list[ThrustCommand] | None = None
              ) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
         stamp = payload.stamp_ns
         ref = self.traj.at(payload.t)
@@ -185,7 +183,7 @@ class Allocator:
         held = False
         if self.p.estimators.hold_on_constraint:
             held = res.active or self.ctrl.limited or (
-                prev_safety is not None and any(s.constraint_active for s in prev_safety))
+                prev_thrusts is not None and any(c.constraint_active for c in prev_thrusts))
         status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, F, M, res.residual, res.status,
                                      res.solve_time, D_xL.copy(), D_RL.copy(), held,
                                      list(self.active))

@@ -1,12 +1,12 @@
 """The allocator node: payload controller and force split (``allocator.py``) on the graph.
 
 Subscribes (bridge contract): ``/payload/state``, ``/uavN/cable_state``; from the UAV nodes:
-``/uavN/thrust_command`` (their disturbance estimates) and ``/uavN/safety_status`` (whether a
-CBF constraint held a cable: anti-windup). Publishes ``/uavN/allocator_command`` and
+``/uavN/thrust_command`` (their disturbance estimates, and whether their CBF row changed the
+input: anti-windup). Publishes ``/uavN/allocator_command`` and
 ``/allocator/status``.
 
 Step k runs once the payload state and every cable state stamped t_k are in and, in lockstep,
-every UAV's thrust and safety status of the previous step t_{k-1} (none at the first step); in
+every UAV's thrust command of the previous step t_{k-1} (none at the first step); in
 real time it uses the newest of those. The node computes in the subscription callback that
 completes a step; before its first message it waits until every subscriber of its commands is
 matched.
@@ -14,9 +14,9 @@ matched.
 Faults (``graph`` section):
 
 * A UAV is *lost* when the plant reports it in ``/plant/status.stopped_uavs``, or when the node
-  waits on it for ``graph.peer_timeout`` wall seconds (lockstep: its thrust/safety of the
+  waits on it for ``graph.peer_timeout`` wall seconds (lockstep: its thrust of the
   previous step is missing while the plant has already sent the next step; real time: no
-  thrust/safety from it for that long). A lost UAV is dropped from the feedback requirement
+  thrust from it for that long). A lost UAV is dropped from the feedback requirement
   and from the split (``Allocator.set_active``: the split over the remaining UAVs), gets no
   more commands, and is left out of ``AllocatorStatus.active_uavs``; ERROR in the log. With
   fewer than 3 UAVs left the attitude cannot be controlled: every step is SPLIT_DEGRADED (the
@@ -42,7 +42,7 @@ from cbf_transport_common.ros import CountingPublishers, declare_config, qos, sp
 from cbf_transport_common.sync import StepSync
 from cbf_transport_common.system import SystemParams
 from cbf_transport_msgs.msg import (AllocatorCommand, AllocatorStatus, CableState, PayloadState,
-                                    PlantStatus, SafetyStatus, ThrustCommand)
+                                    PlantStatus, ThrustCommand)
 
 from .allocator import Allocator
 from .params import ControllerParams
@@ -70,11 +70,8 @@ class AllocatorNode(Node):
                                      lambda m, i=i: self._put(m, ('cable', i), cv.cable_state_from_msg), q)
             self.create_subscription(ThrustCommand, topics.thrust_command(i),
                                      lambda m, i=i: self._feedback(m, ('thrust', i), cv.thrust_command_from_msg), q)
-            self.create_subscription(SafetyStatus, topics.safety_status(i),
-                                     lambda m, i=i: self._feedback(m, ('safety', i), cv.safety_status_from_msg), q)
         self.sync = StepSync({'payload'} | {('cable', i) for i in range(1, n + 1)})
-        self.feedback = StepSync({('thrust', i) for i in range(1, n + 1)} |
-                                 {('safety', i) for i in range(1, n + 1)})
+        self.feedback = StepSync({('thrust', i) for i in range(1, n + 1)})
         self.latest: dict = {}          # newest feedback per slot (real time)
         self.prev_stamp: int | None = None
         self.prev_feedback: dict | None = None
@@ -135,10 +132,9 @@ class AllocatorNode(Node):
         for j in uavs:
             self.lost[j] = why
         self.active = [i for i in range(1, self.n + 1) if i not in self.lost]
-        self.feedback.set_slots({('thrust', i) for i in self.active} | {('safety', i) for i in self.active})
+        self.feedback.set_slots({('thrust', i) for i in self.active})
         for j in uavs:
             self.latest.pop(('thrust', j), None)
-            self.latest.pop(('safety', j), None)
         ok = self.core.set_active(self.active)
         t = (self.prev_stamp or 0) * 1e-9
         self.get_logger().error(f'UAV(s) {sorted(uavs)} lost at t = {t:.3f} s: {why}; the split now uses '
@@ -164,14 +160,14 @@ class AllocatorNode(Node):
             elif now - self.blocked_since > limit:
                 silent = sorted({j for _, j in missing} - set(self.lost))
                 if silent:
-                    self._lose(silent, f'no thrust/safety for t = {self.prev_stamp * 1e-9:.3f} s '
+                    self._lose(silent, f'no thrust command for t = {self.prev_stamp * 1e-9:.3f} s '
                                        f'within graph.peer_timeout = {limit:g} s')
                     self.blocked_since = None
                     self._try_step()
         else:
             silent = [j for j in self.active if now - self.last_rx[j] > limit]
             if silent:
-                self._lose(silent, f'no thrust/safety for more than graph.peer_timeout = {limit:g} s')
+                self._lose(silent, f'no thrust command for more than graph.peer_timeout = {limit:g} s')
         if self.last_state_rx is not None and now - self.last_state_rx > limit:
             self.get_logger().error(f'the plant is silent: no state for {now - self.last_state_rx:.1f} s '
                                     f'(graph.peer_timeout {limit:g} s); nothing to compute',
@@ -212,44 +208,42 @@ class AllocatorNode(Node):
         return self.connected
 
     def _feedback_for_previous(self):
-        """The UAVs' thrust and safety of the previous step (lockstep), or the newest (real time)."""
+        """The UAVs' thrust commands of the previous step (lockstep), or the newest (real time)."""
         if self.prev_stamp is None:
-            return None, None, True
+            return None, True
         if self.graph.lockstep:
             while True:
                 got = self.feedback.pop_ready()
                 if got is None:
-                    return None, None, False
+                    return None, False
                 stamp, fb = got
                 if stamp == self.prev_stamp:
                     break
         else:
             fb = self.latest
-            if any(('thrust', i) not in fb or ('safety', i) not in fb for i in self.active):
-                return None, None, True
-        thrusts = [fb[('thrust', i)] for i in self.active if ('thrust', i) in fb]
-        safety = [fb[('safety', i)] for i in self.active if ('safety', i) in fb]
-        return thrusts, safety, True
+            if any(('thrust', i) not in fb for i in self.active):
+                return None, True
+        return [fb[('thrust', i)] for i in self.active if ('thrust', i) in fb], True
 
     def _try_step(self):
         while self.sync.pending and self._ready_to_publish():
             if self.graph.lockstep:
                 if self.prev_feedback is None:
-                    thrusts, safety, ok = self._feedback_for_previous()
+                    thrusts, ok = self._feedback_for_previous()
                     if not ok:
                         return
-                    self.prev_feedback = (thrusts, safety)
+                    self.prev_feedback = (thrusts,)
                 got = self.sync.pop_ready()
             else:
                 got = self.sync.pop_ready(in_order=False)
-                self.prev_feedback = self._feedback_for_previous()[:2]
+                self.prev_feedback = (self._feedback_for_previous()[0],)
             if got is None:
                 return
             stamp, data = got
-            thrusts, safety = self.prev_feedback
+            thrusts, = self.prev_feedback
             self.prev_feedback = None
             cables = [data[('cable', i)] for i in range(1, self.n + 1)]
-            commands, status = self.core.step(data['payload'], cables, thrusts, safety)
+            commands, status = self.core.step(data['payload'], cables, thrusts)
             for c in commands:
                 self._send(self.pub_cmd[c.uav_index - 1], cv.allocator_command_to_msg(c))
             self.pub_status.publish(cv.allocator_status_to_msg(status))

@@ -291,7 +291,7 @@ class UavController:
                              q_d=np.array(qd), omega_d=np.array(w_d), omega_d_dot=np.array(w_d_dot),
                              e_q=np.array(e_q), e_omega=np.array(e_w), a_i=np.array(a_i),
                              row=(a_np, b0, bnd), D_used=np.array(D))
-        thrust = ThrustCommand(stamp, self.index, np.array(u), np.array(D_next))
+        thrust = ThrustCommand(stamp, self.index, np.array(u), np.array(D_next), bool(active))
         safety = SafetyStatus(stamp, self.index, h, hdot, b - _dot(a_row, ut), slack,
                               active, status, t_solve, corr)
         return thrust, safety
@@ -316,7 +316,7 @@ class UavController:
             u = np.clip(u, self.u_min, self.u_max)
         h = float(q[2]) - self.cos_tc
         hd = float(om[0] * q[1] - om[1] * q[0])
-        thrust = ThrustCommand(stamp, self.index, u, np.array(self.D))
+        thrust = ThrustCommand(stamp, self.index, u, np.array(self.D), True)
         safety = SafetyStatus(stamp, self.index, h, hd, 0.0, 0.0, True, SafetyStatus.QP_SAFE_HOLD, 0.0, 0.0)
         return thrust, safety
 
@@ -328,7 +328,7 @@ class UavController:
             h, hd = -2.0, 0.0
         h = h if math.isfinite(h) else -2.0
         hd = hd if math.isfinite(hd) else 0.0
-        thrust = ThrustCommand(stamp, self.index, self.u_safe.copy(), np.array(self.D))
+        thrust = ThrustCommand(stamp, self.index, self.u_safe.copy(), np.array(self.D), True)
         safety = SafetyStatus(stamp, self.index, h, hd, 0.0, 0.0, True, SafetyStatus.QP_SAFE_HOLD, 0.0, 0.0)
         return thrust, safety
 

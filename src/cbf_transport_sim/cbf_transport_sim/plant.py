@@ -43,6 +43,9 @@ class PlantParams:
             Used by the node only.
         max_thrust: commands with ``|u_i|`` above this are refused as implausible [N]. Used by the
             node (see :meth:`thrust_acceptable`); the plant itself integrates what it is given.
+        status_period: plant seconds between two ``/plant/status`` messages (the node also
+            sends one at once when a UAV is stopped, a command is refused, or the run ends).
+            Used by the node only.
     """
 
     control_rate: float = 200.0
@@ -50,6 +53,7 @@ class PlantParams:
     mode: str = 'lockstep'
     command_timeout: float = 0.5
     max_thrust: float = 100.0
+    status_period: float = 0.05
 
     def __post_init__(self):
         # the same checks as from_section, for parameters built in code
@@ -62,6 +66,8 @@ class PlantParams:
             raise ValueError(f'PlantParams.command_timeout: must be > 0 s, got {self.command_timeout!r}')
         if not (self.max_thrust > 0.0 and math.isfinite(self.max_thrust)):
             raise ValueError(f'PlantParams.max_thrust: must be > 0 N, got {self.max_thrust!r}')
+        if not (self.status_period > 0.0 and math.isfinite(self.status_period)):
+            raise ValueError(f'PlantParams.status_period: must be > 0 s, got {self.status_period!r}')
 
     @property
     def control_period_ns(self) -> int:
@@ -93,8 +99,10 @@ class PlantParams:
                             what='seconds without a command before a UAV is stopped (realtime mode)')
         max_thrust = sec.float('max_thrust', d.max_thrust, lo=0.0, lo_open=True,
                                what='largest plausible |u_i| in N; larger commands are refused')
+        status = sec.float('status_period', d.status_period, lo=0.0, lo_open=True,
+                           what='plant seconds between /plant/status messages (changes go out at once)')
         sec.finish()
-        return cls(rate, sub, mode, timeout, max_thrust)
+        return cls(rate, sub, mode, timeout, max_thrust, status)
 
 
 def _check_rate(rate: float, err) -> None:

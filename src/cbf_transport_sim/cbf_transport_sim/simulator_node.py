@@ -1,7 +1,9 @@
 """The simulator node: the plant of ``plant.py`` behind the bridge contract (docs/bridge_contract.md).
 
-Publishes ``/clock``, ``/payload/state``, ``/uavN/cable_state``, ``/separations`` and
-``/plant/status``; subscribes to ``/uavN/thrust_command``. Two modes:
+Publishes ``/clock``, ``/payload/state``, ``/uavN/cable_state`` and ``/separations`` every
+step, ``/plant/status`` every ``simulator.status_period`` of plant time and at once when a UAV
+is stopped, a command is refused, a cable goes slack, a rogue publisher shows up or the run
+ends; subscribes to ``/uavN/thrust_command``. Two modes:
 
 * ``lockstep`` (default): step k+1 is integrated once a thrust stamped t_k has arrived from
   every active UAV, so results do not depend on CPU speed or scheduling. The step runs in the
@@ -87,6 +89,7 @@ class SimulatorNode(Node):
         self.stopped: set[int] = set()
         self.rejected = self.late = self.missing = 0
         self.problem = ''
+        self._status_key = None          # what /plant/status said last (changes go out at once)
         self.finished = False
         self.started = False
         self._wait_since = time.monotonic()
@@ -275,7 +278,13 @@ class SimulatorNode(Node):
                             self.plant.attachment_points_world(), self.system.uav_size,
                             self.system.uav_thickness)
         self.pub_sep.publish(cv.separations_to_msg(stamp, pairs))
-        self._publish_status()
+        # /plant/status: every status_period of plant time, and at once when something changed
+        key = (tuple(sorted(self.stopped)), self.rejected, self.problem, len(self.rogue),
+               self.plant.slack_steps)
+        every = max(1, round(self.params.status_period * self.params.control_rate))
+        if key != self._status_key or self.plant.steps % every == 0:
+            self._status_key = key
+            self._publish_status()
 
     def _publish_status(self):
         m = PlantStatus()
