@@ -141,7 +141,7 @@ def synthetic_messages(store, *, cbf: bool = True, n: int = 3, steps: int = STEP
                 angular_velocity_error=V3(x=0.0, y=0.0, z=0.0), hold_estimates=False)))
             out.append((T.thrust_command(i), M['cbf_transport_msgs/msg/ThrustCommand'](
                 header=hdr, uav_index=i, thrust=V3(x=0.0, y=0.0, z=25.0),
-                disturbance_estimate=V3(x=0.0, y=0.0, z=0.0))))
+                disturbance_estimate=V3(x=0.0, y=0.0, z=0.0), constraint_active=False)))
             h = {1: 0.05, 2: 0.02, 3: 0.01}.get(i, 0.03)
             if i == 2 and k == 300:
                 h = H2_MIN

@@ -6,13 +6,17 @@ Prints a table and writes JSON (``--json PATH``):
    of the 20 s scenario at 200 Hz; cost per control step of the plant, the allocator and one
    UAV controller (median, p99, microseconds).
 2. **Distributed graph in lockstep** at 100, 200, 500 and 1000 Hz (RK4 step 1 ms at 1000 Hz,
-   the same 1 ms step split into 10/5/2 substeps below): real-time factor, and the latency of
-   each hop (plant -> allocator -> UAV -> plant), median and p99, measured at the recorder as
-   the time between receiving the step's state, its allocator command, its thrust, and the
-   next state (receipt times of one observer; each hop includes the node's compute).
-3. **Graph in real-time mode** at 200 and 500 Hz: missed and late commands (the plant's
-   counters) and control-loop jitter (deviation of the /clock receipt intervals from the
-   period at the recorder), median and p99.
+   the same 1 ms step split into 10/5/2 substeps below), run twice: the graph alone (plant,
+   allocator, UAV nodes) and recording every topic (the recorder is one more reliable reader
+   on every topic, so it costs every publisher too). Real-time factor (plant seconds per wall
+   second, from the launcher); the latency of each hop (plant -> allocator -> UAV -> plant),
+   median and p99, measured where the messages arrive: every node marks the steady-clock time
+   at which it starts sending a step's messages and at which the step's messages arrived
+   (``cbf_transport_common.steptimes``; one CLOCK_MONOTONIC for all processes); the compute
+   between the hops; CPU time per control step of every node (``/proc``, all its threads).
+3. **Graph in real-time mode** at 200 and 500 Hz, alone and recording: missed and late
+   commands (the plant's counters) and control-loop jitter (|interval - period| of the
+   plant's own timer ticks), median and p99.
 4. **The floor**: round trip of an empty message (std_msgs/Empty) between two processes,
    measured in the same run; every hop is also shown as a ratio to half of it.
 
@@ -42,11 +46,15 @@ TARGETS = {
     'inprocess_rtf': ('in-process real-time factor at 200 Hz', '>=', 50.0),
     'lockstep_rtf_200': ('graph lockstep real-time factor at 200 Hz', '>=', 2.0),
     'lockstep_rtf_500': ('graph lockstep real-time factor at 500 Hz', '>=', 1.0),
+    'lockstep_rtf_200_rec': ('  the same, recording every topic, 200 Hz', '>=', 2.0),
+    'lockstep_rtf_500_rec': ('  the same, recording every topic, 500 Hz', '>=', 1.0),
     'hop_ratio': ('worst hop median / one-way floor', '<=', 1.5),
     'rt500_missed': ('real time 500 Hz: missed commands', '<=', 0),
     'rt500_jitter_p99_ms': ('real time 500 Hz: jitter p99 [ms]', '<', 1.0),
     'uav_step_p99_us': ('UAV control step incl. QP, p99 [us]', '<', 200.0),
 }
+HOPS = ('plant_to_allocator', 'allocator_to_uav', 'uav_to_plant')
+VARIANTS = (('graph', False), ('recording', True))
 
 
 def stats(x) -> dict:
@@ -92,56 +100,48 @@ def bench_inprocess(config, duration: float) -> dict:
 
 
 # -- 2./3. the graph --------------------------------------------------------------------------------
-def run_graph(config, out: Path, rate: int, duration: float, mode: str) -> dict:
-    over = {'run': {'duration': duration, 'record': True},
+def run_graph(config, out: Path, rate: int, duration: float, mode: str, record: bool) -> dict:
+    """One launch of the whole graph; every figure comes from the nodes themselves: the pace
+    and CPU per node from the launcher, hop latencies from the nodes' step marks
+    (``steptimes``), the real-time plant's timer ticks and its counters from its status."""
+    from cbf_transport_common.steptimes import hop_latencies, load_timing, pace
+    over = {'run': {'duration': duration, 'record': record},
             'simulator': {'control_rate': float(rate), 'substeps': SUBSTEPS[rate], 'mode': mode}}
     cfg = load_config(config, over)
     t0 = time.monotonic()
     launch = launcher.Launcher(cfg, out, quiet=True, progress_interval=1e9)
     code = launch.run()
-    if code != 0 and (mode != 'realtime' or not (out / 'bag').exists()):
-        raise RuntimeError(f'graph run at {rate} Hz ({mode}) failed with exit {code}; logs in {out}/logs')
     # real time: a graph that cannot keep pace loses its UAVs (their commands come too late)
     # and the run ends early -- that is a measurement, reported as such
-    from .bag import load_run
-    n = cfg.system.n
-    topics = ['/payload/state', '/clock', '/plant/status'] + \
-        [f'/uav{i}/allocator_command' for i in range(1, n + 1)] + \
-        [f'/uav{i}/thrust_command' for i in range(1, n + 1)]
-    run = load_run(out / 'bag', topics=topics)
-    st = run['/plant/status']
+    if code != 0 and (mode != 'realtime' or launch.status is None):
+        raise RuntimeError(f'graph run at {rate} Hz ({mode}) failed with exit {code}; logs in {out}/logs')
+    st = launch.status
     res = {'wall_s': time.monotonic() - t0, 'exit': code, 'failure': launch.failure,
-           'ended_at_s': float(st['t'][-1]) if st.count else None}
-    state = run['/payload/state']
-    t_state = dict(zip(state['stamp_ns'].tolist(), state['log_time_ns'].tolist()))
-    stamps = sorted(t_state)
-    # the run's pace: plant seconds over the wall time between the first and last state
-    wall = (t_state[stamps[-1]] - t_state[stamps[0]]) * 1e-9
-    res['rtf'] = (stamps[-1] - stamps[0]) * 1e-9 / wall if wall > 0 else None
-    res['missed'] = int(st['missing_commands'][-1]) if st.count else None
-    res['late'] = int(st['late_commands'][-1]) if st.count else None
-    res['rejected'] = int(st['rejected_commands'][-1]) if st.count else None
-
-    def last_of(prefix):
-        per = {}
-        for i in range(1, n + 1):
-            d = run[f'/uav{i}/{prefix}']
-            for s, lt in zip(d['stamp_ns'].tolist(), d['log_time_ns'].tolist()):
-                per[s] = max(per.get(s, 0), lt)
-        return per
-
-    cmd, thr = last_of('allocator_command'), last_of('thrust_command')
-    hops = {'plant_to_allocator': [], 'allocator_to_uav': [], 'uav_to_plant': []}
-    period = stamps[1] - stamps[0] if len(stamps) > 1 else 0
-    for s in stamps[:-1]:
-        if s in cmd and s in thr and s + period in t_state:
-            hops['plant_to_allocator'].append((cmd[s] - t_state[s]) * 1e-3)
-            hops['allocator_to_uav'].append((thr[s] - cmd[s]) * 1e-3)
-            hops['uav_to_plant'].append((t_state[s + period] - thr[s]) * 1e-3)
-    res['hops_us'] = {k: stats(v) for k, v in hops.items()}
-    clock = np.diff(np.asarray(run['/clock']['log_time_ns'], dtype=float)) * 1e-6   # ms
-    res['jitter_ms'] = stats(np.abs(clock - 1e3 / rate))
+           'ended_at_s': st.header.stamp.sec + st.header.stamp.nanosec * 1e-9,
+           'missed': int(st.missing_commands), 'late': int(st.late_commands),
+           'rejected': int(st.rejected_commands)}
+    timing = load_timing(out / 'counts')
+    p = pace(timing)
+    res['rtf'] = p['rtf']
+    res['cpu_us'] = {k.replace('__uav_controller', ''): v for k, v in p['cpu_us'].items()}
+    res['hops_us'] = {k: stats(np.asarray(v) * 1e6) for k, v in hop_latencies(timing).items()}
+    ticks = np.asarray(timing.get('simulator', {}).get('ticks', []), dtype=float)
+    res['jitter_ms'] = stats(np.abs(np.diff(ticks) * 1e3 - 1e3 / rate)) if len(ticks) > 2 else stats([])
     return res
+
+
+def summarize(runs: list[dict]) -> dict:
+    """Median and spread over repeated runs of every figure of ``run_graph``."""
+    names = sorted({k for r in runs for k in r['cpu_us']})
+    return {'rtf': spread([r['rtf'] for r in runs]),
+            'ended_at_s': spread([r['ended_at_s'] for r in runs]),
+            'failures': [r['failure'] for r in runs if r['failure']],
+            'missed': spread([r['missed'] for r in runs]),
+            'late': spread([r['late'] for r in runs]),
+            'hops_us': {h: {s: spread([r['hops_us'][h][s] for r in runs]) for s in ('median', 'p99')}
+                        for h in runs[0]['hops_us']},
+            'jitter_ms': {s: spread([r['jitter_ms'][s] for r in runs]) for s in ('median', 'p99')},
+            'cpu_us': {n: spread([r['cpu_us'].get(n) for r in runs]) for n in names}}
 
 
 # -- 4. the floor ------------------------------------------------------------------------------------
@@ -204,6 +204,10 @@ def _f(v, fmt='.1f'):
     return '-' if v is None else format(v, fmt)
 
 
+def _cell(d, key='median'):
+    return d[key]['median'] if d and d.get(key) else None
+
+
 def report(doc: dict) -> str:
     lines = []
     ip = doc['inprocess']
@@ -218,24 +222,39 @@ def report(doc: dict) -> str:
     lines.append(f"Floor: empty-message round trip between two processes: median "
                  f"{_f(floor['median']['median'])} us (runs {_f(floor['median']['min'])}.."
                  f"{_f(floor['median']['max'])}), p99 {_f(floor['p99']['median'])} us; one way ~{_f(one_way)} us")
-    lines.append('Graph in lockstep')
-    lines.append(f"  {'rate':>6} {'RTF':>7} {'spread':>13}   " + '   '.join(
-        f'{h:>26}' for h in ('plant->allocator med/p99', 'allocator->UAV med/p99', 'UAV->plant med/p99')))
+    lines.append('Graph in lockstep (real-time factor: graph alone / recording every topic; hops measured '
+                 'where the messages arrive, graph alone)')
+    lines.append(f"  {'rate':>6} {'RTF':>6} {'spread':>11} {'RTF rec':>8} {'spread':>11}   " + '   '.join(
+        f'{h:>24}' for h in ('plant->allocator med/p99', 'allocator->UAV med/p99', 'UAV->plant med/p99')))
+    for rate, r in doc['lockstep'].items():
+        g, rec = r['graph'], r['recording']
+        cells = []
+        for h in HOPS:
+            m, p = _cell(g['hops_us'][h]), _cell(g['hops_us'][h], 'p99')
+            ratio = '' if (m is None or not one_way) else f' ({m / one_way:.1f}x)'
+            cells.append(f'{_f(m, ".0f")}/{_f(p, ".0f")} us{ratio}'.rjust(24))
+        lines.append(f"  {rate:>4}Hz {_f(g['rtf']['median'], '.2f'):>6} "
+                     f"{_f(g['rtf']['min'], '.2f') + '..' + _f(g['rtf']['max'], '.2f'):>11} "
+                     f"{_f(rec['rtf']['median'], '.2f'):>8} "
+                     f"{_f(rec['rtf']['min'], '.2f') + '..' + _f(rec['rtf']['max'], '.2f'):>11}   " + '   '.join(cells))
+    lines.append('  compute inside the hops (median): ' + ', '.join(
+        f"{rate} Hz allocator {_f(_cell(r['graph']['hops_us']['allocator_compute']), '.0f')} us / UAV "
+        f"{_f(_cell(r['graph']['hops_us']['uav_compute']), '.0f')} us" for rate, r in doc['lockstep'].items()))
+    lines.append("  CPU per control step and node [us] (process CPU time, all threads, DDS included; graph alone | recording):")
     for rate, r in doc['lockstep'].items():
         cells = []
-        for h in ('plant_to_allocator', 'allocator_to_uav', 'uav_to_plant'):
-            m, p = r['hops_us'][h]['median']['median'], r['hops_us'][h]['p99']['median']
-            ratio = '' if (m is None or not one_way) else f' ({m / one_way:.1f}x)'
-            cells.append(f'{_f(m, ".0f")}/{_f(p, ".0f")} us{ratio}'.rjust(26))
-        lines.append(f"  {rate:>4}Hz {_f(r['rtf']['median'], '.2f'):>7} "
-                     f"{_f(r['rtf']['min'], '.2f') + '..' + _f(r['rtf']['max'], '.2f'):>13}   " + '   '.join(cells))
-    lines.append('Graph in real time')
-    for rate, r in doc['realtime'].items():
-        ended = r['ended_at_s']['median']
-        early = '' if not r['failures'] else f" -- ended early at t = {_f(ended, '.2f')} s: {r['failures'][0][:120]}"
-        lines.append(f"  {rate:>4}Hz for {doc['realtime_duration']:g} s{early}\n        missed {_f(r['missed']['median'], '.0f')}, "
-                     f"late {_f(r['late']['median'], '.0f')}, jitter median {_f(r['jitter_ms']['median']['median'], '.3f')} ms, "
-                     f"p99 {_f(r['jitter_ms']['p99']['median'], '.3f')} ms")
+        for name in sorted(set(r['graph']['cpu_us']) | set(r['recording']['cpu_us'])):
+            a, b = r['graph']['cpu_us'].get(name), r['recording']['cpu_us'].get(name)
+            cells.append(f"{name} {_f(a and a['median'], '.0f')}|{_f(b and b['median'], '.0f')}")
+        lines.append(f"  {rate:>4}Hz  " + ', '.join(cells))
+    lines.append('Graph in real time (plant timer jitter: |tick interval - period|, in the plant)')
+    for rate, rr in doc['realtime'].items():
+        for variant, r in rr.items():
+            ended = r['ended_at_s']['median']
+            early = '' if not r['failures'] else f" -- ended early at t = {_f(ended, '.2f')} s: {r['failures'][0][:110]}"
+            lines.append(f"  {rate:>4}Hz {variant:<9} for {doc['realtime_duration']:g} s{early}\n        missed "
+                         f"{_f(r['missed']['median'], '.0f')}, late {_f(r['late']['median'], '.0f')}, jitter median "
+                         f"{_f(_cell(r['jitter_ms']), '.3f')} ms, p99 {_f(_cell(r['jitter_ms'], 'p99'), '.3f')} ms")
     lines.append('Targets')
     for key, (what, op, goal) in TARGETS.items():
         v = doc['targets'].get(key)
@@ -276,35 +295,36 @@ def main(argv=None) -> int:
     print('[bench] floor done', flush=True)
     doc['lockstep'] = {}
     for rate in a.rates:
-        runs = [run_graph(config, tmp / f'ls{rate}_{k}', rate, a.lockstep_duration, 'lockstep')
-                for k in range(a.repeats)]
-        doc['lockstep'][rate] = {
-            'rtf': spread([r['rtf'] for r in runs]),
-            'hops_us': {h: {s: spread([r['hops_us'][h][s] for r in runs]) for s in ('median', 'p99')}
-                        for h in runs[0]['hops_us']}}
-        print(f'[bench] lockstep {rate} Hz: real-time factor {doc["lockstep"][rate]["rtf"]["median"]:.2f}', flush=True)
+        doc['lockstep'][rate] = {}
+        for variant, record in VARIANTS:
+            runs = [run_graph(config, tmp / f'ls{rate}_{variant}_{k}', rate, a.lockstep_duration,
+                              'lockstep', record) for k in range(a.repeats)]
+            doc['lockstep'][rate][variant] = summarize(runs)
+            print(f'[bench] lockstep {rate} Hz, {variant}: real-time factor '
+                  f'{_f(doc["lockstep"][rate][variant]["rtf"]["median"], ".2f")}', flush=True)
     doc['realtime'] = {}
     doc['realtime_duration'] = a.realtime_duration
     for rate in a.realtime_rates:
-        runs = [run_graph(config, tmp / f'rt{rate}_{k}', rate, a.realtime_duration, 'realtime')
-                for k in range(max(1, a.repeats // 2))]
-        doc['realtime'][rate] = {'ended_at_s': spread([r['ended_at_s'] for r in runs]),
-                                 'failures': [r['failure'] for r in runs if r['failure']],
-                                 'missed': spread([r['missed'] for r in runs]),
-                                 'late': spread([r['late'] for r in runs]),
-                                 'jitter_ms': {s: spread([r['jitter_ms'][s] for r in runs]) for s in ('median', 'p99')}}
-        print(f'[bench] real time {rate} Hz done', flush=True)
+        doc['realtime'][rate] = {}
+        for variant, record in VARIANTS:
+            runs = [run_graph(config, tmp / f'rt{rate}_{variant}_{k}', rate, a.realtime_duration,
+                              'realtime', record) for k in range(max(1, a.repeats // 2))]
+            doc['realtime'][rate][variant] = summarize(runs)
+            print(f'[bench] real time {rate} Hz, {variant} done', flush=True)
     one_way = (doc['floor']['roundtrip_us']['median']['median'] or 0) / 2
-    worst_hop = max((doc['lockstep'][r]['hops_us'][h]['median']['median'] or 0)
-                    for r in doc['lockstep'] for h in doc['lockstep'][r]['hops_us']) if doc['lockstep'] else None
-    rt500 = doc['realtime'].get(500, {})
+    worst_hop = max((_cell(doc['lockstep'][r]['graph']['hops_us'][h]) or 0)
+                    for r in doc['lockstep'] for h in HOPS) if doc['lockstep'] else None
+    rt500 = doc['realtime'].get(500, {}).get('graph', {})
+
+    def rtf(rate, variant):
+        return doc['lockstep'].get(rate, {}).get(variant, {}).get('rtf', {}).get('median')
     doc['targets'] = {
         'inprocess_rtf': doc['inprocess']['rtf']['median'],
-        'lockstep_rtf_200': doc['lockstep'].get(200, {}).get('rtf', {}).get('median'),
-        'lockstep_rtf_500': doc['lockstep'].get(500, {}).get('rtf', {}).get('median'),
+        'lockstep_rtf_200': rtf(200, 'graph'), 'lockstep_rtf_500': rtf(500, 'graph'),
+        'lockstep_rtf_200_rec': rtf(200, 'recording'), 'lockstep_rtf_500_rec': rtf(500, 'recording'),
         'hop_ratio': (worst_hop / one_way) if (worst_hop and one_way) else None,
         'rt500_missed': rt500.get('missed', {}).get('median'),
-        'rt500_jitter_p99_ms': rt500.get('jitter_ms', {}).get('p99', {}).get('median'),
+        'rt500_jitter_p99_ms': _cell(rt500.get('jitter_ms'), 'p99'),
         'uav_step_p99_us': doc['inprocess']['uav_us']['p99']['median'],
     }
     text = report(doc)

@@ -46,7 +46,16 @@ def fault_metrics(run, n: int | None = None) -> dict:
     t_f = min((v['last_command_t'] for v in out['per_uav'].values() if v['last_command_t'] is not None),
               default=None)
     out['fault_t'] = t_f
-    out['wall_detection_s'] = None
+    # detection in wall time: from the receipt (at the recorder) of a lost UAV's last command to
+    # the receipt of the first plant status that lists it as stopped -- in lockstep the plant
+    # does not step while it waits, so the plant-time difference is one step and says nothing
+    for j in lost:
+        th = run.get(f'/uav{j}/thrust_command')
+        rows = [lt for lt, s in zip(st['log_time_ns'], st['stopped_uavs']) if j in set(int(v) for v in s)]
+        if th is not None and th.count and rows:
+            out['per_uav'][j]['wall_detection_s'] = float((rows[0] - th['log_time_ns'].max()) * 1e-9)
+    waits = [v.get('wall_detection_s') for v in out['per_uav'].values() if v.get('wall_detection_s') is not None]
+    out['wall_detection_s'] = max(waits) if waits else None
     if t_f is not None:
         pre = err[(t > max(t_f - 3.0, 0.0)) & (t <= t_f)]
         post = err[t > t_f]

@@ -87,16 +87,6 @@ def find_executable(package: str, executable: str) -> str:
                       f'({prefix}/lib/{package}/); fix launch.*.executable')
 
 
-def process_cpu_seconds(pid: int) -> float | None:
-    """utime + stime of a live process from /proc/<pid>/stat, in seconds."""
-    try:
-        stat = Path(f'/proc/{pid}/stat').read_text()
-    except OSError:
-        return None
-    fields = stat[stat.rindex(')') + 2:].split()      # after the command name, field 3 on
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
-
-
 @dataclass
 class ManagedNode:
     name: str
@@ -126,11 +116,6 @@ class ManagedNode:
 
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
-
-    def cpu_seconds(self) -> float | None:
-        """User + system CPU seconds the node's process has used so far (Linux /proc; None
-        when it has exited or /proc is not there)."""
-        return process_cpu_seconds(self.proc.pid) if self.alive() else None
 
     def signal(self, sig) -> None:
         if self.alive():
@@ -162,8 +147,9 @@ class Launcher:
         self.progress_interval = progress_interval
         self.nodes: list[ManagedNode] = []
         self.status = None          # last /plant/status
-        self.cpu_start: dict[str, float | None] = {}
-        self.cpu: dict | None = None  # CPU per node while the plant ran (also <out>/cpu.json)
+        self.status_rx: float | None = None   # when it came (steady clock)
+        self.cpu: dict | None = None    # steptimes.pace of the run (also <out>/cpu.json)
+        self.rtf: float | None = None   # plant seconds per wall second (the plant's own marks)
         self.interrupted = False
         self.failure: str | None = None
         # host_for(node name) -> (command prefix, extra environment), e.g. a network namespace
@@ -174,6 +160,7 @@ class Launcher:
             for name, t in cfg['faults'].kill]
         self.killed: set[str] = set()
         self.too_few_since: float | None = None
+        self.too_few_left = 0
 
     def _kill(self, name: str) -> None:
         for nd in self.nodes:
@@ -241,7 +228,7 @@ class Launcher:
             from cbf_transport_common.ros import qos
             from cbf_transport_msgs.msg import PlantStatus
             node.create_subscription(PlantStatus, topics.PLANT_STATUS,
-                                     lambda m: setattr(self, 'status', m), qos(topics.STATUS))
+                                     self._on_status, qos(topics.STATUS))
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
             old = signal.signal(signal.SIGINT, self._on_sigint)
@@ -256,6 +243,10 @@ class Launcher:
                 node.destroy_node()
                 rclpy.try_shutdown(context=ctx)
         return self._report(code)
+
+    def _on_status(self, m) -> None:
+        self.status = m
+        self.status_rx = time.monotonic()
 
     def _on_sigint(self, signum, frame):
         if not self.interrupted:
@@ -292,6 +283,7 @@ class Launcher:
              'the plant starts once every subscription is matched')
         duration = self.cfg.run.duration
         t_run = None
+        t0 = 0.0                    # plant time when t_run was taken (progress line)
         last_print = 0.0
         while True:
             ex.spin_once(timeout_sec=0.05)
@@ -302,6 +294,8 @@ class Launcher:
                 return EXIT_FAILED
             if self.interrupted:
                 return EXIT_INTERRUPTED
+            if self._plant_silent(t_start):
+                return EXIT_FAILED
             st = self.status
             while self.actions and st is not None and self._t() >= min(self.actions)[0]:
                 act = min(self.actions, key=lambda a: a[0])
@@ -311,21 +305,20 @@ class Launcher:
             if st is not None:
                 left = self.cfg.system.n - len(st.stopped_uavs)
                 if left < 3 and self.too_few_since is None:
-                    self.too_few_since = self._t()
+                    self.too_few_since, self.too_few_left = self._t(), left
                     _say(f'ERROR: only {left} UAV(s) left (stopped: {list(st.stopped_uavs)}): the payload '
                          'attitude is uncontrollable with fewer than 3 cables; the allocator fails safe '
                          '(SPLIT_DEGRADED: the remaining UAVs hold the payload weight); ending the run')
                 if self.too_few_since is not None and self._t() >= self.too_few_since + 0.5:
-                    self.failure = (f'only {left} UAV(s) left at t = {self.too_few_since:.3f} s: the attitude '
+                    self.failure = (f'only {self.too_few_left} UAV(s) left at t = {self.too_few_since:.3f} s: the attitude '
                                     'is uncontrollable; the run was ended after 0.5 s of fail-safe hold')
                     return EXIT_FAILED
             if st is not None and t_run is None and st.steps > 0:
-                t_run = time.monotonic()
-                self.cpu_start = {nd.name: nd.cpu_seconds() for nd in self.nodes}
+                t_run, t0 = time.monotonic(), self._t()
             now = time.monotonic()
             if st is not None and now - last_print >= self.progress_interval:
                 last_print = now
-                rtf = self._t() / (now - t_run) if t_run and now > t_run else 0.0
+                rtf = (self._t() - t0) / (now - t_run) if t_run and now > t_run else 0.0
                 _say(f'progress: t = {self._t():7.2f} / {duration:.2f} s   real-time factor '
                      f'{rtf:5.2f}x   slack steps {st.slack_steps}   rejected {st.rejected_commands}')
             if st is not None and 'every UAV is lost' in st.message:
@@ -333,30 +326,35 @@ class Launcher:
                 return EXIT_FAILED
             if st is not None and st.message.startswith('finished'):
                 self.wall = now - (t_run or now)
-                self._cpu_report(st.steps)
-                _say(f'the plant finished at t = {self._t():.3f} s ({st.steps} steps) in '
-                     f'{self.wall:.1f} s of wall time ({self._t() / max(self.wall, 1e-9):.2f}x real time)'
+                _say(f'the plant finished at t = {self._t():.3f} s ({st.steps} steps)'
                      + (f'; {st.message[len("finished: "):]}' if len(st.message) > 10 else ''))
                 return EXIT_OK
 
-    def _cpu_report(self, steps: int) -> None:
-        """CPU seconds each node used while the plant ran (from its first step to the end), per
-        step and as a share of the wall time; written to ``<out>/cpu.json``."""
-        rows = {}
-        for nd in self.nodes:
-            a, b = self.cpu_start.get(nd.name), nd.cpu_seconds()
-            if a is not None and b is not None:
-                rows[nd.name] = {'cpu_s': b - a, 'per_step_us': (b - a) / max(steps, 1) * 1e6,
-                                 'share_of_wall': (b - a) / max(self.wall, 1e-9)}
-        if not rows:
+    def _pace_report(self) -> None:
+        """The run's pace and CPU per node, from the step marks the nodes wrote when they
+        stopped (``steptimes.pace``); printed and written to ``<out>/cpu.json``."""
+        from cbf_transport_common.steptimes import load_timing, pace
+        p = pace(load_timing(self.out / 'counts'))
+        if p['rtf'] is None:
             return
-        self.cpu = {'wall_s': self.wall, 'steps': steps, 'nodes': rows}
-        (self.out / 'cpu.json').write_text(json.dumps(self.cpu, indent=1) + '\n')
-        if not self.quiet:
-            total = sum(r['cpu_s'] for r in rows.values())
-            _say(f'CPU while the plant ran ({self.wall:.1f} s wall, {steps} steps; {total:.1f} CPU s, '
-                 f'{total / max(self.wall, 1e-9):.2f} of {os.cpu_count()} cores): ' + ', '.join(
-                     f'{k} {r["cpu_s"]:.1f} s ({r["per_step_us"]:.0f} us/step)' for k, r in rows.items()))
+        self.rtf, self.cpu = p['rtf'], p
+        (self.out / 'cpu.json').write_text(json.dumps(p, indent=1) + '\n')
+        total = sum(p['cpu_share'].values())
+        _say(f'pace: {p["steps"]} steps in {p["wall_s"]:.2f} s of wall time, {p["rtf"]:.2f}x real time; '
+             f'CPU {total:.2f} of {os.cpu_count()} cores; per step: ' + ', '.join(
+                 f'{k.replace("__uav_controller", "")} {v:.0f} us' for k, v in sorted(p['cpu_us'].items())))
+
+    def _plant_silent(self, t_start: float) -> bool:
+        """No /plant/status for longer than the plant may legitimately be quiet (start-up
+        discovery, a lockstep step waiting on a lost UAV): fail instead of waiting forever."""
+        f = self.cfg['faults']
+        limit = 2.0 * (self.cfg.run.discovery_timeout + f.lockstep_timeout + f.peer_timeout)
+        since = self.status_rx if self.status_rx is not None else t_start
+        if time.monotonic() - since <= limit:
+            return False
+        self.failure = (f'no /plant/status for {limit:g} s ({"none ever" if self.status is None else "last at plant t = %.3f s" % self._t()}): '
+                        'the plant is silent or its status does not reach the launcher; see logs/simulator.log')
+        return True
 
     def _t(self) -> float:
         st = self.status
@@ -400,6 +398,7 @@ class Launcher:
 
     # -- the end --------------------------------------------------------------------------------
     def _report(self, code: int) -> int:
+        self._pace_report()
         for nd in self.nodes:
             if nd.proc is None:
                 continue

@@ -22,8 +22,11 @@ class QosSpec:
 # disk) can lag the control loop by hundreds of messages; with 1000 a bag still holds every
 # message published (checked at the end of every launch). Controllers read one message per step.
 LOCKSTEP = QosSpec(reliable=True, transient_local=False, depth=1000)
-# Status and diagnostics: reliable too, so the recorder's counts equal the published counts.
-STATUS = QosSpec(reliable=True, transient_local=False, depth=1000)
+# Status and diagnostics: reliable too, so the recorder's counts equal the published counts, and
+# transient local: a status is sent only every status_period or on a change, so a subscriber that
+# matches late (the launcher, a monitoring tool) must still get the latest -- above all the
+# final "finished" one, or it would wait for the end of a run that is over.
+STATUS = QosSpec(reliable=True, transient_local=True, depth=1000)
 # /clock: rclpy's time source subscribes best effort, depth 1, which a reliable writer serves;
 # reliable and deep so the recorder gets every tick too.
 CLOCK = QosSpec(reliable=True, transient_local=False, depth=1000)

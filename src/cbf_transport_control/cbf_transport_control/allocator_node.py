@@ -39,6 +39,7 @@ from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.graph import GraphParams, expected_subscribers
 from cbf_transport_common.ros import CountingPublishers, declare_config, qos, spin_node
+from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.sync import StepSync
 from cbf_transport_common.system import SystemParams
 from cbf_transport_msgs.msg import (AllocatorCommand, AllocatorStatus, CableState, PayloadState,
@@ -71,6 +72,7 @@ class AllocatorNode(Node):
             self.create_subscription(ThrustCommand, topics.thrust_command(i),
                                      lambda m, i=i: self._feedback(m, ('thrust', i), cv.thrust_command_from_msg), q)
         self.sync = StepSync({'payload'} | {('cable', i) for i in range(1, n + 1)})
+        self.times = StepTimes()          # per-step event times (cbf_bench's hop latencies)
         self.feedback = StepSync({('thrust', i) for i in range(1, n + 1)})
         self.latest: dict = {}          # newest feedback per slot (real time)
         self.prev_stamp: int | None = None
@@ -105,6 +107,7 @@ class AllocatorNode(Node):
     def _put(self, msg, slot, convert):
         self.last_state_rx = time.monotonic()
         stamp = cv.stamp_ns_of(msg)
+        self.times.mark_last('state_rx', stamp)
         if self.graph.duration and stamp >= round(self.graph.duration * 1e9):
             # the final state of the run: the plant will not step again, so it is not answered
             # (every run then ends with the same messages, whatever the shutdown timing)
@@ -244,6 +247,7 @@ class AllocatorNode(Node):
             self.prev_feedback = None
             cables = [data[('cable', i)] for i in range(1, self.n + 1)]
             commands, status = self.core.step(data['payload'], cables, thrusts)
+            self.times.mark('cmd_tx', stamp)
             for c in commands:
                 self._send(self.pub_cmd[c.uav_index - 1], cv.allocator_command_to_msg(c))
             self.pub_status.publish(cv.allocator_status_to_msg(status))
@@ -258,6 +262,7 @@ class AllocatorNode(Node):
             self.get_logger().info(f'emulated link: {self.link_dropped} commands dropped, '
                                    f'{self.link_delayed} delayed, {len(self.link_queue)} still queued')
         self.pubs.write(self.graph.counts_dir)
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
 
 
 def main(args=None):

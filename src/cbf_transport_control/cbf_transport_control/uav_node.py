@@ -31,6 +31,7 @@ from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.graph import GraphParams, expected_subscribers
 from cbf_transport_common.ros import CountingPublishers, declare_config, qos, spin_node
+from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.sync import StepSync
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
@@ -70,6 +71,7 @@ class UavNode(Node):
                                  lambda m: self._put(m, 'command', cv.allocator_command_from_msg), q)
         self.lockstep = self.graph.lockstep
         self.sync = StepSync({'payload', 'cable', 'command'} if self.lockstep else {'payload', 'cable'})
+        self.times = StepTimes()          # per-step event times (cbf_bench's hop latencies)
         self.connected = False
         self.started_wait = time.monotonic()
         self.command = None                 # newest allocator command (real time)
@@ -90,6 +92,7 @@ class UavNode(Node):
         stamp = cv.stamp_ns_of(msg)
         now = time.monotonic()
         if slot == 'command':
+            self.times.mark('cmd_rx', stamp, now)
             self.command, self.command_rx = convert(msg), now
             if self.stale:
                 self.stale = False
@@ -170,11 +173,13 @@ class UavNode(Node):
             else:
                 cmd = dataclasses.replace(self.command, stamp_ns=stamp)
                 thrust, safety = self.core.step(d['payload'], d['cable'], cmd)
+            self.times.mark('thrust_tx', stamp)
             self.pub_thrust.publish(cv.thrust_command_to_msg(thrust))
             self.pub_safety.publish(cv.safety_status_to_msg(safety))
 
     def close(self):
         self.pubs.write(self.graph.counts_dir)
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
 
 
 def main(args=None):

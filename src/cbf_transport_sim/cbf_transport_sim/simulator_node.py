@@ -48,6 +48,7 @@ from cbf_transport_common import topics
 from cbf_transport_common.graph import GraphParams, expected_subscribers
 from cbf_transport_common.ros import CountingPublishers, declare_config, qos, spin_node
 from cbf_transport_common.separation import separations
+from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.system import SystemParams
 from cbf_transport_msgs.msg import PlantStatus, ThrustCommand
 
@@ -89,6 +90,7 @@ class SimulatorNode(Node):
         self.stopped: set[int] = set()
         self.rejected = self.late = self.missing = 0
         self.problem = ''
+        self.times = StepTimes()          # per-step event times (cbf_bench's hop latencies)
         self._status_key = None          # what /plant/status said last (changes go out at once)
         self.finished = False
         self.started = False
@@ -167,6 +169,7 @@ class SimulatorNode(Node):
         if not self.started or self.finished:
             return
         stamp = cv.stamp_ns_of(msg)
+        self.times.mark(f'thrust_rx_{i}', stamp)
         u = self._valid(i, msg)
         if i in self.stopped and self.lockstep:
             self.late += 1
@@ -251,6 +254,7 @@ class SimulatorNode(Node):
     def _tick_realtime(self):
         if self.finished:
             return
+        self.times.tick()
         for j in range(1, self.n + 1):
             if j in self.stopped:
                 continue
@@ -265,11 +269,13 @@ class SimulatorNode(Node):
 
     def close(self):
         self.pubs.write(self.graph.counts_dir)
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
 
     # -- outputs -------------------------------------------------------------------------------
     def _publish(self):
         payload, cables = self.plant.observe()
         stamp = self.plant.stamp_ns
+        self.times.mark('state_tx', stamp)
         self.pub_clock.publish(ClockMsg(clock=cv.time_from_ns(stamp)))
         self.pub_payload.publish(cv.payload_state_to_msg(payload))
         for pub, c in zip(self.pub_cables, cables):
