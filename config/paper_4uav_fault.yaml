@@ -1,10 +1,11 @@
 # Losing a UAV mid-path (issue 6, item 3): the paper's scenario with 4 UAVs, rho at the 4 top
 # corners of the box, the smooth start; UAV 2 is SIGKILLed at plant time 8 s. The plant stops
-# it after faults.lockstep_timeout wall seconds without its command (faults.uav_loss = hover: its
-# own autopilot carries its weight, the cable no static load; 'hold' = zero thrust, it hangs on
-# its cable and the other three lose the path), reports it in /plant/status.stopped_uavs, and the
-# allocator re-solves the split over UAVs 1, 3, 4 (the force of UAV 2's cable, measured by its
-# tension, is taken off the wrench first). Everything else is config/paper.yaml.
+# it after faults.lockstep_timeout wall seconds without its command and releases its cable
+# (faults.uav_loss = drop; 'hold' = zero thrust, it hangs on its cable and the other three lose
+# the path; 'hover' = its autopilot carries its own weight, the cable stays on), reports it in
+# /plant/status.stopped_uavs, and the allocator re-solves the split over UAVs 1, 3, 4 (the force
+# of a lost cable still attached, measured by its tension, is taken off the wrench first; a
+# released one reads 0). Everything else is config/paper.yaml.
 #   ros2_ws/cbf run cbf_launch --config config/paper_4uav_fault.yaml --out out/fault4
 #   ros2_ws/cbf run python -m cbf_transport_bringup.fault_report out/fault4/bag
 run:
@@ -113,4 +114,4 @@ faults:
   kill: [uav2:8.0]          # ours: SIGKILL UAV 2's node at plant time 8 s
   lockstep_timeout: 2.0     # ours: wall seconds the plant waits for a silent UAV before it stops it
   peer_timeout: 3.0         # ours: wall seconds before a node declares a peer silent
-  uav_loss: hover           # ours: a lost UAV's autopilot carries its own weight (hold: zero thrust, it hangs)
+  uav_loss: drop            # ours: a lost UAV's cable is released from the payload (hold: zero thrust, it hangs; hover: its autopilot carries it)

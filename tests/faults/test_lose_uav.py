@@ -39,6 +39,13 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     before = [list(a) for a, t in zip(active, t_a) if t < 7.9]
     assert all(a == [1, 2, 3, 4] for a in before)
     assert not np.any(alloc['split_status'] == SPLIT_DEGRADED)
+    # uav_loss: drop -- UAV 2's cable is released: it reads no tension, and the three cables
+    # left never go slack (a released cable is not a slack one)
+    st = run['/plant/status']
+    assert int(st['slack_steps'][-1]) == 0
+    c2 = run['/uav2/cable_state']
+    assert np.all(np.abs(c2['tension'][t_of(c2) > 8.2]) < 1e-9)
+    assert np.min(c2['tension'][t_of(c2) < 7.9]) > 1.0
     # UAV 2's thrusts: every step up to the kill is in the bag (nothing already recorded is lost)
     th2 = t_of(run['/uav2/thrust_command'])
     assert th2.max() >= 7.99 and len(th2) >= 1600

@@ -624,6 +624,15 @@ class TopicData(Mapping[str, np.ndarray]):
     def __len__(self) -> int:
         return len(self._fields)
 
+    def flat(self, field: str) -> np.ndarray:
+        """Every value of a field over every message as one 1-D float array (for sequences
+        whose length varies between messages, e.g. ``pairs.distance`` after a UAV left)."""
+        v = self[field]
+        if v.dtype != object:
+            return np.asarray(v, dtype=float).ravel()
+        parts = [np.atleast_1d(np.asarray(x, dtype=float)).ravel() for x in v]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
     def vec(self, field: str) -> np.ndarray:
         """(N, 3) array of a Vector3/Point field."""
         return np.stack([self[f'{field}.{a}'] for a in 'xyz'], axis=-1).astype(float)

@@ -27,7 +27,7 @@ from typing import Any, Callable
 
 import yaml
 
-from cbf_transport_common.graph import GraphParams
+from cbf_transport_common.graph import UAV_LOSS, GraphParams
 from cbf_transport_common.paramfile import merge, trace_to_params
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
@@ -159,8 +159,9 @@ class FaultParams:
             link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
                                 what='real time: probability an allocator command is dropped'),
             link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
-            uav_loss=sec.str('uav_loss', d.uav_loss, choices=('hold', 'hover'),
+            uav_loss=sec.str('uav_loss', d.uav_loss, choices=UAV_LOSS,
                              what='a lost UAV: hold = zero thrust, its mass hangs on its cable; '
+                                  'drop = its cable is released from the payload; '
                                   'hover = its own autopilot carries its weight (m_i g e3)'),
             kill=tuple(parsed))
         sec.finish()

@@ -3,8 +3,8 @@
 From the bag alone: the last command of each lost UAV (when it went silent), the plant time at
 which the plant listed it in ``/plant/status.stopped_uavs`` and the allocator dropped it from
 ``AllocatorStatus.active_uavs`` (detection), the payload tracking error before the fault, its
-peak in the transient and the time until it is back under ``max(2 x pre-fault RMS, 5 cm)``
-(recovery), the smallest h_i of the survivors after the fault and the smallest D. Writes
+peak in the transient and the time until it is back under the threshold
+(recovery; threshold max(2 x pre-fault RMS, 1 cm)), the smallest h_i of the survivors after the fault and the smallest D. Writes
 ``fault.png`` (error, tensions, h_i and active UAVs over time, the fault marked) and
 ``fault.json``; prints a summary.
 """
@@ -60,7 +60,7 @@ def fault_metrics(run, n: int | None = None) -> dict:
         pre = err[(t > max(t_f - 3.0, 0.0)) & (t <= t_f)]
         post = err[t > t_f]
         tp = t[t > t_f]
-        thr = max(2.0 * float(np.sqrt(np.mean(pre ** 2))) if len(pre) else 0.05, 0.05)
+        thr = max(2.0 * float(np.sqrt(np.mean(pre ** 2))) if len(pre) else 0.05, 0.01)
         above = np.nonzero(post > thr)[0]
         rec = float(tp[above[-1] + 1] - t_f) if len(above) and above[-1] + 1 < len(tp) else (
             0.0 if not len(above) else None)
@@ -79,7 +79,7 @@ def fault_metrics(run, n: int | None = None) -> dict:
         out['min_h_after'] = hmin
     sep = run.get('/separations')
     if sep is not None and sep.count:
-        out['min_D'] = float(np.min(sep['pairs.distance']))
+        out['min_D'] = float(np.min(sep.flat('pairs.distance')))
     out['_series'] = (t, err)
     return out
 
@@ -114,9 +114,12 @@ def plot(run, m: dict, path: Path) -> None:
             if v['allocator_dropped_t'] is not None:
                 for a in ax:
                     a.axvline(v['allocator_dropped_t'], color='g', ls=':', lw=0.8)
-        title = (f'UAV(s) {m["lost"]} lost at t = {m["fault_t"]:.3f} s (red), dropped from the split '
-                 f'(green); peak error {m.get("peak_error", float("nan")):.3f} m, recovery '
-                 f'{m.get("recovery_s")} s')
+        wd = m.get('wall_detection_s')
+        rec = m.get('recovery_s')
+        title = (f'UAV(s) {m["lost"]} silent after t = {m["fault_t"]:.3f} s (red), detected '
+                 f'{"?" if wd is None else f"{wd:.2f}"} s of wall time later (lockstep: the plant waits), '
+                 f'dropped from the split (green)\npeak error {m.get("peak_error", float("nan")):.3f} m; back under '
+                 f'{m.get("recovery_threshold", float("nan")):.3f} m {"never" if rec is None else f"{rec:.2f} s"} after the fault')
         ax[0].set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

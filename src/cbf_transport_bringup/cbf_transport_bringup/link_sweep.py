@@ -48,7 +48,7 @@ def one(base: Path, out: Path, delay: float, drop: float, duration: float, rate:
     n = sum(1 for t in run.topics if t.endswith('/cable_state'))
     h = min(float(np.min(run[f'/uav{i}/safety_status']['barrier'])) for i in range(1, n + 1))
     holds = sum(int(np.sum(run[f'/uav{i}/safety_status']['qp_status'] == 5)) for i in range(1, n + 1))
-    D = float(np.min(run['/separations']['pairs.distance']))
+    D = float(np.min(run['/separations'].flat('pairs.distance')))
     a = run['/allocator/status']
     ps = run['/payload/state']
     k = min(a.count, ps.count)

@@ -10,6 +10,9 @@ from dataclasses import dataclass
 from .validation import Section
 
 
+UAV_LOSS = ('hold', 'drop', 'hover')
+
+
 @dataclass(frozen=True)
 class GraphParams:
     """Attributes:
@@ -31,8 +34,9 @@ class GraphParams:
             (emulated lossy link; 0 = none), drawn from a RNG seeded with ``link_seed``.
         link_seed: seed of the drop RNG (runs with the same seed drop the same messages).
         uav_loss: what the plant does with a lost UAV: ``hold`` = its thrust is zero and its
-            mass stays on its cable (hangs from the payload). Dropping the cable from the
-            dynamics is not implemented.
+            mass stays on its cable (hangs from the payload); ``drop`` = its cable is released
+            from the payload (the others go on as a smaller team); ``hover`` = its autopilot
+            carries its own weight (thrust m_i g e3), the cable stays on.
     """
 
     duration: float = 0.0
@@ -71,8 +75,9 @@ class GraphParams:
             link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
                                 what='real time: probability an allocator command is dropped'),
             link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
-            uav_loss=sec.str('uav_loss', d.uav_loss, choices=('hold', 'hover'),
+            uav_loss=sec.str('uav_loss', d.uav_loss, choices=UAV_LOSS,
                              what='a lost UAV: hold = zero thrust, its mass hangs on its cable; '
+                                  'drop = its cable is released from the payload; '
                                   'hover = its own autopilot carries its weight (m_i g e3)'),
         )
         sec.finish()

@@ -86,9 +86,10 @@ def _kernel(fn):
 _EPS = np.zeros((3, 3, 3))
 _EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
 _EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
-#: offset of UAV i's constants in P: P[_P0 + _PK i : ...] = m_i, l_i, m_i l_i, 1/m_i, 1/l_i, rho_i
+#: offset of UAV i's constants in P: P[_P0 + _PK i : ...] = m_i, l_i, m_i l_i, 1/m_i, 1/l_i, rho_i,
+#: a_i (1 = attached, 0 = its cable released: m_i, m_i l_i, 1/m_i are then 0 too)
 _P0 = 11
-_PK = 8
+_PK = 9
 _NAN = math.nan
 
 
@@ -149,13 +150,13 @@ def _derivative(y, u, d, do, P, n, dy, T):
     b0 = b1 = b2 = b3 = b4 = b5 = 0.0
     for i in range(n):
         p = _P0 + _PK * i
-        mi, mli, p0, p1, p2 = P[p], P[p + 2], P[p + 5], P[p + 6], P[p + 7]
+        mi, mli, p0, p1, p2, ai = P[p], P[p + 2], P[p + 5], P[p + 6], P[p + 7], P[p + 8]
         k = 3 * i
         q0, q1, q2 = y[iq + k], y[iq + k + 1], y[iq + k + 2]
         w0, w1, w2 = y[iw + k], y[iw + k + 1], y[iw + k + 2]
-        f0 = u[k] + d[idx + k]                              # u_i + Delta_xi
-        f1 = u[k + 1] + d[idx + k + 1]
-        f2 = u[k + 2] + d[idx + k + 2]
+        f0 = (u[k] + d[idx + k]) * ai                       # u_i + Delta_xi (0 once released)
+        f1 = (u[k + 1] + d[idx + k + 1]) * ai
+        f2 = (u[k + 2] + d[idx + k + 2]) * ai
         t0 = r00 * q0 + r10 * q1 + r20 * q2                 # R^T q_i
         t1 = r01 * q0 + r11 * q1 + r21 * q2
         t2 = r02 * q0 + r12 * q1 + r22 * q2
@@ -277,6 +278,7 @@ def _derivative(y, u, d, do, P, n, dy, T):
     for i in range(n):
         p = _P0 + _PK * i
         mi, mli, imi, ili, p0, p1, p2 = P[p], P[p + 2], P[p + 3], P[p + 4], P[p + 5], P[p + 6], P[p + 7]
+        ili = ili * P[p + 8]                                # a released cable does not turn
         k = 3 * i
         q0, q1, q2 = y[iq + k], y[iq + k + 1], y[iq + k + 2]
         w0, w1, w2 = y[iw + k], y[iw + k + 1], y[iw + k + 2]
@@ -295,7 +297,7 @@ def _derivative(y, u, d, do, P, n, dy, T):
         dy[iw + k + 1] = (q2 * rl0 - q0 * rl2) * ili
         dy[iw + k + 2] = (q0 * rl1 - q1 * rl0) * ili
         # (T) is UAV i's law dotted with q_i: T_i = m_i q_i . rel + m_i l_i |omega_i|^2
-        T[i] = mi * (q0 * rl0 + q1 * rl1 + q2 * rl2) + mli * (w0 * w0 + w1 * w1 + w2 * w2)
+        T[i] = mi * (q0 * rl0 + q1 * rl1 + q2 * rl2) + mli * (w0 * w0 + w1 * w1 + w2 * w2)   # 0 released
 
 
 @_kernel
@@ -351,7 +353,7 @@ def _rk4_step(y, u, d, h, P, n, project, ys, K, T, out):
 
     ``d`` holds the disturbance samples at ``t``, ``t + h/2`` and ``t + h`` one after the other;
     ``ys`` (18 + 6N), ``K`` (4 rows of 18 + 6N: the stage derivatives k1..k4) and ``T`` (N) are
-    scratch. Returns the smallest tension of the four stages. (One call site of
+    scratch. Returns the smallest tension of the four stages (of the attached cables). (One call site of
     :func:`_derivative` in a loop over the stages keeps numba's compile time down.)
     """
     size = 18 + 6 * n
@@ -367,7 +369,7 @@ def _rk4_step(y, u, d, h, P, n, project, ys, K, T, out):
                 ys[j] = y[j] + c * kp[j]
             _derivative(ys, u, d, (st + 1) // 2 * nd, P, n, K[st], T)  # samples t, t+h/2, t+h/2, t+h
         for i in range(n):
-            if T[i] < t_min:
+            if T[i] < t_min and P[_P0 + _PK * i + 8] > 0.0:        # released cables do not count
                 t_min = T[i]
     k1, k2, k3, k4 = K[0], K[1], K[2], K[3]
     h6 = h / 6.0
@@ -462,16 +464,35 @@ class PayloadCableModel:
         self.inv_l_col = 1.0 / self.l[:, None]
         self.ge3 = np.array([0.0, 0.0, self.g])
         self.m_total = self.m_L + float(np.sum(self.m))
-        # The kernels' constants P: m_L, g, J (row-major; the 6 x 6 matrix uses its upper
-        # triangle, J being symmetric), then per UAV m_i, l_i, m_i l_i, 1/m_i, 1/l_i, rho_i.
-        per_uav = np.column_stack((self.m, self.l, self.ml, 1.0 / self.m, 1.0 / self.l, self.rho))
-        self._P = _flat([self.m_L, self.g], self.J, per_uav)
+        self.attached = np.ones(self.n)        # 0 once a UAV's cable is released (release())
+        self._P = self._constants()
         self._dy = _buffer(18 + 6 * self.n)
         self._T = _buffer(self.n)
         # compile (or load from numba's cache) the kernel now rather than in the first call
         y = np.zeros(18 + 6 * self.n)
         y[6:15:4] = 1.0
         _derivative(_flat(y), _buffer(3 * self.n), _buffer(6 + 3 * self.n), 0, self._P, self.n, self._dy, self._T)
+
+    def _constants(self):
+        """The kernels' constants P: m_L, g, J (row-major; the 6 x 6 matrix uses its upper
+        triangle, J being symmetric), then per UAV m_i, l_i, m_i l_i, 1/m_i, 1/l_i, rho_i, a_i
+        (a released UAV: a_i = 0 and its m_i, m_i l_i, 1/m_i enter as 0)."""
+        a = self.attached
+        per_uav = np.column_stack((self.m * a, self.l, self.ml * a, a / self.m, 1.0 / self.l, self.rho, a))
+        return _flat([self.m_L, self.g], self.J, per_uav)
+
+    def release(self, i: int) -> None:
+        """Release UAV ``i``'s cable (0-based) from the payload: from now on the payload and the
+        other cables move as if UAV ``i`` were not in the team (exactly the equations of the
+        N - 1 team; its thrust and disturbance do nothing, its tension is 0), and its state
+        entries are kept but frozen once its omega_i is zeroed (``Plant.release`` does that).
+        Irreversible."""
+        if not 0 <= i < self.n:
+            raise ValueError(f'PayloadCableModel.release: UAV index {i} is not in 0..{self.n - 1}')
+        if self.n - int(np.sum(self.attached)) >= self.n - 1 and self.attached[i]:
+            raise ValueError('PayloadCableModel.release: at least one cable must stay attached')
+        self.attached[i] = 0.0
+        self._P = self._constants()
 
     # --- dynamics --------------------------------------------------------------------------
     def accelerations(self, state: PlantState, u: np.ndarray, d_xL: np.ndarray, d_xi: np.ndarray,
@@ -550,15 +571,17 @@ class PayloadCableModel:
         return self._kinematics_of(state)[2]
 
     def energy(self, state: PlantState) -> float:
-        """Kinetic + gravitational potential energy of the payload and the point-mass UAVs [J].
+        """Kinetic + gravitational potential energy of the payload and the point-mass UAVs [J]
+        (UAVs whose cable was released are not part of it).
 
         The zero of the potential is at height 0. Thrust and disturbances are not included.
         """
         vi = self.uav_velocities(state)
         xi = self.uav_positions(state)
+        m = self.m * self.attached                 # a released UAV has left the system
         kin = (0.5 * self.m_L * float(state.v @ state.v) + 0.5 * float(state.Omega @ self.J @ state.Omega)
-               + 0.5 * float(np.sum(self.m * np.einsum('ij,ij->i', vi, vi))))
-        pot = self.g * (self.m_L * float(state.x[2]) + float(self.m @ xi[:, 2]))
+               + 0.5 * float(np.sum(m * np.einsum('ij,ij->i', vi, vi))))
+        pot = self.g * (self.m_L * float(state.x[2]) + float(m @ xi[:, 2]))
         return kin + pot
 
     def constraint_errors(self, state: PlantState) -> dict[str, float]:

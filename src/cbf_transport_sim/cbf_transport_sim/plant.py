@@ -231,6 +231,19 @@ class Plant:
         if t_min < self.min_tension:
             self.min_tension = t_min
 
+    @property
+    def released(self) -> set[int]:
+        """1-based indices of the UAVs whose cable was released (``release``)."""
+        return {i + 1 for i in range(self.n) if not self.model.attached[i]}
+
+    def release(self, uav: int) -> None:
+        """Release UAV ``uav``'s (1-based) cable from the payload (``PayloadCableModel.release``):
+        the payload goes on with the other N - 1 cables; the released cable's direction is
+        frozen (omega zeroed), its tension reads 0 and its thrust is ignored. Irreversible."""
+        self.model.release(uav - 1)
+        k = 18 + 3 * self.n + 3 * (uav - 1)
+        self._y[k:k + 3] = 0.0
+
     # --- observation -----------------------------------------------------------------------
     def tensions(self) -> np.ndarray:
         """Tensions (N,) at the current state under the last applied thrust and ``d(t)`` [N]."""

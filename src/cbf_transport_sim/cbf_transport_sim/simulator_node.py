@@ -27,9 +27,10 @@ of the run, with the count of such topics) and ignored.
 
 A lost UAV (``/plant/status.stopped_uavs`` lists it), as ``graph.uav_loss`` says: ``hold`` =
 its thrust is zero from then on and its mass stays on its cable, hanging from the payload (a
-heavy swinging load for the others); ``hover`` = its own autopilot's fail-safe carries its own
-weight (thrust ``m_i g e3``), so its cable carries no static load: the nearest this rigid-cable
-model gets to dropping the UAV (removing a cable from the dynamics is not implemented).
+heavy swinging load for the others); ``drop`` = its cable is released from the payload
+(``Plant.release``: the payload goes on exactly as a team of the others; the released cable's
+state is frozen, its tension reads 0, it leaves ``/separations``); ``hover`` = its own
+autopilot's fail-safe carries its own weight (thrust ``m_i g e3``) and its cable stays on.
 """
 
 from __future__ import annotations
@@ -190,7 +191,8 @@ class SimulatorNode(Node):
                 self.late += 1
             if u is not None and stamp >= self.held_stamp[i - 1]:
                 self.held[i - 1], self.held_stamp[i - 1] = u, stamp
-                self.stopped.discard(i)
+                if i not in self.plant.released:        # a released cable stays released
+                    self.stopped.discard(i)
 
     def _watch_lockstep(self):
         waited = time.monotonic() - self._wait_since
@@ -201,7 +203,7 @@ class SimulatorNode(Node):
         missing = [j for j in range(1, self.n + 1) if j not in self.pending and j not in self.stopped]
         if not missing:
             return
-        self.stopped.update(missing)
+        self._stop(missing)
         self.problem = (f'UAV(s) {missing} sent no command for t = {self.plant.t:.3f} s within '
                         f'{limit:g} s: stopped (zero thrust) for the rest of the run')
         self.get_logger().error(self.problem)
@@ -216,6 +218,16 @@ class SimulatorNode(Node):
             self._publish_status()
             return
         self._advance()
+
+    def _stop(self, uavs) -> None:
+        """Stop the lost UAVs as ``graph.uav_loss`` says (drop: release their cables)."""
+        self.stopped.update(uavs)
+        if self.graph.uav_loss == 'drop':
+            for j in uavs:
+                if j not in self.plant.released and len(self.plant.released) < self.n - 1:
+                    self.plant.release(j)
+                    self.get_logger().error(f'UAV {j}: cable released from the payload at t = '
+                                            f'{self.plant.t:.3f} s (uav_loss: drop)')
 
     # -- stepping ------------------------------------------------------------------------------
     def _thrusts(self) -> np.ndarray:
@@ -262,8 +274,8 @@ class SimulatorNode(Node):
                 self.missing += 1
             age = (self.plant.stamp_ns - self.held_stamp[j - 1]) * 1e-9
             if self.held_stamp[j - 1] >= 0 and age > self.params.command_timeout:
-                self.stopped.add(j)
-                self.problem = f'UAV {j}: last command {age:.3f} s old: stopped (zero thrust)'
+                self._stop([j])
+                self.problem = f'UAV {j}: last command {age:.3f} s old: stopped ({self.graph.uav_loss})'
                 self.get_logger().error(self.problem)
         self._advance()
 
@@ -280,9 +292,12 @@ class SimulatorNode(Node):
         self.pub_payload.publish(cv.payload_state_to_msg(payload))
         for pub, c in zip(self.pub_cables, cables):
             pub.publish(cv.cable_state_to_msg(c))
-        pairs = separations(np.array([c.uav_position for c in cables]),
-                            self.plant.attachment_points_world(), self.system.uav_size,
+        keep = [i for i in range(self.n) if i + 1 not in self.plant.released]
+        pairs = separations(np.array([cables[i].uav_position for i in keep]),
+                            self.plant.attachment_points_world()[keep], self.system.uav_size,
                             self.system.uav_thickness)
+        if len(keep) < self.n:           # released UAVs have left: pairs among the others only
+            pairs = [(keep[a - 1] + 1, keep[b - 1] + 1, d, kind) for a, b, d, kind in pairs]
         self.pub_sep.publish(cv.separations_to_msg(stamp, pairs))
         # /plant/status: every status_period of plant time, and at once when something changed
         key = (tuple(sorted(self.stopped)), self.rejected, self.problem, len(self.rogue),
