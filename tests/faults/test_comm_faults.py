@@ -36,3 +36,21 @@ def test_link_faults_need_real_time(tmp_path):
     from cbf_transport_common.validation import ConfigError
     with pytest.raises(ConfigError, match='simulator.mode: realtime'):
         load_config(scenario(tmp_path, faults={'link_drop': 0.1}))
+
+
+def test_real_time_starts_after_every_uav_answered_t0_with_a_command(tmp_path):
+    """Real time begins with one lockstep step: the plant's clock runs only once every UAV has
+    answered t = 0, and the UAVs answer it with a real allocator command (not the safe hold
+    of "no command yet", which is what a UAV whose first command is still in flight sends)."""
+    cfg = scenario(tmp_path, run={'duration': 1.0}, trajectory={'start': 'smooth'},
+                   simulator={'mode': 'realtime', 'command_timeout': 2.0}, faults={'peer_timeout': 3.0})
+    code, log, out = launch(tmp_path, cfg)
+    assert code == 0, log[-3000:]
+    assert 'every UAV answered t = 0' in (out / 'logs' / 'simulator.log').read_text()
+    run = load_run(out / 'bag', topics=[f'/uav{i}/safety_status' for i in (1, 2, 3)])
+    for i in (1, 2, 3):
+        ss = run[f'/uav{i}/safety_status']
+        first = int(np.argmin(ss['stamp_ns']))
+        assert ss['stamp_ns'][first] == 0
+        assert ss['qp_status'][first] != 5, f'UAV {i} answered t = 0 with the safe hold'
+        assert 'no command yet' not in (out / 'logs' / f'uav{i}.log').read_text()

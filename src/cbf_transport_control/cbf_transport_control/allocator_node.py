@@ -243,6 +243,8 @@ class AllocatorNode(Node):
             if got is None:
                 return
             stamp, data = got
+            if self.prev_stamp is None:       # silence is counted from the first step on
+                self.last_rx = {i: time.monotonic() for i in self.last_rx}
             thrusts, = self.prev_feedback
             self.prev_feedback = None
             cables = [data[('cable', i)] for i in range(1, self.n + 1)]

@@ -5,7 +5,8 @@ to ``/payload/state`` and its own ``cable_state`` (bridge contract) and ``alloca
 publishes ``thrust_command`` (the thrust u_i and its disturbance estimate) and
 ``safety_status``. Lockstep: the step of stamp t_k runs once all three inputs of t_k are in.
 Real time: each new state (payload + cable of one stamp) runs a step with the newest allocator
-command (a zero-order hold of the command; the thrust carries the state's stamp).
+command (a zero-order hold of the command; the thrust carries the state's stamp); the very
+first state waits for the first command.
 
 Stale or bad inputs (the documented safe input, ``UavController.hold``: hold on the current
 cable geometry, status QP_SAFE_HOLD, ERROR in the log):
@@ -14,7 +15,10 @@ cable geometry, status QP_SAFE_HOLD, ERROR in the log):
   ``graph.peer_timeout`` wall seconds: the allocator is declared silent and this and every
   following step without a command is answered with the hold input at once (the plant keeps
   stepping); a command that arrives again resumes normal control;
-* real time: the newest command was received more than ``graph.peer_timeout`` ago (or none yet);
+* real time: the newest command was received more than ``graph.peer_timeout`` ago, or none
+  has come within ``peer_timeout / 2`` of the first state (until then the first state waits
+  for the first command, as in lockstep: the plant starts its clock only once every UAV
+  answered; half, so the answer comes before the allocator would declare this UAV silent);
 * NaN/inf in any input: ``UavController.step`` sends its safe hold (unchanged).
 * a silent plant (no state for ``peer_timeout`` once running) is logged (throttled).
 """
@@ -80,6 +84,7 @@ class UavNode(Node):
         self.stale = False                  # the allocator is silent: answering with the hold
         self.holds = 0
         self.last_state_rx: float | None = None
+        self.first_state_rx: float | None = None
         # retries while waiting for subscribers; on the steady clock: with use_sim_time the ROS
         # clock stands still until the plant steps, which it does only once we have answered
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -93,15 +98,20 @@ class UavNode(Node):
         now = time.monotonic()
         if slot == 'command':
             self.times.mark('cmd_rx', stamp, now)
+            first = self.command is None
             self.command, self.command_rx = convert(msg), now
             if self.stale:
                 self.stale = False
                 self.get_logger().warn(f'UAV {self.index}: allocator commands again (t = {stamp * 1e-9:.3f} s): '
                                        'normal control resumes')
             if not self.lockstep:
+                if first:
+                    self._try_step()      # the state that waited for this first command
                 return
         else:
             self.last_state_rx = now
+            if self.first_state_rx is None:
+                self.first_state_rx = now
             if self.lockstep:
                 self.first_seen.setdefault(stamp, now)
         self.sync.put(stamp, slot, convert(msg) if slot != 'command' else self.command)
@@ -148,6 +158,9 @@ class UavNode(Node):
         return self.connected
 
     def _try_step(self):
+        if not self.lockstep and self.command is None and self.first_state_rx is not None and \
+                time.monotonic() - self.first_state_rx <= 0.5 * self.graph.peer_timeout:
+            return          # real time: the first state waits for the first command (as in lockstep)
         while self.sync.pending and self._ready_to_publish():
             got = self.sync.pop_ready(in_order=self.lockstep)
             if got is None and self.lockstep and self.stale:

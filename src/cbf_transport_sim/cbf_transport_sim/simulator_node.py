@@ -10,7 +10,9 @@ ends; subscribes to ``/uavN/thrust_command``. Two modes:
   thrust callback that completes the set. A UAV whose command for the awaited step has not
   come within ``command_timeout`` wall seconds is stopped (zero thrust) and the run goes on
   without it; the status says so.
-* ``realtime``: steps on a steady wall-clock timer, holding each UAV's last valid command;
+* ``realtime``: once every UAV has answered the state of t = 0 (one lockstep step, so every
+  link works before the clock runs; at most ``discovery_timeout``), steps on a steady
+  wall-clock timer, holding each UAV's last valid command;
   counts commands that arrive after their step (late) and steps integrated without a fresh
   command (missing); a UAV whose last valid command is older than ``command_timeout`` of plant
   time is stopped.
@@ -92,6 +94,7 @@ class SimulatorNode(Node):
         self.rejected = self.late = self.missing = 0
         self.problem = ''
         self.times = StepTimes()          # per-step event times (cbf_bench's hop latencies)
+        self.rt_gate = None               # real time: waits for every UAV's answer to t = 0
         self._status_key = None          # what /plant/status said last (changes go out at once)
         self.finished = False
         self.started = False
@@ -126,14 +129,30 @@ class SimulatorNode(Node):
             if self.lockstep:
                 self.watchdog = self.create_timer(0.1, self._watch_lockstep, clock=self.steady)
             else:
-                self.create_timer(self.params.control_period_ns * 1e-9, self._tick_realtime,
-                                  clock=self.steady)
+                # real time starts with one step in lockstep: the clock runs only once every
+                # UAV has answered the state of t = 0 (so every link is proven first; a UAV
+                # that has not will not get its allocator command for a while)
+                self.rt_gate = self.create_timer(0.01, self._start_realtime, clock=self.steady)
         elif time.monotonic() - self._wait_since > self.graph.discovery_timeout:
             self.get_logger().error(
                 f'controllers not connected after {self.graph.discovery_timeout:g} s '
                 f'(payload subscribers {self.pub_payload.get_subscription_count()}, thrust publishers '
                 f'{[s.get_publisher_count() for s in self.subs]}); still waiting',
                 throttle_duration_sec=10.0)
+
+    def _start_realtime(self):
+        answered = all(self.held_stamp[j] >= 0 for j in range(self.n))
+        waited = time.monotonic() - self._wait_since
+        if not answered and waited <= self.graph.discovery_timeout:
+            return
+        self.rt_gate.cancel()
+        if answered:
+            self.get_logger().info(f'every UAV answered t = 0 after {waited:.2f} s: real time starts')
+        else:
+            silent = [j + 1 for j in range(self.n) if self.held_stamp[j] < 0]
+            self.get_logger().error(f'UAV(s) {silent} did not answer t = 0 within discovery_timeout '
+                                    f'{self.graph.discovery_timeout:g} s: real time starts without them')
+        self.create_timer(self.params.control_period_ns * 1e-9, self._tick_realtime, clock=self.steady)
 
     def _look_for_rogues(self):
         for name, _ in self.get_topic_names_and_types():
