@@ -5,7 +5,8 @@ Runs the paper scenario (smooth start) in real time once per (link_delay, link_d
 the grid, each with its own bag, and prints a table: min h_i over every UAV (h_i < 0: a cable
 left its cone), min D over every pair (D <= 0: UAVs collide), the RMS and max payload error
 after 5 s, the steps answered with the safe hold, the plant's missed and late commands, and a
-verdict (``ok`` / ``h<0`` / ``D<=0`` / ``lost`` when the run ended early). The first row has no
+verdict (``ok``; ``off path`` when the RMS error exceeds 10 cm with the cones and D intact;
+``h<0``; ``D<=0``; ``lost`` when the run ended early). The first row has no
 emulated fault: it is what the graph itself does in real time on this machine (``--rate``
 defaults to 100 Hz, a rate the graph keeps pace with here, so the rows differ only by the
 emulated link). Writes ``sweep.json`` and ``sweep.md``.
@@ -24,8 +25,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-GRID = [(0.0, 0.0), (0.01, 0.0), (0.02, 0.0), (0.05, 0.0), (0.1, 0.0), (0.2, 0.0),
-        (0.0, 0.2), (0.0, 0.5), (0.0, 0.8), (0.0, 0.95), (0.05, 0.5)]
+GRID = [(0.0, 0.0), (0.01, 0.0), (0.02, 0.0), (0.05, 0.0), (0.1, 0.0), (0.15, 0.0), (0.2, 0.0),
+        (0.0, 0.2), (0.0, 0.5), (0.0, 0.8), (0.0, 0.9), (0.0, 0.95), (0.05, 0.5)]
+TRACK_RMS = 0.10        # [m] RMS error after 5 s above which the run has lost the path
 
 
 def one(base: Path, out: Path, delay: float, drop: float, duration: float, rate: float) -> dict:
@@ -57,8 +59,9 @@ def one(base: Path, out: Path, delay: float, drop: float, duration: float, rate:
     w = err[t >= 5.0] if np.any(t >= 5.0) else err
     st = run['/plant/status']
     ended = float(st['stamp_ns'][-1] * 1e-9) if st.count else 0.0
+    rms = float(np.sqrt(np.mean(w ** 2)))
     verdict = 'lost' if r.returncode != 0 or ended < duration - 1e-6 else (
-        'D<=0' if D <= 0 else ('h<0' if h < 0 else 'ok'))
+        'D<=0' if D <= 0 else ('h<0' if h < 0 else ('off path' if rms > TRACK_RMS else 'ok')))
     return {'delay_ms': delay * 1e3, 'drop': drop, 'exit': r.returncode, 'ended_s': ended, 'min_h': h, 'min_D': D,
             'rms_err': float(np.sqrt(np.mean(w ** 2))), 'max_err': float(w.max()), 'safe_holds': holds,
             'missed': int(st['missing_commands'][-1]) if st.count else None,
