@@ -252,9 +252,12 @@ def report(doc: dict) -> str:
         for variant, r in rr.items():
             ended = r['ended_at_s']['median']
             early = '' if not r['failures'] else f" -- ended early at t = {_f(ended, '.2f')} s: {r['failures'][0][:110]}"
-            lines.append(f"  {rate:>4}Hz {variant:<9} for {doc['realtime_duration']:g} s{early}\n        missed "
-                         f"{_f(r['missed']['median'], '.0f')}, late {_f(r['late']['median'], '.0f')}, jitter median "
-                         f"{_f(_cell(r['jitter_ms']), '.3f')} ms, p99 {_f(_cell(r['jitter_ms'], 'p99'), '.3f')} ms")
+            def rng(d, fmt):
+                return f"{_f(d['median'], fmt)} ({_f(d['min'], fmt)}..{_f(d['max'], fmt)})"
+            lines.append(f"  {rate:>4}Hz {variant:<9} for {doc['realtime_duration']:g} s, {len(r['missed']['runs'])} run(s)"
+                         f"{early}\n        missed {rng(r['missed'], '.0f')}, late {rng(r['late'], '.0f')}, "
+                         f"jitter median {rng(r['jitter_ms']['median'], '.3f')} ms, "
+                         f"p99 {rng(r['jitter_ms']['p99'], '.3f')} ms")
     lines.append('Targets')
     for key, (what, op, goal) in TARGETS.items():
         v = doc['targets'].get(key)
@@ -270,7 +273,10 @@ def main(argv=None) -> int:
     ap.add_argument('--repeats', type=int, default=3, help='runs per figure (default 3)')
     ap.add_argument('--lockstep-duration', type=float, default=5.0, help='plant seconds per graph run')
     ap.add_argument('--realtime-duration', type=float, default=60.0, help='seconds per real-time run')
-    ap.add_argument('--rates', type=int, nargs='+', default=list(RATES), choices=RATES)
+    ap.add_argument('--rates', type=int, nargs='*', default=list(RATES), choices=RATES,
+                    help='lockstep control rates (none: skip the lockstep graph)')
+    ap.add_argument('--realtime-repeats', type=int, default=None,
+                    help='runs per real-time figure (default: --repeats)')
     ap.add_argument('--realtime-rates', type=int, nargs='*', default=[200, 500], choices=RATES)
     ap.add_argument('--json', type=Path, help='write the figures as JSON here')
     a = ap.parse_args(argv)
@@ -308,7 +314,7 @@ def main(argv=None) -> int:
         doc['realtime'][rate] = {}
         for variant, record in VARIANTS:
             runs = [run_graph(config, tmp / f'rt{rate}_{variant}_{k}', rate, a.realtime_duration,
-                              'realtime', record) for k in range(max(1, a.repeats // 2))]
+                              'realtime', record) for k in range(max(1, a.realtime_repeats or a.repeats))]
             doc['realtime'][rate][variant] = summarize(runs)
             print(f'[bench] real time {rate} Hz, {variant} done', flush=True)
     one_way = (doc['floor']['roundtrip_us']['median']['median'] or 0) / 2

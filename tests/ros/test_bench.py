@@ -1,0 +1,32 @@
+"""The bench's measurement pipeline works end to end (not its speed: that is what the bench
+prints): one short lockstep run per variant gives a pace, hop latencies measured where the
+messages arrive, CPU per node, and every target line."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def test_bench_measures_the_graph(ros, tmp_path):
+    out = tmp_path / 'bench.json'
+    r = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.bench', '--repeats', '1',
+                        '--lockstep-duration', '0.5', '--rates', '200', '--realtime-rates', '--json', str(out)],
+                       env=ros.env, capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    doc = json.loads(out.read_text())
+    assert doc['inprocess']['rtf']['median'] > 0
+    assert doc['floor']['roundtrip_us']['median']['median'] > 0
+    for variant in ('graph', 'recording'):
+        g = doc['lockstep']['200'][variant]
+        assert g['rtf']['median'] > 0
+        for hop in ('plant_to_allocator', 'allocator_to_uav', 'uav_to_plant'):
+            h = g['hops_us'][hop]['median']['median']
+            assert h is not None and 0 < h < 1e6, (variant, hop, h)
+        assert {'simulator', 'allocator', 'uav1', 'uav2', 'uav3'} <= set(g['cpu_us']), g['cpu_us']
+    for what in ('in-process real-time factor', 'graph lockstep real-time factor at 200 Hz',
+                 'worst hop median / one-way floor', 'UAV control step incl. QP'):
+        assert what in r.stdout
