@@ -251,7 +251,10 @@ def report(doc: dict) -> str:
     for rate, rr in doc['realtime'].items():
         for variant, r in rr.items():
             ended = r['ended_at_s']['median']
-            early = '' if not r['failures'] else f" -- ended early at t = {_f(ended, '.2f')} s: {r['failures'][0][:110]}"
+            nrun = len(r['missed']['runs'])
+            early = '' if not r['failures'] else (
+                f" -- {len(r['failures'])} of {nrun} ended early (median end t = {_f(ended, '.2f')} s; counts "
+                f"cover the time run), first: {r['failures'][0][:100]}")
             def rng(d, fmt):
                 return f"{_f(d['median'], fmt)} ({_f(d['min'], fmt)}..{_f(d['max'], fmt)})"
             lines.append(f"  {rate:>4}Hz {variant:<9} for {doc['realtime_duration']:g} s, {len(r['missed']['runs'])} run(s)"
@@ -279,9 +282,17 @@ def main(argv=None) -> int:
                     help='runs per real-time figure (default: --repeats)')
     ap.add_argument('--realtime-rates', type=int, nargs='*', default=[200, 500], choices=RATES)
     ap.add_argument('--json', type=Path, help='write the figures as JSON here')
+    ap.add_argument('--report', type=Path, metavar='JSON', help='print the table of a saved --json file and exit')
     a = ap.parse_args(argv)
     if a.echo:
         return echo_main()
+    if a.report:
+        try:
+            print(report(json.loads(a.report.read_text())))
+        except (OSError, ValueError, KeyError) as exc:
+            print(f'cbf_bench: cannot report {a.report}: {exc!r}; pass a file written by --json', file=sys.stderr)
+            return 2
+        return 0
     from cbf_transport_common.domain import reserve_domain_id
     config = a.config or launcher.default_config()
     tmp = Path(tempfile.mkdtemp(prefix='cbf_bench_'))
