@@ -30,3 +30,11 @@ def test_bench_measures_the_graph(ros, tmp_path):
     for what in ('in-process real-time factor', 'graph lockstep real-time factor at 200 Hz',
                  'worst hop median / one-way floor', 'UAV control step incl. QP'):
         assert what in r.stdout
+    rep = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.bench', '--report', str(out)],
+                         env=ros.env, capture_output=True, text=True, timeout=60)
+    assert rep.returncode == 0 and 'graph lockstep real-time factor at 200 Hz' in rep.stdout, rep.stderr
+    bad = tmp_path / 'bad.json'
+    bad.write_text('{"inprocess": 1}')
+    rep = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.bench', '--report', str(bad)],
+                         env=ros.env, capture_output=True, text=True, timeout=60)
+    assert rep.returncode == 2 and 'pass a file written by --json' in rep.stderr

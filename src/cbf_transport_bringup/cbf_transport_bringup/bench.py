@@ -289,7 +289,7 @@ def main(argv=None) -> int:
     if a.report:
         try:
             print(report(json.loads(a.report.read_text())))
-        except (OSError, ValueError, KeyError) as exc:
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
             print(f'cbf_bench: cannot report {a.report}: {exc!r}; pass a file written by --json', file=sys.stderr)
             return 2
         return 0
