@@ -27,7 +27,7 @@ from typing import Any, Callable
 
 import yaml
 
-from cbf_transport_common.graph import UAV_LOSS, GraphParams
+from cbf_transport_common.graph import GraphParams, read_fault_settings
 from cbf_transport_common.paramfile import merge, trace_to_params
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
@@ -149,20 +149,7 @@ class FaultParams:
                                         'e.g. uav2:8.0')
             parsed.append((node, tv))
         out = cls(
-            peer_timeout=sec.float('peer_timeout', d.peer_timeout, lo=0.0, lo_open=True,
-                                   what='wall seconds of silence before a peer is declared silent'),
-            lockstep_timeout=sec.float('lockstep_timeout', d.lockstep_timeout, lo=0.0, lo_open=True,
-                                       what='lockstep: wall seconds the plant waits for a UAV '
-                                            'before it stops that UAV'),
-            link_delay=sec.float('link_delay', d.link_delay, lo=0.0, hi=10.0,
-                                 what='real time: wall seconds each allocator command is delayed'),
-            link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
-                                what='real time: probability an allocator command is dropped'),
-            link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
-            uav_loss=sec.str('uav_loss', d.uav_loss, choices=UAV_LOSS,
-                             what='a lost UAV: hold = zero thrust, its mass hangs on its cable; '
-                                  'drop = its cable is released from the payload; '
-                                  'hover = its own autopilot carries its weight (m_i g e3)'),
+            **read_fault_settings(sec, d),
             kill=tuple(parsed))
         sec.finish()
         return out

@@ -13,6 +13,28 @@ from .validation import Section
 UAV_LOSS = ('hold', 'drop', 'hover')
 
 
+def read_fault_settings(sec: Section, d) -> dict:
+    """The fault-handling keys shared by a scenario's ``faults`` section and every node's
+    ``graph`` section, with their ranges (one definition for both); defaults from ``d``."""
+    return dict(
+        peer_timeout=sec.float('peer_timeout', d.peer_timeout, lo=0.0, lo_open=True,
+                               what='wall seconds of silence after which a peer is declared '
+                                    'silent (safe hold / dropped from the split)'),
+        lockstep_timeout=sec.float('lockstep_timeout', d.lockstep_timeout, lo=0.0, lo_open=True,
+                                   what='wall seconds a lockstep step waits for a UAV before '
+                                        'that UAV is declared lost'),
+        link_delay=sec.float('link_delay', d.link_delay, lo=0.0, hi=10.0,
+                             what='real time: wall seconds each allocator command is delayed'),
+        link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
+                            what='real time: probability an allocator command is dropped'),
+        link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
+        uav_loss=sec.str('uav_loss', d.uav_loss, choices=UAV_LOSS,
+                         what='a lost UAV: hold = zero thrust, its mass hangs on its cable; '
+                              'drop = its cable is released from the payload; '
+                              'hover = its own autopilot carries its weight (m_i g e3)'),
+    )
+
+
 @dataclass(frozen=True)
 class GraphParams:
     """Attributes:
@@ -62,23 +84,9 @@ class GraphParams:
                                         lo_open=True, what='wall seconds to wait for peers'),
             lockstep=sec.bool('lockstep', d.lockstep,
                               what='true when the plant steps in lockstep with the controllers'),
-            lockstep_timeout=sec.float('lockstep_timeout', d.lockstep_timeout, lo=0.0, lo_open=True,
-                                       what='wall seconds a lockstep step waits for a UAV before '
-                                            'that UAV is declared lost'),
             counts_dir=sec.str('counts_dir', d.counts_dir,
                                what='folder for <node>.json with published message counts'),
-            peer_timeout=sec.float('peer_timeout', d.peer_timeout, lo=0.0, lo_open=True,
-                                   what='wall seconds of silence after which a peer is declared '
-                                        'silent (safe hold / dropped from the split)'),
-            link_delay=sec.float('link_delay', d.link_delay, lo=0.0, hi=10.0,
-                                 what='real time: wall seconds each allocator command is delayed'),
-            link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
-                                what='real time: probability an allocator command is dropped'),
-            link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
-            uav_loss=sec.str('uav_loss', d.uav_loss, choices=UAV_LOSS,
-                             what='a lost UAV: hold = zero thrust, its mass hangs on its cable; '
-                                  'drop = its cable is released from the payload; '
-                                  'hover = its own autopilot carries its weight (m_i g e3)'),
+            **read_fault_settings(sec, d),
         )
         sec.finish()
         return out
