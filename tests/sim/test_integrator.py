@@ -147,21 +147,40 @@ def test_inputs_zero_order_hold_and_stage_times(model):
     integ = RK4Integrator(model)
     integ.step(swinging_state(), model.hover_thrust(), dist, 0.3, 0.01)
     assert calls == [0.3, 0.3 + 0.005, 0.3 + 0.01]
-    # the plant: 5 substeps of 1 ms each from stamp 0, thrust identical in every substep
-    seen_u = []
+    # the plant: one kernel call for its 5 substeps of 1 ms from stamp 0, thrust held, the
+    # disturbance sampled at each substep's t, t + h/2, t + h
+    seen = []
 
     class Spy(RK4Integrator):
-        def step_flat(self, y, u, disturbances, t, h):
-            seen_u.append((t, h, u.copy()))
-            return super().step_flat(y, u, disturbances, t, h)
+        def steps_flat(self, y, u, disturbances, t0, h, steps):
+            seen.append((t0, h, steps, u.copy()))
+            return super().steps_flat(y, u, disturbances, t0, h, steps)
 
-    plant = Plant(SystemParams(), ZeroDisturbances(), 5_000_000, 5, swinging_state())
+    calls.clear()
+    plant = Plant(SystemParams(), dist, 5_000_000, 5, swinging_state())
     plant.integrator = Spy(plant.model)
     u = model.hover_thrust()
     plant.step(u)
-    assert [round(t, 12) for t, _, _ in seen_u] == [0.0, 0.001, 0.002, 0.003, 0.004]
-    assert all(h == 0.001 for _, h, _ in seen_u)
-    assert all(np.array_equal(uu, u) for _, _, uu in seen_u)
+    assert len(seen) == 1 and seen[0][:3] == (0.0, 0.001, 5) and np.array_equal(seen[0][3], u)
+    expect = [round(j * 0.001 + o, 12) for j in range(5) for o in (0.0, 0.0005, 0.001)]
+    assert [round(t, 12) for t in calls] == expect
+
+
+def test_several_steps_in_one_call_are_the_single_steps_exactly(model):
+    """``steps_flat`` (one kernel call for k steps) gives bit for bit what k ``step_flat`` calls
+    give, with the 5.1 disturbances and a spinning start."""
+    integ = RK4Integrator(model)
+    dist = PaperDisturbances()
+    y0 = integ.pack(swinging_state())
+    u = model.hover_thrust() + 0.3
+    y, tmin = y0, np.inf
+    for j in range(5):
+        y, tm = integ.step_flat(y, u, dist, 0.7 + j * 0.002, 0.002)
+        tmin = min(tmin, tm)
+    y5, tm5 = integ.steps_flat(y0, u, dist, 0.7, 0.002, 5)
+    assert np.array_equal(np.asarray(y5), np.asarray(y)) and tm5 == tmin
+    y1, tm1 = integ.steps_flat(y0, u, dist, 0.7, 0.002, 1)
+    assert np.array_equal(np.asarray(y1), np.asarray(integ.step_flat(y0, u, dist, 0.7, 0.002)[0]))
 
 
 def test_matches_the_independent_lagrange_multiplier_model(system, model):

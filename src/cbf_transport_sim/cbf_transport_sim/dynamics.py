@@ -348,26 +348,27 @@ def _project(y, n):
 
 
 @_kernel
-def _rk4_step(y, u, d, h, P, n, project, ys, K, T, out):
+def _rk4_step_at(y, u, d, do, h, P, n, project, ys, K, T, out):
     """One RK4 step of length ``h`` from ``y`` into ``out`` (then projected if ``project``).
 
-    ``d`` holds the disturbance samples at ``t``, ``t + h/2`` and ``t + h`` one after the other;
-    ``ys`` (18 + 6N), ``K`` (4 rows of 18 + 6N: the stage derivatives k1..k4) and ``T`` (N) are
-    scratch. Returns the smallest tension of the four stages (of the attached cables). (One call site of
-    :func:`_derivative` in a loop over the stages keeps numba's compile time down.)
+    ``d[do:]`` holds the disturbance samples at ``t``, ``t + h/2`` and ``t + h`` one after the
+    other; ``ys`` (18 + 6N), ``K`` (4 rows of 18 + 6N: the stage derivatives k1..k4) and ``T``
+    (N) are scratch. Returns the smallest tension of the four stages (of the attached cables).
+    (One call site of :func:`_derivative` in a loop over the stages keeps numba's compile time
+    down.)
     """
     size = 18 + 6 * n
     nd = 6 + 3 * n
     t_min = math.inf
     for st in range(4):
         if st == 0:
-            _derivative(y, u, d, 0, P, n, K[0], T)                   # k1 = f(t, y)
+            _derivative(y, u, d, do, P, n, K[0], T)                  # k1 = f(t, y)
         else:
             c = h if st == 3 else 0.5 * h                           # y + h/2 k1, y + h/2 k2, y + h k3
             kp = K[st - 1]
             for j in range(size):
                 ys[j] = y[j] + c * kp[j]
-            _derivative(ys, u, d, (st + 1) // 2 * nd, P, n, K[st], T)  # samples t, t+h/2, t+h/2, t+h
+            _derivative(ys, u, d, do + (st + 1) // 2 * nd, P, n, K[st], T)  # t, t+h/2, t+h/2, t+h
         for i in range(n):
             if T[i] < t_min and P[_P0 + _PK * i + 8] > 0.0:        # released cables do not count
                 t_min = T[i]
@@ -377,6 +378,30 @@ def _rk4_step(y, u, d, h, P, n, project, ys, K, T, out):
         out[j] = y[j] + h6 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
     if project:
         _project(out, n)
+    return t_min
+
+
+@_kernel
+def _rk4_step(y, u, d, h, P, n, project, ys, K, T, out):
+    """:func:`_rk4_step_at` with the samples at the start of ``d``."""
+    return _rk4_step_at(y, u, d, 0, h, P, n, project, ys, K, T, out)
+
+
+@_kernel
+def _rk4_steps(y, u, d, h, P, n, project, steps, ys, K, T, a, b, out):
+    """``steps`` RK4 steps of length ``h`` from ``y`` (thrust held) into ``out``: the same
+    arithmetic as ``steps`` calls of :func:`_rk4_step`, in one call. ``d`` holds the three
+    samples of each step one step after the other; ``a``, ``b`` are scratch states. Returns the
+    smallest stage tension over all steps."""
+    nd3 = 3 * (6 + 3 * n)
+    t_min = math.inf
+    src = y
+    for j in range(steps):
+        dst = out if j == steps - 1 else (a if j % 2 == 0 else b)
+        tm = _rk4_step_at(src, u, d, j * nd3, h, P, n, project, ys, K, T, dst)
+        if tm < t_min:
+            t_min = tm
+        src = dst
     return t_min
 
 

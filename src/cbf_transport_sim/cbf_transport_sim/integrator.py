@@ -80,6 +80,8 @@ class RK4Integrator:
         self._ys = buf(self.size)
         self._K = buf(self.size, 4)
         self._T = buf(n)
+        self._a = buf(self.size)      # intermediate states of steps_flat
+        self._b = buf(self.size)
         # numba compiles the kernel on its first call (seconds; later processes load it from the
         # on-disk cache in milliseconds): do it now, on a hanging state at rest, not in a step
         y = np.zeros(self.size)
@@ -87,6 +89,8 @@ class RK4Integrator:
         y[20:18 + 3 * n:3] = 1.0
         _dyn._rk4_step(_dyn._flat(y), _dyn._buffer(3 * n), _dyn._buffer(3 * (6 + 3 * n)), 1e-3, model._P, n,
                        True, self._ys, self._K, self._T, _dyn._buffer(self.size))
+        _dyn._rk4_steps(_dyn._flat(y), _dyn._buffer(3 * n), _dyn._buffer(6 * (6 + 3 * n)), 1e-3, model._P, n,
+                        True, 2, self._ys, self._K, self._T, self._a, self._b, _dyn._buffer(self.size))
 
     # --- packing ---------------------------------------------------------------------------
     def pack(self, s: PlantState) -> np.ndarray:
@@ -127,6 +131,27 @@ class RK4Integrator:
         out = _dyn._buffer(self.size)
         t_min = _dyn._rk4_step(y, u, d, float(h), self.model._P, n, bool(self.project),
                                self._ys, self._K, self._T, out)
+        return (out if _dyn.JIT else np.array(out)), float(t_min)
+
+    def steps_flat(self, y: np.ndarray, u: np.ndarray, disturbances: DisturbanceFn, t0: float,
+                   h: float, steps: int) -> tuple[np.ndarray, float]:
+        """``steps`` steps of length ``h`` from ``(t0, y)`` with ``u`` held, in one kernel call:
+        the same numbers as ``steps`` calls of :meth:`step_flat` at ``t0 + j h`` (the sample
+        times are computed by the same expressions); returns ``(y_new, min stage tension)``."""
+        n = self.n
+        times = []
+        for j in range(steps):
+            t = t0 + j * h
+            times += (t, t + 0.5 * h, t + h)
+        d = sample_flat(disturbances, times)
+        y = _dyn._flat(y)
+        u = _dyn._flat(u)
+        if len(y) != self.size or len(u) != 3 * n or len(d) != 3 * steps * (6 + 3 * n):
+            raise ValueError(f'RK4Integrator.steps_flat: need y ({self.size},), u ({n}, 3) and disturbances '
+                             f'(3,), ({n}, 3), (3,); got sizes {len(y)}, {len(u)} and {len(d)} for all')
+        out = _dyn._buffer(self.size)
+        t_min = _dyn._rk4_steps(y, u, d, float(h), self.model._P, n, bool(self.project), int(steps),
+                                self._ys, self._K, self._T, self._a, self._b, out)
         return (out if _dyn.JIT else np.array(out)), float(t_min)
 
     def step(self, state: PlantState, u: np.ndarray, disturbances: DisturbanceFn, t: float,

@@ -210,10 +210,7 @@ class Plant:
         y = self._y
         t_min = math.inf
         try:
-            for j in range(self.substeps):
-                y, tm = self.integrator.step_flat(y, u, self.disturbances, t0 + j * self.h, self.h)
-                if tm < t_min:
-                    t_min = tm
+            y, t_min = self.integrator.steps_flat(y, u, self.disturbances, t0, self.h, self.substeps)
         except np.linalg.LinAlgError as exc:
             raise PlantDiverged(f'plant state degenerated in the step from t = {t0:.9f} s ({exc}); '
                                 f'the step h = {self.h} s is too large or the input absurd') from exc
