@@ -25,7 +25,8 @@ and the UAVs' ThrustCommand of t_{k-1} (estimate and CBF-active flag):
 Lost UAVs (:meth:`Allocator.set_active`): the split is rebuilt over the remaining UAVs' rho_i
 (any N >= 3 spans the wrench space unless the points are collinear); a lost UAV gets no command,
 and the force its cable still applies to the payload (``tension_j q_j`` from its cable state:
-with ``graph.uav_loss: hold`` its mass hangs on the cable) is taken off the desired wrench
+with ``graph.uav_loss: hold`` its mass hangs on the cable; ``drop`` releases it: 0 N) is taken
+off the desired wrench
 before the split and counted in the predicted accelerations. With fewer than 3 UAVs left the
 attitude is uncontrollable: every step is degraded (below) over the remaining UAVs.
 
