@@ -6,13 +6,13 @@ scenario of section 5.1 (starting point: the hand-tuned prototype of ``shared/fi
 the same in both variants.
 
 Two variants, one code base. ``variant`` selects a *preset* of every robustness switch; each
-switch can also be set on its own (an explicit key overrides the preset):
+switch can also be set on its own (an explicit key overrides the preset). Both variants split
+the desired wrench with the paper's minimum-norm split (eq. 17): keeping every cable in its cone
+is the job of each UAV's own CBF, not of the central allocator.
 
 ============================== ============ =========== ==========================================
 switch                          printed      robust      closes (findings.md)
 ============================== ============ =========== ==========================================
-split.mode                      min_norm     constrained q^d out of the cone, slack cables at the
-                                                         start: mu^d kept in the cone, tension >= T_min
 cbf.barrier                     hocbf        tilt        the HOCBF row loses all input authority at
                                                          the cone's axis (see ``cbf.py``)
 cbf.bound                       paper        tight       2 delta makes the row infeasible at the axis
@@ -22,6 +22,10 @@ estimators.hold_on_constraint   false        true        integrators wind up whi
 estimators.clamp                false        true        estimates bounded by the known bounds
 payload_limits.enabled          false        true        the violent start: bounded PD, no overshoot
 ============================== ============ =========== ==========================================
+
+``split.mode: constrained`` is an option of either variant: a central safety layer that keeps
+every desired cable force inside the cone (minus a margin) with a tension floor. With it the
+local CBF has almost nothing left to do (README, "Where the safety sits").
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ PRESETS: dict[str, dict[tuple[str, str], Any]] = {
         ('payload_limits', 'enabled'): False,
     },
     'robust': {
-        ('split', 'mode'): 'constrained',
+        ('split', 'mode'): 'min_norm',
         ('cbf', 'barrier'): 'tilt',
         ('cbf', 'bound'): 'tight',
         ('cbf', 'relaxation'): True,
@@ -172,7 +176,7 @@ class SplitParams:
         iterations and frequent iteration-limit failures on this QP, see ``allocation.py``).
     """
 
-    mode: str = 'constrained'
+    mode: str = 'min_norm'
     cone_margin: float = 0.02
     facets: int = 16
     tension_min: float = 2.0
