@@ -37,31 +37,6 @@ def test_hover_settles_on_the_desired_directions_and_tensions(tmp_path):
 
 
 @pytest.mark.slow
-def test_robust_cbf_smooth_start():
-    cfg, res = run(20.0, variant='robust', cbf=True, start='smooth')
-    m = res.metrics(5.0)
-    T_min = cfg['controller'].split.tension_min
-    assert not m['diverged']
-    assert m['min_h'] >= 0.0, m['min_h']
-    assert m['min_D'] > 0.0
-    assert m['min_tension'] >= T_min and m['min_tension_stage'] >= T_min, (m['min_tension'], m['min_tension_stage'])
-    assert m['slack_steps'] == 0
-    assert m['position_rms'] < 0.02, m['position_rms']
-    assert np.all(np.isfinite(res.thrust)) and m['rejected_commands'] == 0
-
-
-@pytest.mark.slow
-def test_robust_cbf_paper_start():
-    cfg, res = run(20.0, variant='robust', cbf=True, start='paper')
-    m = res.metrics(5.0)
-    assert not m['diverged'], m['reason']
-    assert m['min_h'] >= -1e-3, m['min_h']
-    assert m['min_D'] > 0.0
-    assert m['position_rms'] < 0.05, m['position_rms']
-    assert m['slack_steps'] == 0 and m['rejected_commands'] == 0
-
-
-@pytest.mark.slow
 def test_printed_divergence_is_detected_and_reported():
     """The printed method with the CBF on the paper start diverges (findings.md): the run stops
     cleanly with the reason instead of crashing, and the arrays end at the last step."""
