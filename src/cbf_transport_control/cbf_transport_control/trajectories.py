@@ -183,7 +183,9 @@ def trajectory_from_section(sec: Section):
     """Build a trajectory from the ``scenario.trajectory`` mapping of a config file.
 
     Keys: ``type`` (paper_sine | hover | line, default paper_sine); for paper_sine ``start``
-    (paper | smooth, default paper), ``blend_time`` [s] (4.0), ``initial_yaw`` [rad] (0.0);
+    (paper | smooth, default paper), ``blend_time`` [s] (4.0), ``initial_yaw`` [rad] (0.0),
+    ``amplitude`` [m] (2.5), ``frequency`` [Hz] (0.1) and ``speed`` (1.0: the same path flown
+    ``speed`` times faster, ``x^d = [k t, A sin(2 pi f k t), 0]``);
     for hover ``position`` [m] ([0, 0, 0]) and ``yaw`` [rad] (0.0); for line ``position`` (the
     start point, [0, 0, 0]), ``velocity`` [m/s] ([0.5, 0, 0]) and ``yaw`` [rad] (0.0).
     Unknown keys are rejected.
@@ -194,8 +196,14 @@ def trajectory_from_section(sec: Section):
                         what="'paper': as printed, from rest into a moving reference; 'smooth': speed and yaw blended in")
         blend = sec.float('blend_time', 4.0, lo=0.0, lo_open=True, what='duration of the smooth start in s')
         yaw0 = sec.float('initial_yaw', 0.0, what='yaw the smooth start blends from, in rad')
+        amp = sec.float('amplitude', 2.5, lo=0.0, what='lateral amplitude A of the sine in m (paper: 2.5)')
+        freq = sec.float('frequency', 0.1, lo=0.0, lo_open=True,
+                         what='frequency of the sine in Hz per metre/s of speed (paper: 0.1)')
+        speed = sec.float('speed', 1.0, lo=0.0, lo_open=True,
+                          what='time scale k: the path is flown k times faster (paper: 1)')
         sec.finish()
-        return PaperSine(start=start, blend_time=blend, initial_yaw=yaw0)
+        return PaperSine(start=start, blend_time=blend, initial_yaw=yaw0, amplitude=amp,
+                         frequency=freq * speed, speed=speed)
     if kind == 'hover':
         pos = sec.array('position', [0.0, 0.0, 0.0], shape=(3,), what='hover point in m, world frame')
         yaw = sec.float('yaw', 0.0, what='yaw in rad')
