@@ -20,8 +20,8 @@ foreach(_dep std_msgs geometry_msgs builtin_interfaces)
 endforeach()
 
 rosidl_generate_interfaces(${PROJECT_NAME}
-  "msg/PayloadState.msg"
-  "msg/CableState.msg"
+  "msg/TeamState.msg"
+  "msg/UavState.msg"
   "msg/AllocatorCommand.msg"
   "msg/ThrustCommand.msg"
   "msg/SafetyStatus.msg"

@@ -1,8 +1,16 @@
-"""The one module that touches message fields: messages <-> the plain states of ``states.py``.
+"""The one module that touches message fields: the graph's messages <-> the plain states of
+``states.py``, as wire bytes.
 
-No rclpy: the message classes of ``cbf_transport_msgs`` are plain Python. Every float64 field
-goes through unchanged, so a state survives a round trip bit for bit (the attitude travels as
-the quaternion ``PayloadState.orientation``).
+Every node publishes serialised bytes and subscribes with ``raw=True``: ``encode_*`` packs a
+state into exactly the CDR bytes rclpy would serialise for the same message (``cdr.py``; tested
+bit for bit against ``rclpy.serialization``), and ``decode_*`` reads such bytes -- whoever sent
+them, a node of this project, a bridge in C++ or a bag -- back into the state. So every ROS tool
+still reads every topic, and no Python message object is built on the control path. Every
+float64 goes through unchanged: a state survives a round trip bit for bit (the payload's
+attitude travels as its quaternion).
+
+No rclpy. ``PlantStatus`` is built as a message object (``plant_status_msg``): it carries free
+text and is sent only every ``status_period``.
 """
 
 from __future__ import annotations
@@ -11,16 +19,27 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Quaternion, Vector3
 
-from cbf_transport_msgs.msg import (AllocatorCommand, AllocatorStatus, CableState, PayloadState,
-                                    PlantStatus, SafetyStatus, SeparationPair, Separations,
-                                    ThrustCommand)
+from cbf_transport_msgs.msg import (AllocatorCommand, AllocatorStatus, PlantStatus, SafetyStatus,
+                                    Separations, TeamState, ThrustCommand)
 
 from . import states
+from .cdr import Codec
 
 WORLD = 'world'
 _NS = 1_000_000_000
+_FRAME = {'header.frame_id': WORLD}
+
+_team = Codec(TeamState)
+_command = Codec(AllocatorCommand)
+_thrust = Codec(ThrustCommand)
+_safety = Codec(SafetyStatus)
+_alloc_status = Codec(AllocatorStatus)
+_separations = Codec(Separations)
+
+
+class DecodeError(ValueError):
+    """Bytes that are not the expected message (the text names what was expected)."""
 
 
 # -- primitives --------------------------------------------------------------------------------
@@ -32,179 +51,156 @@ def ns_from_time(t: Time) -> int:
     return int(t.sec) * _NS + int(t.nanosec)
 
 
-def vec(v) -> Vector3:
-    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
-
-
-def point(v) -> Point:
-    return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]))
-
-
-def quat(q) -> Quaternion:
-    return Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
-
-
-def arr(m) -> np.ndarray:
-    """Vector3 or Point -> (3,) float array."""
-    return np.array([m.x, m.y, m.z])
-
-
-def quat_arr(m) -> np.ndarray:
-    return np.array([m.x, m.y, m.z, m.w])
-
-
-def _header(msg, stamp_ns: int):
-    msg.header.stamp = time_from_ns(stamp_ns)
-    msg.header.frame_id = WORLD
-    return msg
+def _sec_nsec(stamp_ns: int) -> tuple[int, int]:
+    return int(stamp_ns // _NS), int(stamp_ns % _NS)
 
 
 def stamp_ns_of(msg) -> int:
-    """The stamp of any message of the graph, in integer nanoseconds."""
+    """The header stamp of a message object, in integer nanoseconds."""
     return ns_from_time(msg.header.stamp)
 
 
-# -- payload and cables ------------------------------------------------------------------------
-def payload_state_to_msg(s: states.PayloadState) -> PayloadState:
-    m = _header(PayloadState(), s.stamp_ns)
-    m.position = point(s.position)
-    m.velocity = vec(s.velocity)
-    m.orientation = quat(s.orientation)
-    m.angular_velocity = vec(s.angular_velocity)
-    return m
+def _v(a) -> tuple[float, float, float]:
+    return float(a[0]), float(a[1]), float(a[2])
 
 
-def payload_state_from_msg(m: PayloadState) -> states.PayloadState:
-    return states.PayloadState(stamp_ns_of(m), arr(m.position), arr(m.velocity),
-                               orientation=quat_arr(m.orientation),
-                               angular_velocity=arr(m.angular_velocity))
+def _arr(vals, k: int, n: int = 3) -> np.ndarray:
+    return np.array(vals[k:k + n], dtype=float)
 
 
-def cable_state_to_msg(s: states.CableState) -> CableState:
-    m = _header(CableState(), s.stamp_ns)
-    m.uav_index = int(s.uav_index)
-    m.direction = vec(s.direction)
-    m.angular_velocity = vec(s.angular_velocity)
-    m.length = float(s.length)
-    m.uav_position = point(s.uav_position)
-    m.uav_velocity = vec(s.uav_velocity)
-    m.tension = float(s.tension)
-    return m
+def _unpack(codec: Codec, data: bytes, what: str) -> tuple:
+    try:
+        vals, lay = codec.unpack(data)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise DecodeError(f'not a {what} message: {exc}') from None
+    return vals, lay
 
 
-def cable_state_from_msg(m: CableState) -> states.CableState:
-    return states.CableState(stamp_ns_of(m), int(m.uav_index), arr(m.direction),
-                             arr(m.angular_velocity), float(m.length), arr(m.uav_position),
-                             arr(m.uav_velocity), float(m.tension))
+def stamp_ns_of_bytes(data: bytes) -> int:
+    """The header stamp [ns] of the wire bytes of any message that starts with a Header."""
+    sec, nsec = np.frombuffer(data, dtype='<i4', count=2, offset=4)
+    return int(sec) * _NS + int(np.uint32(nsec))
 
 
-# -- allocator <-> UAV -------------------------------------------------------------------------
-def allocator_command_to_msg(s: states.AllocatorCommand) -> AllocatorCommand:
-    m = _header(AllocatorCommand(), s.stamp_ns)
-    m.uav_index = int(s.uav_index)
-    m.desired_cable_force = vec(s.desired_cable_force)
-    m.payload_acceleration = vec(s.payload_acceleration)
-    m.payload_angular_acceleration = vec(s.payload_angular_acceleration)
-    m.position_error = vec(s.position_error)
-    m.velocity_error = vec(s.velocity_error)
-    m.attitude_error = vec(s.attitude_error)
-    m.angular_velocity_error = vec(s.angular_velocity_error)
-    m.hold_estimates = bool(s.hold_estimates)
-    return m
+# -- the team state: plant -> allocator, UAVs ------------------------------------------------------
+_UAV_VALUES = 24
 
 
-def allocator_command_from_msg(m: AllocatorCommand) -> states.AllocatorCommand:
-    return states.AllocatorCommand(
-        stamp_ns_of(m), int(m.uav_index), arr(m.desired_cable_force), arr(m.payload_acceleration),
-        arr(m.payload_angular_acceleration), arr(m.position_error), arr(m.velocity_error),
-        arr(m.attitude_error), arr(m.angular_velocity_error), bool(m.hold_estimates))
+def encode_team_state(s: states.TeamState) -> bytes:
+    p = s.payload
+    vals: list = [*_sec_nsec(s.stamp_ns), int(s.step), *_v(p.position), *_v(p.velocity),
+                  *(float(x) for x in p.orientation), *_v(p.angular_velocity)]
+    for c, f in zip(s.cables, s.feedback):
+        vals += [int(c.uav_index), int(c.status), *_v(c.direction), *_v(c.angular_velocity),
+                 float(c.length), *_v(c.uav_position), *_v(c.uav_velocity), float(c.tension),
+                 bool(c.slack), bool(f.command_valid), *_sec_nsec(f.command_stamp_ns),
+                 *_v(f.disturbance_estimate), bool(f.constraint_active)]
+    return _team.pack(vals, {'uavs': len(s.cables)}, _FRAME)
 
 
-def thrust_command_to_msg(s: states.ThrustCommand) -> ThrustCommand:
-    m = _header(ThrustCommand(), s.stamp_ns)
-    m.uav_index = int(s.uav_index)
-    m.thrust = vec(s.thrust)
-    m.disturbance_estimate = vec(s.disturbance_estimate)
-    m.constraint_active = bool(s.constraint_active)
-    return m
+def decode_team_state(data: bytes) -> states.TeamState:
+    v, lay = _unpack(_team, data, 'cbf_transport_msgs/TeamState')
+    stamp = v[0] * _NS + v[1]
+    payload = states.PayloadState(stamp, _arr(v, 3), _arr(v, 6), orientation=_arr(v, 9, 4),
+                                  angular_velocity=_arr(v, 13))
+    cables, feedback = [], []
+    for k in range(16, len(v), _UAV_VALUES):
+        i = int(v[k])
+        cables.append(states.CableState(stamp, i, _arr(v, k + 2), _arr(v, k + 5), float(v[k + 8]),
+                                        _arr(v, k + 9), _arr(v, k + 12), float(v[k + 15]),
+                                        bool(v[k + 16]), int(v[k + 1])))
+        feedback.append(states.UavFeedback(i, bool(v[k + 17]), v[k + 18] * _NS + v[k + 19],
+                                           _arr(v, k + 20), bool(v[k + 23])))
+    return states.TeamState(stamp, int(v[2]), payload, cables, feedback)
 
 
-def thrust_command_from_msg(m: ThrustCommand) -> states.ThrustCommand:
-    return states.ThrustCommand(stamp_ns_of(m), int(m.uav_index), arr(m.thrust),
-                                arr(m.disturbance_estimate), bool(m.constraint_active))
+# -- allocator -> UAV ----------------------------------------------------------------------------
+def encode_allocator_command(s: states.AllocatorCommand) -> bytes:
+    return _command.pack([*_sec_nsec(s.stamp_ns), int(s.uav_index), *_v(s.desired_cable_force),
+                          *_v(s.payload_acceleration), *_v(s.payload_angular_acceleration),
+                          *_v(s.position_error), *_v(s.velocity_error), *_v(s.attitude_error),
+                          *_v(s.angular_velocity_error), bool(s.hold_estimates)], None, _FRAME)
 
 
-def safety_status_to_msg(s: states.SafetyStatus) -> SafetyStatus:
-    m = _header(SafetyStatus(), s.stamp_ns)
-    m.uav_index = int(s.uav_index)
-    m.barrier = float(s.barrier)
-    m.barrier_rate = float(s.barrier_rate)
-    m.constraint_margin = float(s.constraint_margin)
-    m.relaxation = float(s.relaxation)
-    m.constraint_active = bool(s.constraint_active)
-    m.qp_status = int(s.qp_status)
-    m.solve_time = float(s.solve_time)
-    m.correction = float(s.correction)
-    return m
+def decode_allocator_command(data: bytes) -> states.AllocatorCommand:
+    v, _ = _unpack(_command, data, 'cbf_transport_msgs/AllocatorCommand')
+    return states.AllocatorCommand(v[0] * _NS + v[1], int(v[2]), _arr(v, 3), _arr(v, 6), _arr(v, 9),
+                                   _arr(v, 12), _arr(v, 15), _arr(v, 18), _arr(v, 21), bool(v[24]))
 
 
-def safety_status_from_msg(m: SafetyStatus) -> states.SafetyStatus:
-    return states.SafetyStatus(stamp_ns_of(m), int(m.uav_index), m.barrier, m.barrier_rate,
-                               m.constraint_margin, m.relaxation, bool(m.constraint_active),
-                               int(m.qp_status), m.solve_time, m.correction)
+# -- UAV -> plant --------------------------------------------------------------------------------
+def encode_thrust_command(s: states.ThrustCommand) -> bytes:
+    return _thrust.pack([*_sec_nsec(s.stamp_ns), int(s.uav_index), *_v(s.thrust),
+                         *_v(s.disturbance_estimate), bool(s.constraint_active)], None, _FRAME)
 
 
-# -- plant outputs -----------------------------------------------------------------------------
-def separations_to_msg(stamp_ns: int, pairs) -> Separations:
+def decode_thrust_command(data: bytes) -> states.ThrustCommand:
+    v, _ = _unpack(_thrust, data, 'cbf_transport_msgs/ThrustCommand')
+    return states.ThrustCommand(v[0] * _NS + v[1], int(v[2]), _arr(v, 3), _arr(v, 6), bool(v[9]))
+
+
+# -- telemetry -----------------------------------------------------------------------------------
+def encode_safety_status(s: states.SafetyStatus) -> bytes:
+    return _safety.pack([*_sec_nsec(s.stamp_ns), int(s.uav_index), float(s.barrier),
+                         float(s.barrier_rate), float(s.constraint_margin), float(s.relaxation),
+                         bool(s.constraint_active), int(s.qp_status), float(s.solve_time),
+                         float(s.correction)], None, _FRAME)
+
+
+def decode_safety_status(data: bytes) -> states.SafetyStatus:
+    v, _ = _unpack(_safety, data, 'cbf_transport_msgs/SafetyStatus')
+    return states.SafetyStatus(v[0] * _NS + v[1], int(v[2]), v[3], v[4], v[5], v[6], bool(v[7]),
+                               int(v[8]), v[9], v[10])
+
+
+def encode_allocator_status(d) -> bytes:
+    """``allocator.AllocatorStatusData`` -> wire bytes (the reference attitude as its quaternion)."""
+    vals = [*_sec_nsec(d.stamp_ns), *_v(d.reference_position), *_v(d.reference_velocity),
+            *(float(x) for x in d.reference_orientation), *_v(d.desired_force), *_v(d.desired_moment),
+            float(d.wrench_residual), int(d.split_status), float(d.solve_time),
+            *_v(d.payload_force_disturbance_estimate), *_v(d.payload_moment_disturbance_estimate),
+            bool(d.estimates_held), *(int(i) for i in d.active_uavs)]
+    return _alloc_status.pack(vals, {'active_uavs': len(d.active_uavs)}, _FRAME)
+
+
+def decode_allocator_status(data: bytes) -> dict:
+    """-> a dict of the message's fields (arrays for vectors; ``active_uavs`` a list)."""
+    v, _ = _unpack(_alloc_status, data, 'cbf_transport_msgs/AllocatorStatus')
+    return {'stamp_ns': v[0] * _NS + v[1], 'reference_position': _arr(v, 2),
+            'reference_velocity': _arr(v, 5), 'reference_orientation': _arr(v, 8, 4),
+            'desired_force': _arr(v, 12), 'desired_moment': _arr(v, 15), 'wrench_residual': v[18],
+            'split_status': int(v[19]), 'solve_time': v[20],
+            'payload_force_disturbance_estimate': _arr(v, 21),
+            'payload_moment_disturbance_estimate': _arr(v, 24), 'estimates_held': bool(v[27]),
+            'active_uavs': [int(i) for i in v[28:]]}
+
+
+def encode_separations(stamp_ns: int, pairs) -> bytes:
     """``pairs``: iterable of (i, j, D, kind) as returned by ``separation.separations``."""
-    m = _header(Separations(), stamp_ns)
-    m.pairs = [SeparationPair(i=int(i), j=int(j), distance=float(d), kind=int(k))
-               for i, j, d, k in pairs]
-    return m
+    vals: list = [*_sec_nsec(stamp_ns)]
+    n = 0
+    for i, j, d, kind in pairs:
+        vals += [int(i), int(j), float(d), int(kind)]
+        n += 1
+    return _separations.pack(vals, {'pairs': n}, _FRAME)
 
 
-def separations_from_msg(m: Separations) -> list[tuple[int, int, float, int]]:
-    return [(p.i, p.j, p.distance, p.kind) for p in m.pairs]
+def decode_separations(data: bytes) -> tuple[int, list[tuple[int, int, float, int]]]:
+    v, _ = _unpack(_separations, data, 'cbf_transport_msgs/Separations')
+    return v[0] * _NS + v[1], [(int(v[k]), int(v[k + 1]), v[k + 2], int(v[k + 3]))
+                                for k in range(2, len(v), 4)]
 
 
-def _fill_from(msg, data, skip=('header',)):
-    """Fill ``msg`` from the same-named attributes of ``data`` (a status dataclass), converting
-    arrays to Vector3/Point/Quaternion by the field's declared type."""
-    for name, typ in msg.get_fields_and_field_types().items():
-        if name in skip:
-            continue
-        val = getattr(data, name)
-        if typ == 'geometry_msgs/Vector3':
-            val = vec(val)
-        elif typ == 'geometry_msgs/Point':
-            val = point(val)
-        elif typ == 'geometry_msgs/Quaternion':
-            val = quat(val)
-        elif typ in ('double', 'float'):
-            val = float(val)
-        elif typ == 'boolean':
-            val = bool(val)
-        elif typ.startswith(('uint', 'int')):
-            val = int(val)
-        elif typ.startswith('sequence<uint') or typ.startswith('sequence<int'):
-            val = [int(x) for x in val]
-        setattr(msg, name, val)
-    return msg
-
-
-def allocator_status_to_msg(data) -> AllocatorStatus:
-    """``allocator.AllocatorStatusData`` (the message's field names; the reference attitude as
-    the matrix ``reference_rotation``) -> message."""
-    from .geometry import rotation_to_quaternion
-    m = _fill_from(_header(AllocatorStatus(), data.stamp_ns), data,
-                   skip=('header', 'reference_orientation'))
-    m.reference_orientation = quat(rotation_to_quaternion(np.asarray(data.reference_rotation)))
+def plant_status_msg(stamp_ns: int, **fields) -> PlantStatus:
+    """A ``PlantStatus`` message object (``fields``: its fields by name)."""
+    m = PlantStatus()
+    m.header.stamp = time_from_ns(stamp_ns)
+    m.header.frame_id = WORLD
+    for k, val in fields.items():
+        setattr(m, k, val)
     return m
 
 
 def finite(*vectors) -> bool:
     """True when every component of every vector is a finite float."""
     return all(math.isfinite(float(x)) for v in vectors for x in np.ravel(v))
-
-
-__all__ = [n for n in dir() if not n.startswith('_')] + ['AllocatorStatus', 'PlantStatus']

@@ -22,7 +22,7 @@ def stamp_to_seconds(stamp_ns: int) -> float:
 
 @dataclass
 class PayloadState:
-    """Payload state at one step (see ``cbf_transport_msgs/PayloadState``).
+    """Payload state at one step (the ``payload_*`` fields of ``cbf_transport_msgs/TeamState``).
 
     The message carries the attitude as a quaternion, so the quaternion is the primary field:
     give ``orientation`` ([x, y, z, w]) or ``rotation``; either way ``orientation`` is set and
@@ -53,9 +53,14 @@ class PayloadState:
         return stamp_to_seconds(self.stamp_ns)
 
 
+#: ``CableState.status`` (``cbf_transport_msgs/UavState``): flying on its own commands; lost (its
+#: commands no longer applied, cable on); lost with its cable released from the payload.
+ACTIVE, STOPPED, RELEASED = 0, 1, 2
+
+
 @dataclass
 class CableState:
-    """Cable i and its UAV at one step (see ``cbf_transport_msgs/CableState``)."""
+    """Cable i and its UAV at one step (an element of ``cbf_transport_msgs/TeamState.uavs``)."""
 
     stamp_ns: int
     uav_index: int          # 1-based
@@ -65,6 +70,45 @@ class CableState:
     uav_position: np.ndarray  # x_i [m; world]
     uav_velocity: np.ndarray  # v_i [m/s; world]
     tension: float          # [N]
+    slack: bool = False     # the cable is slack (rigid-cable plant: tension <= 0)
+    status: int = ACTIVE    # ACTIVE, STOPPED or RELEASED
+
+
+@dataclass
+class UavFeedback:
+    """What the plant applied of UAV i's last command, as the team state carries it: the
+    allocator's inputs from the UAVs (``TeamState.uavs[i]``: command_*, disturbance_estimate,
+    constraint_active)."""
+
+    uav_index: int
+    command_valid: bool                 # a command of this UAV has been applied
+    command_stamp_ns: int               # its stamp [ns]
+    disturbance_estimate: np.ndarray    # Delta-bar_xi of that command [N; world]
+    constraint_active: bool             # its CBF flag (anti-windup)
+
+    @classmethod
+    def of(cls, thrust: 'ThrustCommand') -> 'UavFeedback':
+        return cls(thrust.uav_index, True, thrust.stamp_ns, np.asarray(thrust.disturbance_estimate, float),
+                   bool(thrust.constraint_active))
+
+
+@dataclass
+class TeamState:
+    """The whole team at one plant step (``cbf_transport_msgs/TeamState``)."""
+
+    stamp_ns: int
+    step: int
+    payload: PayloadState
+    cables: list[CableState]
+    feedback: list[UavFeedback]
+
+    @property
+    def t(self) -> float:
+        return stamp_to_seconds(self.stamp_ns)
+
+    @property
+    def n(self) -> int:
+        return len(self.cables)
 
 
 @dataclass
