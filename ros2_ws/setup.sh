@@ -100,6 +100,8 @@ if [ "$FORCE" = 1 ] || [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_key" ] ||
       --cmake-args -DPython3_EXECUTABLE="$PY" -DBUILD_TESTING=OFF > "$WS/log/last_build.txt" 2>&1 \
       || { tail -40 "$WS/log/last_build.txt" >&2; exit 1; }
   ) || fail "colcon build failed (last lines above; full output in ros2_ws/log/last_build.txt)."
+  # --symlink-install leaves a dangling link behind for every source file that was removed
+  find "$WS/install" -xtype l -delete 2>/dev/null || true
   echo "$src_key" > "$STAMPS/build"
 else
   say "workspace build up to date"

@@ -1,19 +1,23 @@
 """In lockstep, the distributed graph's bag and the in-process reference run agree to 1e-9 on
-every state at every step (issue: end to end, item 5)."""
+every state at every step, and the bag's metrics equal the in-process metrics."""
+
+import math
 
 import numpy as np
 import pytest
 
 from cbf_transport_bringup import reference_run
-from cbf_transport_bringup.bag import load_run
 from cbf_transport_bringup.config import load_config
+from cbf_transport_bringup.flight import flight_from_bag
 from cbf_transport_bringup.launcher import Launcher
-from cbf_transport_common.geometry import quaternion_to_rotation
+from cbf_transport_bringup.metrics import flight_metrics
 from rosutil import CONFIG
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 DURATION = 1.5
+FIELDS = ('x', 'v', 'R', 'Omega', 'x_ref', 'R_ref', 'q', 'omega', 'uav_position', 'tension', 'h',
+          'D', 'thrust', 'mu_d', 'qp_time', 'relaxation')
 
 
 @pytest.mark.parametrize('cbf', [True, False], ids=['cbf', 'no_cbf'])
@@ -21,32 +25,21 @@ def test_graph_bag_equals_in_process_run(tmp_path, cbf):
     over = {'run': {'duration': DURATION}, 'controller': {'cbf': {'enabled': cbf}}}
     cfg = load_config(CONFIG / 'paper.yaml', over)
     assert Launcher(cfg, tmp_path / 'graph', quiet=True).run() == 0
-    bag = load_run(tmp_path / 'graph' / 'bag')
+    graph = flight_from_bag(tmp_path / 'graph' / 'bag')
     ref = reference_run.run(load_config(CONFIG / 'paper.yaml', over))
-    ps = bag['/payload/state']
     k = len(ref.t)
-    # the graph also publishes (and answers) the final state at t = duration
-    assert k == round(DURATION * 200) and ps.count == k + 1
-    np.testing.assert_array_equal(ps['stamp_ns'][:k], np.round(ref.t * 1e9).astype(np.int64))
+    assert k == round(DURATION * 200) and graph.steps == k
+    np.testing.assert_array_equal(np.round(graph.t * 1e9), np.round(ref.t * 1e9))
     worst = {}
-
-    def diff(name, a, b):
-        worst[name] = float(np.max(np.abs(np.asarray(a, float)[:k] - np.asarray(b, float))))
-
-    diff('x', ps.vec('position'), ref.x)
-    diff('v', ps.vec('velocity'), ref.v)
-    diff('R', np.array([quaternion_to_rotation(q) for q in ps.quat('orientation')]), ref.R)
-    diff('Omega', ps.vec('angular_velocity'), ref.Omega)
-    n = ref.q.shape[1]
-    for i in range(n):
-        cs = bag[f'/uav{i + 1}/cable_state']
-        diff(f'q{i + 1}', cs.vec('direction'), ref.q[:, i])
-        diff(f'omega{i + 1}', cs.vec('angular_velocity'), ref.omega[:, i])
-        diff(f'T{i + 1}', cs['tension'], ref.tension[:, i])
-        th = bag[f'/uav{i + 1}/thrust_command']
-        diff(f'u{i + 1}', th.vec('thrust'), ref.thrust[:, i])
-        cmd = bag[f'/uav{i + 1}/allocator_command']
-        diff(f'mu{i + 1}', cmd.vec('desired_cable_force'), ref.mu_d[:, i])
-    sep = bag['/separations']
-    diff('D', sep['pairs.distance'], ref.D)
+    for name in FIELDS:
+        a, b = np.asarray(getattr(graph, name), float), np.asarray(getattr(ref, name), float)
+        if name == 'qp_time':          # wall-clock times of the solves: only which ran must agree
+            a, b = (a > 0).astype(float), (b > 0).astype(float)
+        worst[name] = float(np.max(np.abs(a - b)))
+    for name in ('slack', 'qp_status', 'cbf_active', 'split_status', 'estimates_held'):
+        worst[name] = float(np.sum(np.asarray(getattr(graph, name)) != np.asarray(getattr(ref, name))))
     assert max(worst.values()) <= 1e-9, worst
+    mg, mr = flight_metrics(graph), flight_metrics(ref)
+    for key in ('min_h', 'min_D', 'min_tension', 'position_rms', 'cbf_active_steps', 'slack_steps',
+                'relaxed_steps', 'max_thrust'):
+        assert mg[key] == pytest.approx(mr[key], abs=1e-9) or (math.isnan(mg[key]) and math.isnan(mr[key])), key

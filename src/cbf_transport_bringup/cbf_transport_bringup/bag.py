@@ -24,7 +24,7 @@ Crash safety (the flush interval)
 
 Reading
     :func:`load_run` turns a bag into numpy arrays per topic and flattened field name
-    (``run['/payload/state']['position.x']``), with ``t`` (header stamp, s) and ``stamp_ns``.
+    (``run['/team/state']['payload_position.x']``), with ``t`` (header stamp, s) and ``stamp_ns``.
 """
 
 from __future__ import annotations
@@ -59,13 +59,13 @@ MSG_PACKAGE = 'cbf_transport_msgs'
 CUSTOM_TYPES = (
     'cbf_transport_msgs/msg/AllocatorCommand',
     'cbf_transport_msgs/msg/AllocatorStatus',
-    'cbf_transport_msgs/msg/CableState',
-    'cbf_transport_msgs/msg/PayloadState',
     'cbf_transport_msgs/msg/PlantStatus',
     'cbf_transport_msgs/msg/SafetyStatus',
     'cbf_transport_msgs/msg/SeparationPair',
     'cbf_transport_msgs/msg/Separations',
+    'cbf_transport_msgs/msg/TeamState',
     'cbf_transport_msgs/msg/ThrustCommand',
+    'cbf_transport_msgs/msg/UavState',
 )
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 EXTENSIONS = {'mcap': '.mcap', 'sqlite3': '.db3'}

@@ -43,6 +43,7 @@ class RunParams:
     flush_interval: float = 1.0     # the recorder makes the bag durable this often [s of wall time]
     discovery_timeout: float = 30.0  # wall time allowed for the graph to connect [s]
     window_start: float = 5.0       # metrics (RMS, max) are taken after this plant time [s]
+    telemetry_decimation: int = 1   # telemetry every this many control steps (see GraphParams)
 
     @classmethod
     def from_section(cls, sec: Section) -> 'RunParams':
@@ -58,7 +59,10 @@ class RunParams:
             discovery_timeout=sec.float('discovery_timeout', d.discovery_timeout, lo=0.0,
                                         lo_open=True, what='wall seconds to wait for every node'),
             window_start=sec.float('window_start', d.window_start, lo=0.0,
-                                   what='metrics window starts at this plant time, in s'))
+                                   what='metrics window starts at this plant time, in s'),
+            telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
+                                         hi=1_000_000, what='control steps between two telemetry '
+                                         'messages (safety and allocator status); 1 = every step'))
         sec.finish()
         return out
 
@@ -209,11 +213,17 @@ class ScenarioConfig:
     def __getitem__(self, section: str):
         return self.objects[section]
 
+    def resolved(self) -> dict:
+        """Every section as checked, defaults filled in, in the nodes' parameter form (arrays of
+        rows flattened): what the recorder stores in a bag's metadata."""
+        return {name: p.get(name, {}) for name, p in self.params.items()}
+
     def graph_params(self, **extra) -> dict:
         plant = self.objects['simulator']
         g = {'duration': float(self.run.duration), 'record': bool(self.run.record),
              'discovery_timeout': float(self.run.discovery_timeout),
-             'lockstep': plant.mode == 'lockstep'}
+             'lockstep': plant.mode == 'lockstep',
+             'telemetry_decimation': int(self.run.telemetry_decimation)}
         g.update(self.objects['faults'].graph())
         g.update(extra)
         sec = Section(g, self.path, 'graph')

@@ -18,18 +18,16 @@ from pathlib import Path
 import numpy as np
 
 from .bag import load_run
+from .flight import flight_from_bag
 
 
-def fault_metrics(run, n: int | None = None) -> dict:
-    ps = run['/payload/state']
+def fault_metrics(run, flight) -> dict:
+    """The fault's figures from the bag ``run`` (``bag.Run``) and its ``flight``."""
     alloc = run['/allocator/status']
     t_a = alloc['stamp_ns'] * 1e-9
-    ref = alloc.vec('reference_position')
-    x = ps.vec('position')
-    k = min(len(ref), len(x))
-    t = t_a[:k]
-    err = np.linalg.norm(x[:k] - ref[:k], axis=1)
-    n = n or sum(1 for tp in run.topics if tp.endswith('/cable_state'))
+    ok = np.isfinite(flight.position_error)
+    t, err = flight.t[ok], flight.position_error[ok]
+    n = flight.n
     active = [set(int(v) for v in a) for a in alloc['active_uavs']]
     lost = sorted(set(range(1, n + 1)) - (active[-1] if active else set()))
     out = {'uavs': n, 'lost': lost, 'per_uav': {}}
@@ -69,22 +67,15 @@ def fault_metrics(run, n: int | None = None) -> dict:
                    peak_t=float(tp[np.argmax(post)]) if len(post) else None,
                    recovery_threshold=thr, recovery_s=rec,
                    final_error=float(err[-1]))
-        hmin = {}
-        for i in range(1, n + 1):
-            if i in lost:
-                continue
-            ss = run[f'/uav{i}/safety_status']
-            sel = ss['stamp_ns'] * 1e-9 > t_f
-            hmin[i] = float(ss['barrier'][sel].min()) if sel.any() else None
-        out['min_h_after'] = hmin
-    sep = run.get('/separations')
-    if sep is not None and sep.count:
-        out['min_D'] = float(np.min(sep.flat('pairs.distance')))
+        sel = flight.t > t_f
+        out['min_h_after'] = {i: float(flight.h[sel, i - 1].min()) if sel.any() else None
+                              for i in range(1, n + 1) if i not in lost}
+    out['min_D'] = float(np.nanmin(flight.D)) if np.any(np.isfinite(flight.D)) else None
     out['_series'] = (t, err)
     return out
 
 
-def plot(run, m: dict, path: Path) -> None:
+def plot(run, flight, m: dict, path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -93,11 +84,8 @@ def plot(run, m: dict, path: Path) -> None:
     ax[0].plot(t, err)
     ax[0].set_ylabel('|x_L - x_L^d| [m]')
     for i in range(1, m['uavs'] + 1):
-        cs = run[f'/uav{i}/cable_state']
-        ax[1].plot(cs['stamp_ns'] * 1e-9, cs['tension'], label=f'T{i}')
-        ss = run.get(f'/uav{i}/safety_status')
-        if ss is not None and ss.count:
-            ax[2].plot(ss['stamp_ns'] * 1e-9, ss['barrier'], label=f'h{i}')
+        ax[1].plot(flight.t, flight.tension[:, i - 1], label=f'T{i}')
+        ax[2].plot(flight.t, flight.h[:, i - 1], label=f'h{i}')
     ax[1].set_ylabel('tension [N]')
     ax[1].legend(ncol=4, fontsize=8)
     ax[2].axhline(0.0, color='k', lw=0.5)
@@ -132,10 +120,11 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=Path, help='folder for fault.png / fault.json (default: next to the bag)')
     a = ap.parse_args(argv)
     run = load_run(a.bag)
-    m = fault_metrics(run)
+    flight = flight_from_bag(a.bag)
+    m = fault_metrics(run, flight)
     out = a.out or a.bag.parent
     out.mkdir(parents=True, exist_ok=True)
-    plot(run, m, out / 'fault.png')
+    plot(run, flight, m, out / 'fault.png')
     m.pop('_series')
     (out / 'fault.json').write_text(json.dumps(m, indent=1, default=str))
     print(json.dumps(m, indent=1, default=str))

@@ -42,6 +42,7 @@ from cbf_transport_common import topics
 from cbf_transport_common.domain import reserve_domain_id
 from cbf_transport_common.paramfile import write_params_file
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_msgs.msg import PlantStatus
 
 from .config import ScenarioConfig, load_config, parse_set
 
@@ -188,7 +189,8 @@ class Launcher:
         if cfg.run.record:
             f = write_params_file(params / 'recorder.yaml', '/recorder', {
                 'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
-                'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n})
+                'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n,
+                'scenario': json.dumps(cfg.resolved())})
             self.nodes.append(ManagedNode('recorder', [find_executable('cbf_transport_bringup', 'recorder_node'),
                                                        *ros_args('recorder', '', f)], out / 'logs' / 'recorder.log'))
         exe = program(ln.uav)
@@ -226,7 +228,6 @@ class Launcher:
             node = rclpy.create_node('launcher', context=ctx)
             from rclpy.executors import SingleThreadedExecutor
             from cbf_transport_common.ros import qos
-            from cbf_transport_msgs.msg import PlantStatus
             node.create_subscription(PlantStatus, topics.PLANT_STATUS,
                                      self._on_status, qos(topics.STATUS))
             ex = SingleThreadedExecutor(context=ctx)
@@ -321,13 +322,14 @@ class Launcher:
                 rtf = (self._t() - t0) / (now - t_run) if t_run and now > t_run else 0.0
                 _say(f'progress: t = {self._t():7.2f} / {duration:.2f} s   real-time factor '
                      f'{rtf:5.2f}x   slack steps {st.slack_steps}   rejected {st.rejected_commands}')
-            if st is not None and 'every UAV is lost' in st.message:
+            if st is not None and st.state == PlantStatus.STATE_ALL_LOST:
                 self.failure = st.message
                 return EXIT_FAILED
-            if st is not None and st.message.startswith('finished'):
+            if st is not None and st.state in (PlantStatus.STATE_FINISHED, PlantStatus.STATE_FAILED):
                 self.wall = now - (t_run or now)
-                _say(f'the plant finished at t = {self._t():.3f} s ({st.steps} steps)'
-                     + (f'; {st.message[len("finished: "):]}' if len(st.message) > 10 else ''))
+                what = 'finished' if st.state == PlantStatus.STATE_FINISHED else 'stopped stepping'
+                _say(f'the plant {what} at t = {self._t():.3f} s ({st.steps} steps)'
+                     + (f'; {st.message}' if st.message else ''))
                 return EXIT_OK
 
     def _pace_report(self) -> None:
@@ -408,7 +410,7 @@ class Launcher:
                 _say(f'  {nd.name:<10} {describe_exit(rc)}')
         if self.failure:
             _say(f'FAILED: {self.failure}')
-        if self.cfg.run.record and code == EXIT_OK or self.too_few_since is not None:
+        if self.cfg.run.record and (code == EXIT_OK or self.too_few_since is not None):
             if not self.check_counts():
                 code = EXIT_FAILED
         if self.cfg.run.record and (self.bag_path.exists()):

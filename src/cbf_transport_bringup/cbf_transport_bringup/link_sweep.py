@@ -32,6 +32,7 @@ TRACK_RMS = 0.10        # [m] RMS error after 5 s above which the run has lost t
 
 def one(base: Path, out: Path, delay: float, drop: float, duration: float, rate: float) -> dict:
     from .bag import load_run
+    from .flight import flight_from_bag
     data = yaml.safe_load(base.read_text())
     data['run']['duration'] = duration
     data['trajectory']['start'] = 'smooth'
@@ -46,16 +47,13 @@ def one(base: Path, out: Path, delay: float, drop: float, duration: float, rate:
     env.pop('ROS_DOMAIN_ID', None)
     r = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.launcher', '--config', str(cfg),
                         '--out', str(out / 'run'), '--quiet'], env=env, capture_output=True, text=True)
-    run = load_run(out / 'run' / 'bag')
-    n = sum(1 for t in run.topics if t.endswith('/cable_state'))
-    h = min(float(np.min(run[f'/uav{i}/safety_status']['barrier'])) for i in range(1, n + 1))
-    holds = sum(int(np.sum(run[f'/uav{i}/safety_status']['qp_status'] == 5)) for i in range(1, n + 1))
-    D = float(np.min(run['/separations'].flat('pairs.distance')))
-    a = run['/allocator/status']
-    ps = run['/payload/state']
-    k = min(a.count, ps.count)
-    err = np.linalg.norm(ps.vec('position')[:k] - a.vec('reference_position')[:k], axis=1)
-    t = a['stamp_ns'][:k] * 1e-9
+    run = load_run(out / 'run' / 'bag', topics=['/plant/status'])
+    f = flight_from_bag(out / 'run' / 'bag')
+    h = float(np.nanmin(f.h))
+    holds = int(np.sum(f.qp_status == 5))
+    D = float(np.nanmin(f.D))
+    ok = np.isfinite(f.position_error)
+    err, t = f.position_error[ok], f.t[ok]
     w = err[t >= 5.0] if np.any(t >= 5.0) else err
     st = run['/plant/status']
     ended = float(st['stamp_ns'][-1] * 1e-9) if st.count else 0.0

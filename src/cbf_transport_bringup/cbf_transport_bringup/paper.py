@@ -17,6 +17,8 @@ from cbf_transport_common.validation import ConfigError
 from . import launcher
 from .config import load_config
 
+STATE_FAILED = 4    # cbf_transport_msgs/PlantStatus.STATE_FAILED (bags are read without the workspace)
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='cbf_paper', description=__doc__.split('\n\n')[0])
@@ -70,8 +72,7 @@ def _outcome(run_dir: Path, metrics: dict) -> str:
     or the payload more than 1 m off its reference); 'diverged' when the plant stopped."""
     from .bag import load_run
     st = load_run(run_dir / 'bag', topics=['/plant/status'])['/plant/status']
-    last = str(st['message'][-1]) if st.count else ''
-    if 'plant stopped' in last:
+    if st.count and int(st['state'][-1]) == STATE_FAILED:
         return f'diverged at t = {st["t"][-1]:.2f} s'
     h = metrics.get('min_barrier_overall')
     e = metrics.get('position_error_max_m')

@@ -9,7 +9,11 @@ Parameters (read-only, checked at start-up):
   ``bag_path`` (string, required; must not exist), ``storage`` (``mcap`` | ``sqlite3``),
   ``flush_interval`` (s, wall clock: the most a SIGKILL can lose; see ``bag.py``),
   ``num_uavs``, ``extra_topics`` (``['/name:pkg/msg/Type', ...]``), ``queue_depth``,
-  ``merge_on_close`` (merge the bag's segments into one file on a clean stop).
+  ``merge_on_close`` (merge the bag's segments into one file on a clean stop), ``scenario``
+  (the checked scenario as JSON, stored in the bag's metadata as ``cbf_transport.scenario`` so
+  the bag says what it recorded), ``nice`` (the recorder lowers its own CPU priority by this
+  much: on a loaded machine the control loop goes first and the recorder catches up from its
+  deep queues).
 
 On SIGINT/SIGTERM (or any shutdown) it closes the bag cleanly, logs the count per topic and
 writes ``<bag_path>/counts.json`` (``bag.counts_path``).
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import time
 
 import rclpy
@@ -94,6 +99,11 @@ class RecorderNode(Node):
             lo=1, hi=100000))
         self.declare_parameter('merge_on_close', True, _descriptor(
             'merge_on_close', P.BOOL, 'merge the segments into one file on a clean stop'))
+        self.declare_parameter('scenario', '', _descriptor(
+            'scenario', P.STRING, 'the scenario as JSON, stored in the bag metadata'))
+        self.declare_parameter('nice', 10, _descriptor(
+            'nice', P.INTEGER, 'lower the recorder\'s CPU priority by this much (0 = unchanged)',
+            lo=0, hi=19))
 
         path = self.get_parameter('bag_path').get_parameter_value().string_value \
             if self._is_set('bag_path') else ''
@@ -110,8 +120,20 @@ class RecorderNode(Node):
         classes = {t: message_class(m) for t, m in self.topics.items()}
         flush = float(self.get_parameter('flush_interval').value)
         depth = int(self.get_parameter('queue_depth').value)
+        scenario = str(self.get_parameter('scenario').value)
+        custom = {}
+        if scenario:
+            try:
+                json.loads(scenario)
+            except ValueError as exc:
+                raise ConfigError(f'recorder parameter scenario is not JSON ({exc}); pass the '
+                                  'scenario as json.dumps(...) or leave it empty') from None
+            custom['cbf_transport.scenario'] = scenario
+        nice = int(self.get_parameter('nice').value)
+        if nice:
+            os.nice(nice)
         try:
-            self.bag = bag.BagWriter(path, storage=storage, flush_interval=flush,
+            self.bag = bag.BagWriter(path, storage=storage, flush_interval=flush, custom_data=custom,
                                      merge_on_close=bool(self.get_parameter('merge_on_close').value))
             for topic, msgtype in self.topics.items():
                 self.bag.add_topic(topic, msgtype)

@@ -3,14 +3,15 @@
 Exactly the order of one lockstep control step of docs/architecture.md, on the same objects the
 nodes use, so that the run agrees with the distributed graph to round-off::
 
-    payload, cables = plant.observe()                                  # 1. plant publishes t_k
-    commands, status = allocator.step(payload, cables, prev_thrusts)   # 2.
+    team = TeamState(t_k, k, *plant.observe(), feedback)               # 1. plant publishes t_k
+    commands, status = allocator.step(team)                            # 2.
     thrust_i, safety_i = uav_i.step(payload, cables[i], commands[i])   # 3. every UAV
     plant.step(thrusts)                                                # 4. t_k -> t_{k+1}
+    feedback = [UavFeedback.of(thrust_i) ...]                          #    what the plant applied
 
 As the simulator node does, a command that is not finite or exceeds ``simulator.max_thrust`` is
-not integrated: the UAV's last accepted command is held instead (zeros before the first), and
-the refusal is counted. The run stops cleanly -- ``diverged`` set, the reason recorded, the arrays
+not integrated: the UAV's last accepted command is held instead (zeros before the first), the
+team state goes on carrying that command's estimate and flag, and the refusal is counted. The run stops cleanly -- ``diverged`` set, the reason recorded, the arrays
 cut at the last completed step -- when the plant raises :class:`PlantDiverged`, a state is not
 finite, the position error exceeds 20 m, or an angular velocity exceeds 50 rad/s.
 
@@ -32,11 +33,14 @@ from pathlib import Path
 import numpy as np
 
 from cbf_transport_common.separation import separations
-from cbf_transport_common.states import SafetyStatus
+from cbf_transport_common.states import SafetyStatus, TeamState, UavFeedback
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_control.allocator import Allocator
 from cbf_transport_control.uav_controller import UavController
 from cbf_transport_sim.plant import Plant, PlantDiverged
+
+from .flight import Flight
+from .metrics import _fmt, flight_metrics, metrics_table
 
 MAX_POSITION_ERROR = 20.0    # [m] beyond this the run is declared diverged
 MAX_RATE = 50.0              # [rad/s] payload or cable angular velocity beyond this: diverged
@@ -65,113 +69,48 @@ def overrides_for(variant: str | None = None, cbf: bool | None = None, start: st
 
 
 @dataclass
-class ReferenceResult:
-    """Per-step arrays of one run (step k = the state observed at t_k and what it produced).
+class ReferenceResult(Flight):
+    """A :class:`flight.Flight` of the in-process run, with what only it measures (K steps)."""
 
-    Shapes: K steps, N UAVs, P pairs. Angles in rad, SI units, world frame unless noted.
-    """
-
-    t: np.ndarray                 # (K,) [s]
-    x: np.ndarray                 # (K, 3) payload position
-    v: np.ndarray                 # (K, 3)
-    R: np.ndarray                 # (K, 3, 3)
-    Omega: np.ndarray             # (K, 3) [body]
-    x_ref: np.ndarray             # (K, 3)
-    v_ref: np.ndarray             # (K, 3)
-    R_ref: np.ndarray             # (K, 3, 3)
-    q: np.ndarray                 # (K, N, 3)
-    omega: np.ndarray             # (K, N, 3)
-    tension: np.ndarray           # (K, N) as observed (under the previous step's thrust)
-    h: np.ndarray                 # (K, N) barrier h_i = q_i . e3 - cos(theta_c)
-    D: np.ndarray                 # (K, P) separations, pairs in ``pairs`` order
-    pairs: list                   # [(i, j), ...] 1-based, sorted
-    thrust: np.ndarray            # (K, N, 3) u_i sent
-    mu_d: np.ndarray              # (K, N, 3) desired cable forces
-    qp_status: np.ndarray         # (K, N) SafetyStatus.QP_*
-    qp_time: np.ndarray           # (K, N) [s] OSQP update + solve (0 when skipped)
-    cbf_active: np.ndarray        # (K, N) the filter changed the nominal input
-    relaxation: np.ndarray        # (K, N) slack of the CBF row
-    split_status: np.ndarray      # (K,) SPLIT_*
-    estimates_held: np.ndarray    # (K,)
-    stage_min_tension: np.ndarray  # (K,) smallest RK-stage tension of the step t_k -> t_k+1
-    slack: np.ndarray             # (K,) that step had a tension <= 0 somewhere
-    refused: np.ndarray           # (K,) some UAV's command was refused (not finite or > max_thrust)
-    allocator_time: np.ndarray    # (K,) [s] wall time of Allocator.step
-    uav_time: np.ndarray          # (K, N) [s] wall time of UavController.step
-    allocator_cpu: np.ndarray     # (K,) [s] CPU time of this thread in Allocator.step (no preemption)
-    uav_cpu: np.ndarray           # (K, N) [s] CPU time in UavController.step
+    stage_min_tension: np.ndarray = None   # (K,) smallest RK-stage tension of the step t_k -> t_k+1
+    stage_slack: np.ndarray = None         # (K,) that step had a tension <= 0 at some RK stage
+    refused: np.ndarray = None             # (K,) some UAV's command was refused
+    allocator_time: np.ndarray = None      # (K,) [s] wall time of Allocator.step
+    uav_time: np.ndarray = None            # (K, N) [s] wall time of UavController.step
+    allocator_cpu: np.ndarray = None       # (K,) [s] CPU time of this thread in Allocator.step
+    uav_cpu: np.ndarray = None             # (K, N) [s] CPU time in UavController.step
     diverged: bool = False
     reason: str = ''
     rejected: int = 0
     variant: str = ''
-    cbf: bool = True
     start: str = ''
-    config: str = ''
     wall_time: float = 0.0
-    extra: dict = field(default_factory=dict)
-
-    @property
-    def position_error(self) -> np.ndarray:
-        return np.linalg.norm(self.x - self.x_ref, axis=1)
-
-    @property
-    def attitude_error(self) -> np.ndarray:
-        """Angle of R_ref^T R [rad] per step."""
-        c = (np.einsum('kji,kji->k', self.R_ref, self.R) - 1.0) * 0.5
-        return np.arccos(np.clip(c, -1.0, 1.0))
 
     def metrics(self, window_start: float = 5.0) -> dict:
-        """The table's numbers. Tension minima exclude step 0 (observed under the zero thrust the
-        plant assumes before the first command); ``min_tension_stage`` is the smallest tension at
-        any RK stage of any substep."""
-        n = self.q.shape[1] if self.q.ndim == 3 else 0
-        w = self.t >= window_start
-        ep = self.position_error
-        ea = self.attitude_error
-        qt = self.qp_time[self.qp_time > 0.0]
-        out = {
-            'variant': self.variant, 'cbf': self.cbf, 'start': self.start,
-            'steps': int(len(self.t)), 'end_time': float(self.t[-1]) if len(self.t) else 0.0,
-            'covered_time': float(self.t[-1] + (self.t[1] - self.t[0])) if len(self.t) > 1 else 0.0,
-            'diverged': bool(self.diverged), 'reason': self.reason,
-            'min_h': float(np.min(self.h)) if self.h.size else math.nan,
-            'min_h_per_cable': [float(x) for x in np.min(self.h, axis=0)] if self.h.size else [],
-            'min_D': float(np.min(self.D)) if self.D.size else math.nan,
-            'min_D_per_pair': {f'{i}-{j}': float(np.min(self.D[:, k])) for k, (i, j) in enumerate(self.pairs)}
-            if self.D.size else {},
-            'min_tension': float(np.min(self.tension[1:])) if len(self.t) > 1 else math.nan,
-            'min_tension_stage': float(np.min(self.stage_min_tension)) if len(self.stage_min_tension) else math.nan,
-            'slack_steps': int(np.sum(self.slack)),
-            'first_slack_time': _first(self.t, self.slack),
-            'first_cone_exit_time': _first(self.t, np.any(self.h < -1e-3, axis=1)) if self.h.size else math.nan,
+        """:func:`metrics.flight_metrics` plus the run's own: divergence, refused commands, the
+        RK-stage tension (tension minima exclude step 0, observed under the zero thrust the plant
+        assumes before the first command) and the cost of the control code."""
+        m = flight_metrics(self, window_start)
+        K = len(self.t)
+
+        def stat(a, f):
+            return float(f(a) * 1e6) if K else 0.0
+        m.update({
+            'variant': self.variant, 'start': self.start, 'diverged': bool(self.diverged),
+            'reason': self.reason, 'rejected_commands': int(self.rejected),
+            'min_tension_stage': float(np.min(self.stage_min_tension)) if K else math.nan,
+            'stage_slack_steps': int(np.sum(self.stage_slack)),
             'first_refused_time': _first(self.t, self.refused),
-            'position_rms': float(np.sqrt(np.mean(ep[w] ** 2))) if np.any(w) else math.nan,
-            'position_max': float(np.max(ep[w])) if np.any(w) else math.nan,
-            'attitude_rms_deg': float(np.degrees(np.sqrt(np.mean(ea[w] ** 2)))) if np.any(w) else math.nan,
-            'attitude_max_deg': float(np.degrees(np.max(ea[w]))) if np.any(w) else math.nan,
-            'cbf_active_steps': int(np.sum(np.any(self.cbf_active, axis=1))) if n else 0,
-            'relaxed_steps': int(np.sum(np.any(self.relaxation > 1e-9, axis=1))) if n else 0,
-            'fallback_steps': int(np.sum(np.any(np.isin(self.qp_status, (
-                SafetyStatus.QP_INFEASIBLE_FALLBACK, SafetyStatus.QP_ERROR_FALLBACK,
-                SafetyStatus.QP_SAFE_HOLD)), axis=1))) if n else 0,
-            'split_active_steps': int(np.sum(self.split_status >= 2)),
-            'max_thrust': float(np.max(np.linalg.norm(self.thrust, axis=2))) if self.thrust.size else math.nan,
-            'rejected_commands': int(self.rejected),
-            'qp_solves': int(qt.size),
-            'qp_time_median_us': float(np.median(qt) * 1e6) if qt.size else 0.0,
-            'qp_time_p99_us': float(np.percentile(qt, 99) * 1e6) if qt.size else 0.0,
-            'allocator_step_median_us': float(np.median(self.allocator_time) * 1e6) if len(self.t) else 0.0,
-            'allocator_step_p99_us': float(np.percentile(self.allocator_time, 99) * 1e6) if len(self.t) else 0.0,
-            'uav_step_median_us': float(np.median(self.uav_time) * 1e6) if len(self.t) else 0.0,
-            'uav_step_p99_us': float(np.percentile(self.uav_time, 99) * 1e6) if len(self.t) else 0.0,
-            'allocator_cpu_median_us': float(np.median(self.allocator_cpu) * 1e6) if len(self.t) else 0.0,
-            'allocator_cpu_p99_us': float(np.percentile(self.allocator_cpu, 99) * 1e6) if len(self.t) else 0.0,
-            'uav_cpu_median_us': float(np.median(self.uav_cpu) * 1e6) if len(self.t) else 0.0,
-            'uav_cpu_p99_us': float(np.percentile(self.uav_cpu, 99) * 1e6) if len(self.t) else 0.0,
-            'window_start': float(window_start),
-            'wall_time_s': float(self.wall_time),
-        }
-        return out
+            'allocator_step_median_us': stat(self.allocator_time, np.median),
+            'allocator_step_p99_us': stat(self.allocator_time, lambda a: np.percentile(a, 99)),
+            'uav_step_median_us': stat(self.uav_time, np.median),
+            'uav_step_p99_us': stat(self.uav_time, lambda a: np.percentile(a, 99)),
+            'allocator_cpu_median_us': stat(self.allocator_cpu, np.median),
+            'allocator_cpu_p99_us': stat(self.allocator_cpu, lambda a: np.percentile(a, 99)),
+            'uav_cpu_median_us': stat(self.uav_cpu, np.median),
+            'uav_cpu_p99_us': stat(self.uav_cpu, lambda a: np.percentile(a, 99)),
+            'wall_time_s': float(self.wall_time)})
+        return m
 
 
 def _first(t: np.ndarray, flags: np.ndarray) -> float:
@@ -195,13 +134,13 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
     steps = int(round(T / (plant_params.control_period_ns * 1e-9)))
     pairs_idx = [(i + 1, j + 1) for i in range(n) for j in range(i + 1, n)]
     rec: dict[str, list] = {k: [] for k in (
-        't', 'x', 'v', 'R', 'Omega', 'x_ref', 'v_ref', 'R_ref', 'q', 'omega', 'tension', 'h', 'D',
+        't', 'x', 'v', 'R', 'Omega', 'x_ref', 'v_ref', 'R_ref', 'q', 'omega', 'xi', 'tension', 'cslack', 'h', 'D',
         'thrust', 'mu_d', 'qp_status', 'qp_time', 'cbf_active', 'relaxation', 'split_status',
         'held', 'stage', 'slack', 't_alloc', 't_uav', 'c_alloc', 'c_uav', 'refused')}
     cos_tc = math.cos(system.cone_half_angle)
     held = np.zeros((n, 3))
     rejected = 0
-    prev_thrusts = prev_safety = None
+    feedback = [UavFeedback(i + 1, False, 0, np.zeros(3), False) for i in range(n)]
     diverged, reason = False, ''
     wall0 = time.perf_counter()
     for k in range(steps):
@@ -213,7 +152,7 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
             break
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        commands, status = alloc.step(payload, cables, prev_thrusts)
+        commands, status = alloc.step(TeamState(payload.stamp_ns, k, payload, cables, feedback))
         t1 = time.perf_counter()
         c1 = time.thread_time()
         outs, tu, cu = [], [], []
@@ -230,6 +169,7 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         for i in range(n):
             if plant_params.thrust_acceptable(u[i]):
                 held[i] = u[i]
+                feedback[i] = UavFeedback.of(prev_thrusts[i])
             else:
                 rejected += 1
                 refused = True
@@ -248,6 +188,8 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         rec['q'].append(Q)
         rec['omega'].append(W)
         rec['tension'].append([c.tension for c in cables])
+        rec['cslack'].append([c.slack for c in cables])
+        rec['xi'].append([c.uav_position for c in cables])
         rec['h'].append(Q[:, 2] - cos_tc)
         dmap = {tuple(sorted((pi, pj))): d for pi, pj, d, _ in pairs}
         rec['D'].append([dmap[p] for p in pairs_idx])
@@ -291,54 +233,23 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
     return ReferenceResult(
         t=arr('t', ()), x=arr('x', (3,)), v=arr('v', (3,)), R=arr('R', (3, 3)), Omega=arr('Omega', (3,)),
         x_ref=arr('x_ref', (3,)), v_ref=arr('v_ref', (3,)), R_ref=arr('R_ref', (3, 3)),
-        q=arr('q', (n, 3)), omega=arr('omega', (n, 3)), tension=arr('tension', (n,)), h=arr('h', (n,)),
+        q=arr('q', (n, 3)), omega=arr('omega', (n, 3)), uav_position=arr('xi', (n, 3)),
+        tension=arr('tension', (n,)), slack=np.array(rec['cslack'], dtype=bool).reshape(K, n), h=arr('h', (n,)),
         D=arr('D', (len(pairs_idx),)), pairs=pairs_idx, thrust=arr('thrust', (n, 3)), mu_d=arr('mu_d', (n, 3)),
         qp_status=np.array(rec['qp_status'], dtype=int).reshape(K, n),
         qp_time=arr('qp_time', (n,)), cbf_active=np.array(rec['cbf_active'], dtype=bool).reshape(K, n),
         relaxation=arr('relaxation', (n,)), split_status=np.array(rec['split_status'], dtype=int),
         estimates_held=np.array(rec['held'], dtype=bool), stage_min_tension=arr('stage', ()),
-        slack=np.array(rec['slack'], dtype=bool), refused=np.array(rec['refused'], dtype=bool),
+        stage_slack=np.array(rec['slack'], dtype=bool), refused=np.array(rec['refused'], dtype=bool),
         allocator_time=arr('t_alloc', ()),
         uav_time=arr('t_uav', (n,)), allocator_cpu=arr('c_alloc', ()), uav_cpu=arr('c_uav', (n,)),
         diverged=diverged, reason=reason, rejected=rejected,
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
-        config=str(cfg.path), wall_time=wall)
+        label=f'{ctrl.variant} CBF {"on" if ctrl.cbf.enabled else "off"}', source=str(cfg.path),
+        wall_time=wall)
 
 
 # -- printing ------------------------------------------------------------------------------------
-def _fmt(x, nd=3):
-    if isinstance(x, float):
-        return 'nan' if math.isnan(x) else f'{x:.{nd}f}'
-    return str(x)
-
-
-def metrics_table(rows: list[dict]) -> str:
-    """A Markdown table of :meth:`ReferenceResult.metrics` dicts."""
-    head = ['variant', 'CBF', 'start', 'outcome', 'min h', 'min D 1-2', 'min D 1-3', 'min D 2-3',
-            'min tension [N]', 'slack steps', 'RMS >5s [cm]', 'max >5s [cm]', 'CBF active steps',
-            'relaxed steps', 'max thrust asked [N]', 'refused cmds']
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    for m in rows:
-        d = m['min_D_per_pair']
-        if m['diverged']:
-            outcome = f"diverged at {m['end_time']:.2f} s"
-            notes = [f"{what} from {m[key]:.2f} s" for key, what in (
-                ('first_cone_exit_time', 'h < 0'), ('first_slack_time', 'slack'),
-                ('first_refused_time', 'thrust refused')) if not math.isnan(m[key])]
-            if notes:
-                outcome += ' (' + ', '.join(notes) + ')'
-        else:
-            outcome = f"ran {m['covered_time']:.1f} s"
-        cells = [m['variant'], 'on' if m['cbf'] else 'off', m['start'], outcome, _fmt(m['min_h'], 4),
-                 _fmt(d.get('1-2', math.nan)), _fmt(d.get('1-3', math.nan)), _fmt(d.get('2-3', math.nan)),
-                 _fmt(m['min_tension'], 2), str(m['slack_steps']),
-                 _fmt(m['position_rms'] * 100, 2), _fmt(m['position_max'] * 100, 2),
-                 str(m['cbf_active_steps']), str(m['relaxed_steps']), _fmt(m['max_thrust'], 1),
-                 str(m['rejected_commands'])]
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines)
-
-
 def cost_table(rows: list[dict]) -> str:
     head = ['variant', 'CBF', 'start', 'allocator median [us]', 'allocator p99 [us]',
             'allocator CPU median/p99 [us]', 'UAV median [us]', 'UAV p99 [us]', 'UAV CPU median/p99 [us]',
@@ -397,7 +308,7 @@ def main(argv=None) -> int:
         if res.diverged:
             print(f'[reference]   DIVERGED: {res.reason}', file=sys.stderr, flush=True)
         print(f'[reference]   done in {res.wall_time:.1f} s of wall time', file=sys.stderr, flush=True)
-    print(metrics_table(rows))
+    print(metrics_table(rows, first=('variant', 'cbf', 'start')))
     print()
     print(cost_table(rows))
     if a.json:

@@ -19,7 +19,7 @@ import cbf_transport_msgs.msg as M
 
 from cbf_transport_common.domain import reserve_domain_id
 
-TYPES = ['PayloadState', 'CableState', 'AllocatorCommand', 'ThrustCommand', 'SafetyStatus',
+TYPES = ['TeamState', 'AllocatorCommand', 'ThrustCommand', 'SafetyStatus',
          'Separations', 'PlantStatus', 'AllocatorStatus']
 IN = '/smoke/in/'
 OUT = '/smoke/out/'

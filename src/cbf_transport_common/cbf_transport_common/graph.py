@@ -55,6 +55,8 @@ class GraphParams:
         link_drop: real time only: probability that an allocator -> UAV command is dropped
             (emulated lossy link; 0 = none), drawn from a RNG seeded with ``link_seed``.
         link_seed: seed of the drop RNG (runs with the same seed drop the same messages).
+        telemetry_decimation: telemetry (safety status, allocator status, separations, /clock)
+            goes out every this many control steps, and only while something subscribes.
         uav_loss: what the plant does with a lost UAV: ``hold`` = its thrust is zero and its
             mass stays on its cable (hangs from the payload); ``drop`` = its cable is released
             from the payload (the others go on as a smaller team); ``hover`` = its autopilot
@@ -72,6 +74,7 @@ class GraphParams:
     link_drop: float = 0.0
     link_seed: int = 0
     uav_loss: str = 'hold'
+    telemetry_decimation: int = 1
 
     @classmethod
     def from_section(cls, sec: Section) -> 'GraphParams':
@@ -86,6 +89,9 @@ class GraphParams:
                               what='true when the plant steps in lockstep with the controllers'),
             counts_dir=sec.str('counts_dir', d.counts_dir,
                                what='folder for <node>.json with published message counts'),
+            telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
+                                         hi=1_000_000, what='control steps between two telemetry '
+                                         'messages (sent only while something subscribes)'),
             **read_fault_settings(sec, d),
         )
         sec.finish()
@@ -96,10 +102,9 @@ def expected_subscribers(topic_kind: str, n: int, record: bool) -> int:
     """How many subscriptions each publisher of the graph must have matched before it may
     publish its first message (so no message of a lockstep run is lost to discovery).
 
-    ``payload_state``: allocator + n UAVs; ``cable_state``: allocator + that UAV;
-    ``allocator_command``: that UAV; ``thrust_command``: plant + allocator;
-    statuses (``safety_status`` too), separations and ``clock``: nobody but the recorder.
+    ``team_state``: allocator + n UAVs; ``allocator_command``: that UAV; ``thrust_command``: the
+    plant; telemetry (``safety_status``, ``allocator_status``, ``plant_status``): nobody but the
+    recorder.
     """
-    base = {'payload_state': 1 + n, 'cable_state': 2, 'allocator_command': 1,
-            'thrust_command': 2}.get(topic_kind, 0)
+    base = {'team_state': 1 + n, 'allocator_command': 1, 'thrust_command': 1}.get(topic_kind, 0)
     return base + (1 if record else 0)

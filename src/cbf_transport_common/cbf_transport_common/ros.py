@@ -169,6 +169,25 @@ class CountingPublishers:
             json.dump(self.counts, f, indent=1, sort_keys=True)
 
 
+class Listened:
+    """``listened()``: whether anything subscribes to ``pub`` (telemetry is sent only then). The
+    count is looked up at most every ``refresh`` wall seconds (a graph query costs far more
+    than this check)."""
+
+    def __init__(self, pub, refresh: float = 0.5):
+        self.pub = pub
+        self.refresh = refresh
+        self._t = -1e9
+        self._count = 0
+
+    def __call__(self) -> bool:
+        now = time.monotonic()
+        if now - self._t > self.refresh:
+            self._count = self.pub.get_subscription_count()
+            self._t = now
+        return self._count > 0
+
+
 def isolated_env(domain_id: int | None = None, base: dict | None = None) -> dict:
     """An environment for a process that starts ROS: loopback discovery and a domain id."""
     env = dict(os.environ if base is None else base)

@@ -27,12 +27,15 @@ LOCKSTEP = QosSpec(reliable=True, transient_local=False, depth=1000)
 # matches late (the launcher, a monitoring tool) must still get the latest -- above all the
 # final "finished" one, or it would wait for the end of a run that is over.
 STATUS = QosSpec(reliable=True, transient_local=True, depth=1000)
+# Per-step telemetry (safety status, allocator status, separations): reliable and deep for the
+# recorder's counts, volatile (a late monitor wants the newest, not a thousand old samples).
+TELEMETRY = QosSpec(reliable=True, transient_local=False, depth=1000)
 # /clock: rclpy's time source subscribes best effort, depth 1, which a reliable writer serves;
 # reliable and deep so the recorder gets every tick too.
 CLOCK = QosSpec(reliable=True, transient_local=False, depth=1000)
 
 CLOCK_TOPIC = '/clock'
-PAYLOAD_STATE = '/payload/state'
+TEAM_STATE = '/team/state'
 SEPARATIONS = '/separations'
 PLANT_STATUS = '/plant/status'
 ALLOCATOR_STATUS = '/allocator/status'
@@ -41,10 +44,6 @@ ALLOCATOR_STATUS = '/allocator/status'
 def uav_namespace(i: int) -> str:
     """Namespace of UAV ``i`` (1-based)."""
     return f'/uav{i}'
-
-
-def cable_state(i: int) -> str:
-    return f'{uav_namespace(i)}/cable_state'
 
 
 def allocator_command(i: int) -> str:
@@ -59,18 +58,30 @@ def safety_status(i: int) -> str:
     return f'{uav_namespace(i)}/safety_status'
 
 
-def graph_topics(n: int) -> dict[str, str]:
-    """Every topic of an ``n``-UAV graph -> its message type (``pkg/msg/Name``)."""
-    topics = {
-        CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock',
-        PAYLOAD_STATE: 'cbf_transport_msgs/msg/PayloadState',
-        SEPARATIONS: 'cbf_transport_msgs/msg/Separations',
-        PLANT_STATUS: 'cbf_transport_msgs/msg/PlantStatus',
-        ALLOCATOR_STATUS: 'cbf_transport_msgs/msg/AllocatorStatus',
-    }
+def control_topics(n: int) -> dict[str, str]:
+    """The topics of one control step of an ``n``-UAV graph (every step) -> message type."""
+    topics = {TEAM_STATE: 'cbf_transport_msgs/msg/TeamState'}
     for i in range(1, n + 1):
-        topics[cable_state(i)] = 'cbf_transport_msgs/msg/CableState'
         topics[allocator_command(i)] = 'cbf_transport_msgs/msg/AllocatorCommand'
         topics[thrust_command(i)] = 'cbf_transport_msgs/msg/ThrustCommand'
+    return topics
+
+
+def telemetry_topics(n: int) -> dict[str, str]:
+    """Telemetry: published only when something subscribes, every ``telemetry_decimation``
+    steps (``/plant/status``: every ``status_period`` and on a change)."""
+    topics = {PLANT_STATUS: 'cbf_transport_msgs/msg/PlantStatus',
+              ALLOCATOR_STATUS: 'cbf_transport_msgs/msg/AllocatorStatus'}
+    for i in range(1, n + 1):
         topics[safety_status(i)] = 'cbf_transport_msgs/msg/SafetyStatus'
     return topics
+
+
+def live_topics() -> dict[str, str]:
+    """For live tools only (derived from the team state; not recorded by default)."""
+    return {CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock', SEPARATIONS: 'cbf_transport_msgs/msg/Separations'}
+
+
+def graph_topics(n: int) -> dict[str, str]:
+    """What the recorder records by default: the control topics and the telemetry."""
+    return {**control_topics(n), **telemetry_topics(n)}

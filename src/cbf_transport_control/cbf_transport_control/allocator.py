@@ -1,10 +1,11 @@
 """The allocator: payload controller, force split, predicted payload accelerations, anti-windup.
 
-One step (docs/architecture.md, step 2), from the payload state and every cable state of t_k
-and the UAVs' ThrustCommand of t_{k-1} (estimate and CBF-active flag):
+One step (docs/architecture.md, step 2), from the team state of t_k: the payload, every cable,
+and what the plant applied of each UAV's last command (``feedback``: its disturbance estimate and
+CBF-active flag; in lockstep the commands of t_{k-1}):
 
-1. reference ``at(t_k)``; the UAVs' estimates ``Delta-bar_xi`` from ``prev_thrusts[i].
-   disturbance_estimate`` (zeros at the first step), their parallel parts
+1. reference ``at(t_k)``; the UAVs' estimates ``Delta-bar_xi`` from ``feedback[i].
+   disturbance_estimate`` (zeros before a UAV's first command), their parallel parts
    ``Delta-bar_xi^par = q_i q_i^T Delta-bar_xi``;
 2. F^d, M^d (eqs. 12-13, ``payload_controller.py``);
 3. the split mu_i^d (eq. 17, or the constrained split of the robust variant, ``allocation.py``);
@@ -18,11 +19,12 @@ and the UAVs' ThrustCommand of t_{k-1} (estimate and CBF-active flag):
    explicit: no algebraic loop and no numerical differentiation of the state;
 5. the anti-windup flag ``hold`` (with ``estimators.hold_on_constraint``): a cone or tension
    constraint of the split binds now, or some UAV's filter changed its nominal input at t_{k-1}
-   (``prev_thrusts[i].constraint_active``); the same flag pauses the payload estimators here and
+   (``feedback[i].constraint_active``); the same flag pauses the payload estimators here and
    goes to every UAV in ``AllocatorCommand.hold_estimates``;
 6. the payload estimators (eqs. 25-26) advance to the value of the next step.
 
-Lost UAVs (:meth:`Allocator.set_active`): the split is rebuilt over the remaining UAVs' rho_i
+Lost UAVs (a cable whose ``status`` is not ACTIVE in the team state, or
+:meth:`Allocator.set_active`): the split is rebuilt over the remaining UAVs' rho_i
 (any N >= 3 spans the wrench space unless the points are collinear); a lost UAV gets no command,
 and the force its cable still applies to the payload (``tension_j q_j`` from its cable state:
 with ``graph.uav_loss: hold`` its mass hangs on the cable; ``drop`` releases it: 0 N) is taken
@@ -44,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cbf_transport_common.geometry import hat, rotation_to_quaternion
-from cbf_transport_common.states import AllocatorCommand, CableState, PayloadState, ThrustCommand
+from cbf_transport_common.states import ACTIVE, AllocatorCommand, TeamState
 from cbf_transport_common.system import SystemParams
 
 from .allocation import (SPLIT_CONSTRAINED, SPLIT_CONSTRAINED_ACTIVE, SPLIT_DEGRADED,
@@ -134,16 +136,18 @@ class Allocator:
                 self.split = MinNormSplit(rho)
         return len(active) >= 3
 
-    def step(self, payload: PayloadState, cables: list[CableState],
-             prev_thrusts: list[ThrustCommand] | None = None
-             ) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
+    def step(self, team: TeamState) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
+        payload, cables = team.payload, team.cables
         stamp = payload.stamp_ns
         ref = self.traj.at(payload.t)
         n = self.n
+        lost = {c.uav_index for c in cables if c.status != ACTIVE}
+        if lost - (set(range(1, n + 1)) - set(self.active)):
+            self.set_active([i for i in self.active if i not in lost])
         D = self._zeros.copy()
-        if prev_thrusts is not None:
-            for c in prev_thrusts:
-                D[c.uav_index - 1] = c.disturbance_estimate
+        fresh = [f for f in team.feedback if f.command_valid and f.uav_index in self.active]
+        for f in fresh:
+            D[f.uav_index - 1] = f.disturbance_estimate
         x, v, R, Om = payload.position, payload.velocity, payload.rotation, payload.angular_velocity
         if len(cables) != n or len(self.active) < 3:
             return self._degraded(stamp, ref)
@@ -183,8 +187,7 @@ class Allocator:
         Omd = self.J_inv @ Md
         held = False
         if self.p.estimators.hold_on_constraint:
-            held = res.active or self.ctrl.limited or (
-                prev_thrusts is not None and any(c.constraint_active for c in prev_thrusts))
+            held = res.active or self.ctrl.limited or any(f.constraint_active for f in fresh)
         status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, F, M, res.residual, res.status,
                                      res.solve_time, D_xL.copy(), D_RL.copy(), held,
                                      list(self.active))

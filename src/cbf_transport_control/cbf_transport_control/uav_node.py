@@ -1,12 +1,13 @@
 """One UAV's node: its cable-direction controller and conic-CBF QP (``uav_controller.py``).
 
-Run once per vehicle in the namespace ``/uav<i>`` with parameter ``uav.index = i``. Subscribes
-to ``/payload/state`` and its own ``cable_state`` (bridge contract) and ``allocator_command``;
-publishes ``thrust_command`` (the thrust u_i and its disturbance estimate) and
-``safety_status``. Lockstep: the step of stamp t_k runs once all three inputs of t_k are in.
-Real time: each new state (payload + cable of one stamp) runs a step with the newest allocator
-command (a zero-order hold of the command; the thrust carries the state's stamp); the very
-first state waits for the first command.
+Run once per vehicle in the namespace ``/uav<i>`` with parameter ``uav.index = i``. Takes
+``/team/state`` (bridge contract) and its own ``allocator_command``; publishes ``thrust_command``
+(the thrust u_i, its disturbance estimate and CBF flag), and, as telemetry, ``safety_status``
+(every ``graph.telemetry_decimation`` steps, only while something subscribes). Wire bytes both
+ways (``conversions.py``). Lockstep: the step of stamp t_k runs once both inputs of t_k are in.
+Real time: each new team state runs a step with the newest allocator command (a zero-order hold
+of the command; the thrust carries the state's stamp); the very first state waits for the first
+command.
 
 Stale or bad inputs (the documented safe input, ``UavController.hold``: hold on the current
 cable geometry, status QP_SAFE_HOLD, ERROR in the log):
@@ -34,13 +35,12 @@ from rclpy.node import Node
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.graph import GraphParams, expected_subscribers
-from cbf_transport_common.ros import CountingPublishers, declare_config, qos, spin_node
+from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos, spin_node
 from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.sync import StepSync
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
-from cbf_transport_msgs.msg import (AllocatorCommand, CableState, PayloadState, SafetyStatus,
-                                    ThrustCommand)
+from cbf_transport_msgs.msg import AllocatorCommand, SafetyStatus, TeamState, ThrustCommand
 
 from .params import ControllerParams
 from .uav_controller import UavController
@@ -66,15 +66,14 @@ class UavNode(Node):
         q = qos(topics.LOCKSTEP)
         self.pubs = CountingPublishers(self)
         self.pub_thrust = self.pubs.create(ThrustCommand, topics.thrust_command(i), q)
-        self.pub_safety = self.pubs.create(SafetyStatus, topics.safety_status(i), q)
-        self.create_subscription(PayloadState, topics.PAYLOAD_STATE,
-                                 lambda m: self._put(m, 'payload', cv.payload_state_from_msg), q)
-        self.create_subscription(CableState, topics.cable_state(i),
-                                 lambda m: self._put(m, 'cable', cv.cable_state_from_msg), q)
+        self.pub_safety = self.pubs.create(SafetyStatus, topics.safety_status(i), qos(topics.TELEMETRY))
+        self.safety_listened = Listened(self.pub_safety)
+        self.create_subscription(TeamState, topics.TEAM_STATE,
+                                 lambda m: self._put(m, 'state', self._decode_state), q, raw=True)
         self.create_subscription(AllocatorCommand, topics.allocator_command(i),
-                                 lambda m: self._put(m, 'command', cv.allocator_command_from_msg), q)
+                                 lambda m: self._put(m, 'command', cv.decode_allocator_command), q, raw=True)
         self.lockstep = self.graph.lockstep
-        self.sync = StepSync({'payload', 'cable', 'command'} if self.lockstep else {'payload', 'cable'})
+        self.sync = StepSync({'state', 'command'} if self.lockstep else {'state'})
         self.times = StepTimes()          # per-step event times (cbf_bench's hop latencies)
         self.connected = False
         self.started_wait = time.monotonic()
@@ -93,13 +92,27 @@ class UavNode(Node):
         self.get_logger().info(f'UAV {i}: variant {self.params.variant}, CBF '
                                f'{"on" if self.params.cbf.enabled else "off"}')
 
-    def _put(self, msg, slot, convert):
-        stamp = cv.stamp_ns_of(msg)
+    def _decode_state(self, data: bytes):
+        """The team state -> (payload, this UAV's cable, the step k)."""
+        team = cv.decode_team_state(data)
+        cable = team.cables[self.index - 1]
+        if cable.uav_index != self.index:
+            raise cv.DecodeError(f'team state element {self.index} is UAV {cable.uav_index}')
+        return team.payload, cable, team.step
+
+    def _put(self, data: bytes, slot, convert):
+        stamp = cv.stamp_ns_of_bytes(data)
         now = time.monotonic()
+        try:
+            value = convert(data)
+        except cv.DecodeError as exc:
+            self.get_logger().error(f'UAV {self.index}: {slot} message refused: {exc}',
+                                    throttle_duration_sec=1.0)
+            return
         if slot == 'command':
             self.times.mark('cmd_rx', stamp, now)
             first = self.command is None
-            self.command, self.command_rx = convert(msg), now
+            self.command, self.command_rx = value, now
             if self.stale:
                 self.stale = False
                 self.get_logger().warn(f'UAV {self.index}: allocator commands again (t = {stamp * 1e-9:.3f} s): '
@@ -114,7 +127,7 @@ class UavNode(Node):
                 self.first_state_rx = now
             if self.lockstep:
                 self.first_seen.setdefault(stamp, now)
-        self.sync.put(stamp, slot, convert(msg) if slot != 'command' else self.command)
+        self.sync.put(stamp, slot, value)
         self._try_step()
 
     def _watch(self):
@@ -124,7 +137,7 @@ class UavNode(Node):
         if self.lockstep and not self.stale and self.sync.pending and self.connected:
             stamp = min(self.sync.pending)
             d = self.sync.pending[stamp]
-            if 'command' not in d and {'payload', 'cable'} <= d.keys() and \
+            if 'command' not in d and 'state' in d and \
                     now - self.first_seen.get(stamp, now) > limit:
                 self.stale = True
                 self.get_logger().error(
@@ -166,7 +179,7 @@ class UavNode(Node):
             if got is None and self.lockstep and self.stale:
                 stamp = min(self.sync.pending)
                 d = self.sync.pending[stamp]
-                if {'payload', 'cable'} <= d.keys():
+                if 'state' in d:
                     self.sync.pending.pop(stamp)
                     self.sync.last_done = stamp
                     got = (stamp, d)
@@ -174,21 +187,23 @@ class UavNode(Node):
                 return
             stamp, d = got
             self.first_seen.pop(stamp, None)
+            payload, cable, step = d['state']
             if self.lockstep:
                 if 'command' in d:
-                    thrust, safety = self.core.step(d['payload'], d['cable'], d['command'])
+                    thrust, safety = self.core.step(payload, cable, d['command'])
                 else:
-                    thrust, safety = self._hold(stamp, d['cable'], 'allocator silent')
+                    thrust, safety = self._hold(stamp, cable, 'allocator silent')
             elif self.command is None or time.monotonic() - self.command_rx > self.graph.peer_timeout:
                 age = 'no command yet' if self.command is None else \
                     f'newest command {time.monotonic() - self.command_rx:.2f} s old'
-                thrust, safety = self._hold(stamp, d['cable'], f'stale allocator command ({age})')
+                thrust, safety = self._hold(stamp, cable, f'stale allocator command ({age})')
             else:
                 cmd = dataclasses.replace(self.command, stamp_ns=stamp)
-                thrust, safety = self.core.step(d['payload'], d['cable'], cmd)
+                thrust, safety = self.core.step(payload, cable, cmd)
             self.times.mark('thrust_tx', stamp)
-            self.pub_thrust.publish(cv.thrust_command_to_msg(thrust))
-            self.pub_safety.publish(cv.safety_status_to_msg(safety))
+            self.pub_thrust.publish(cv.encode_thrust_command(thrust))
+            if step % self.graph.telemetry_decimation == 0 and self.safety_listened():
+                self.pub_safety.publish(cv.encode_safety_status(safety))
 
     def close(self):
         self.pubs.write(self.graph.counts_dir)

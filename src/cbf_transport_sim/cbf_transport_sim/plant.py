@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cbf_transport_common.geometry import rotation_to_quaternion
-from cbf_transport_common.states import CableState, PayloadState, stamp_to_seconds
+from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import Section
 
@@ -251,15 +251,17 @@ class Plant:
 
         The attitude goes through the quaternion exactly as over the wire: ``orientation`` is
         ``rotation_to_quaternion(R)`` and ``rotation`` is ``quaternion_to_rotation(orientation)``
-        (``PayloadState`` recomputes it, as ``conversions.payload_state_from_msg`` does); vectors
+        (``PayloadState`` recomputes it, as ``conversions.decode_team_state`` does); vectors
         are fresh float64 arrays, scalars Python floats. ``uav_position``/``uav_velocity``
         are computed from the plant's own ``R`` (before the round trip) as the node publishes them.
         ``tension`` is the tension at the current state under the **last applied** thrust (the
         command of the previous step, or ``initial_thrust`` at stamp 0) and the disturbance at the
-        current time: what a load cell would read if that command were still applied.
+        current time: what a load cell would read if that command were still applied; ``slack``
+        is ``tension <= 0``, ``status`` RELEASED for a released cable (ACTIVE otherwise: which
+        UAVs are lost is the node's business).
         """
         y, n = self._y, self.n
-        # as conversions.payload_state_from_msg decodes it: orientation = the message's
+        # as conversions.decode_team_state decodes it: orientation = the message's
         # quaternion, rotation = quaternion_to_rotation(orientation) (done by PayloadState)
         payload = PayloadState(self.stamp_ns, y[0:3].copy(), y[3:6].copy(),
                                orientation=np.array(rotation_to_quaternion(y[6:15].reshape(3, 3)), dtype=float),
@@ -269,8 +271,10 @@ class Plant:
         q = y[18:18 + 3 * n].reshape(n, 3)
         w = y[18 + 3 * n:18 + 6 * n].reshape(n, 3)
         length = self.model.l
+        attached = self.model.attached
         cables = [CableState(self.stamp_ns, i + 1, q[i].copy(), w[i].copy(), float(length[i]), xi[i].copy(),
-                             vi[i].copy(), float(tension[i]))
+                             vi[i].copy(), float(tension[i]), bool(tension[i] <= 0.0 and attached[i]),
+                             ACTIVE if attached[i] else RELEASED)
                   for i in range(n)]
         return payload, cables
 

@@ -1,0 +1,352 @@
+"""The plant side of the bridge contract (docs/bridge_contract.md) for any plant object.
+
+:class:`PlantNode` serves a plant with the interface of ``plant.Plant`` (``from_params``,
+``step(u)``, ``observe()``, ``stamp_ns``, ``t``, ``steps``, ``release(i)``, ``released``,
+``last_slack``, ``last_min_tension``, ``slack_steps``, ``min_tension``; optional ``contact_steps``
+and ``last_contacts``): the simulator node is this class with the project's plant; another
+plant (MuJoCo) or a bridge written in Python reuses it unchanged.
+
+Every control step it publishes one ``/team/state`` (payload, every cable and UAV, and what it
+applied of each UAV's last command: its stamp, disturbance estimate and CBF flag); it takes
+``/uav<i>/thrust_command``. Both as wire bytes (``conversions.py``). Telemetry, only while
+something subscribes and every ``graph.telemetry_decimation`` steps: ``/clock`` and
+``/separations``. ``/plant/status`` every ``simulator.status_period`` of plant time and at once
+on a change (its ``state``: WAITING, RUNNING, FINISHED, ALL_LOST, FAILED, STOPPED).
+
+* ``lockstep`` (default): step k+1 is integrated once a thrust stamped t_k has arrived from
+  every active UAV (in the callback that completes the set), so results do not depend on CPU
+  speed. A UAV whose command for the awaited step has not come within
+  ``graph.lockstep_timeout`` wall seconds (``discovery_timeout`` for the first) is lost.
+* ``realtime``: once every UAV has answered the state of t = 0 (one lockstep step, so every
+  link is proven before the clock runs; at most ``discovery_timeout``), steps on a steady
+  wall-clock timer, applying each UAV's newest valid command; counts late and missing commands;
+  a UAV whose newest valid command is older than ``simulator.command_timeout`` of plant time is
+  lost.
+
+A command that holds NaN/inf, exceeds ``max_thrust`` or names another UAV than its topic is never
+applied: it is counted, logged (throttled) and reported in ``/plant/status``; the UAV's last valid
+command is held. Rogue publishers on ``/uav<k>/thrust_command`` with k outside 1..N are reported
+(a graph scan once a second) and ignored (never subscribed).
+
+A lost UAV is marked in the team state (``status``) and ``/plant/status.stopped_uavs``; then, as
+``graph.uav_loss`` says: ``hold`` = its thrust is zero and its mass hangs on its cable; ``drop``
+= its cable is released (``plant.release``; status RELEASED, its state frozen); ``hover`` = its
+own autopilot carries its weight (``m_i g e3``), the cable stays on.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from cbf_transport_common import conversions as cv
+from cbf_transport_common import topics
+from cbf_transport_common.graph import GraphParams, expected_subscribers
+from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos
+from cbf_transport_common.separation import separations
+from cbf_transport_common.states import ACTIVE, RELEASED, STOPPED, TeamState, UavFeedback
+from cbf_transport_common.steptimes import StepTimes
+from cbf_transport_common.system import SystemParams
+from cbf_transport_msgs.msg import PlantStatus, Separations, TeamState as TeamStateMsg, ThrustCommand
+
+from .disturbances import disturbances_from_section
+from .initial import InitialConditions
+from .plant import PlantDiverged, PlantParams
+
+
+class PlantNode(Node):
+    """The contract around ``make_plant(system, params, disturbances, state0, thrust0)``."""
+
+    def __init__(self, name: str, make_plant, what: str = 'the rigid-cable model'):
+        super().__init__(name)
+        self.system = declare_config(self, SystemParams.from_section, 'system')
+        self.params = declare_config(self, PlantParams.from_section, 'simulator')
+        self.graph = declare_config(self, GraphParams.from_section, 'graph')
+        n = self.n = self.system.n
+        dist = declare_config(self, lambda s: disturbances_from_section(s, n), 'disturbances')
+        init = declare_config(self, InitialConditions.from_section, 'initial')
+        self.plant = make_plant(self.system, self.params, dist, init.state(self.system),
+                                init.thrust(self.system))
+        self.what = what
+        self.lockstep = self.params.mode == 'lockstep'
+
+        self.pubs = CountingPublishers(self)
+        self.pub_team = self.pubs.create(TeamStateMsg, topics.TEAM_STATE, qos(topics.LOCKSTEP))
+        self.pub_clock = self.pubs.create(ClockMsg, topics.CLOCK_TOPIC, qos(topics.CLOCK))
+        self.pub_sep = self.pubs.create(Separations, topics.SEPARATIONS, qos(topics.TELEMETRY))
+        self.pub_status = self.pubs.create(PlantStatus, topics.PLANT_STATUS, qos(topics.STATUS))
+        self.clock_listened, self.sep_listened = Listened(self.pub_clock), Listened(self.pub_sep)
+        self.subs = [self.create_subscription(ThrustCommand, topics.thrust_command(i),
+                                              lambda m, i=i: self._on_thrust(i, m),
+                                              qos(topics.LOCKSTEP), raw=True)
+                     for i in range(1, n + 1)]
+
+        self.pending: dict[int, object] = {}              # lockstep: commands for the awaited step
+        self.held = np.zeros((n, 3))                      # last valid command of each UAV
+        self.feedback = [UavFeedback(i, False, 0, np.zeros(3), False) for i in range(1, n + 1)]
+        self.applied = list(self.feedback)                # what the last step applied
+        self.stopped: set[int] = set()
+        self.rejected = self.late = self.missing = 0
+        self.problem = ''
+        self.state = PlantStatus.STATE_WAITING
+        self.times = StepTimes()
+        self.rt_gate = None
+        self._status_key = None
+        self._wait_since = time.monotonic()
+
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.gate = self.create_timer(0.02, self._gate, clock=self.steady)
+        self.rogue: dict[str, list[str]] = {}
+        self.create_timer(1.0, self._look_for_rogues, clock=self.steady)
+        self.watchdog = None
+        self.get_logger().info(
+            f'{n} UAVs, {self.params.mode} at {self.params.control_rate:g} Hz with '
+            f'{self.params.substeps} substeps, duration {self.graph.duration or "unlimited"} s; '
+            'waiting for the controllers')
+
+    @property
+    def finished(self) -> bool:
+        return self.state not in (PlantStatus.STATE_WAITING, PlantStatus.STATE_RUNNING)
+
+    # -- start: wait until every subscriber of the first messages is matched -----------------
+    def _ready(self) -> bool:
+        rec = self.graph.record
+        return (self.pub_team.get_subscription_count() >= expected_subscribers('team_state', self.n, rec)
+                and all(s.get_publisher_count() >= 1 for s in self.subs)
+                and (not rec or self.pub_status.get_subscription_count() >= 1))
+
+    def _gate(self):
+        if self._ready():
+            self.gate.cancel()
+            self.state = PlantStatus.STATE_RUNNING
+            self.get_logger().info('every controller is connected: starting at t = 0')
+            self._publish()
+            self._wait_since = time.monotonic()
+            if self.lockstep:
+                self.watchdog = self.create_timer(0.1, self._watch_lockstep, clock=self.steady)
+            else:
+                self.rt_gate = self.create_timer(0.01, self._start_realtime, clock=self.steady)
+        elif time.monotonic() - self._wait_since > self.graph.discovery_timeout:
+            self.get_logger().error(
+                f'controllers not connected after {self.graph.discovery_timeout:g} s (team state '
+                f'subscribers {self.pub_team.get_subscription_count()}, thrust publishers '
+                f'{[s.get_publisher_count() for s in self.subs]}); still waiting',
+                throttle_duration_sec=10.0)
+
+    def _start_realtime(self):
+        answered = all(f.command_valid for f in self.feedback)
+        waited = time.monotonic() - self._wait_since
+        if not answered and waited <= self.graph.discovery_timeout:
+            return
+        self.rt_gate.cancel()
+        if answered:
+            self.get_logger().info(f'every UAV answered t = 0 after {waited:.2f} s: real time starts')
+        else:
+            silent = [f.uav_index for f in self.feedback if not f.command_valid]
+            self.get_logger().error(f'UAV(s) {silent} did not answer t = 0 within discovery_timeout '
+                                    f'{self.graph.discovery_timeout:g} s: real time starts without them')
+        self.create_timer(self.params.control_period_ns * 1e-9, self._tick_realtime, clock=self.steady)
+
+    def _look_for_rogues(self):
+        for name, _ in self.get_topic_names_and_types():
+            m = re.fullmatch(r'/uav(\d+)/thrust_command', name)
+            if not m or 1 <= int(m.group(1)) <= self.n or name in self.rogue:
+                continue
+            pubs = self.get_publishers_info_by_topic(name)
+            if not pubs:
+                continue
+            nodes = sorted({f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs})
+            self.rogue[name] = nodes
+            self.get_logger().error(
+                f'rogue publisher(s) {nodes} on {name}: UAV {m.group(1)} is not one of the {self.n} '
+                'configured UAVs; its commands are ignored (not subscribed). Stop that node or fix '
+                'system.attachment_points')
+
+    # -- commands ----------------------------------------------------------------------------
+    def _reject(self, why: str) -> None:
+        self.rejected += 1
+        self.problem = f'refused: {why}; holding the last valid command'
+        self.get_logger().error(self.problem, throttle_duration_sec=1.0)
+
+    def _on_thrust(self, i: int, data: bytes):
+        if self.state != PlantStatus.STATE_RUNNING:
+            return
+        try:
+            cmd = cv.decode_thrust_command(data)
+        except cv.DecodeError as exc:
+            self._reject(f'{topics.thrust_command(i)}: {exc}')
+            return
+        stamp = cmd.stamp_ns
+        self.times.mark(f'thrust_rx_{i}', stamp)
+        if i in self.stopped:
+            self.late += 1
+            self.get_logger().warn(f'UAV {i} is lost: its command for t = {stamp * 1e-9:.3f} s is '
+                                   'ignored', throttle_duration_sec=5.0)
+            return
+        valid = None
+        if cmd.uav_index != i:
+            self._reject(f'thrust on {topics.thrust_command(i)} names uav_index {cmd.uav_index}')
+        elif not self.params.thrust_acceptable(cmd.thrust):
+            self._reject(f'UAV {i}: thrust {cmd.thrust.tolist()} is not finite or exceeds '
+                         f'max_thrust {self.params.max_thrust:g} N')
+        else:
+            valid = cmd
+        if self.lockstep:
+            if stamp != self.plant.stamp_ns:
+                self.late += 1
+                return
+            self.pending[i] = valid
+            if valid is not None:
+                self.held[i - 1] = valid.thrust
+                self.feedback[i - 1] = UavFeedback.of(valid)
+            if all(j in self.pending or j in self.stopped for j in range(1, self.n + 1)):
+                self._advance()
+        else:
+            if stamp < self.plant.stamp_ns:
+                self.late += 1
+            f = self.feedback[i - 1]
+            if valid is not None and (not f.command_valid or stamp >= f.command_stamp_ns):
+                self.held[i - 1] = valid.thrust
+                self.feedback[i - 1] = UavFeedback.of(valid)
+
+    def _watch_lockstep(self):
+        waited = time.monotonic() - self._wait_since
+        limit = self.graph.lockstep_timeout if self.plant.steps else self.graph.discovery_timeout
+        if self.finished or waited <= limit:
+            return
+        missing = [j for j in range(1, self.n + 1) if j not in self.pending and j not in self.stopped]
+        if not missing:
+            return
+        self._lose(missing, f'sent no command for t = {self.plant.t:.3f} s within {limit:g} s')
+        if len(self.stopped) == self.n:
+            self._end(PlantStatus.STATE_ALL_LOST,
+                      f'plant stopped: every UAV is lost at t = {self.plant.t:.3f} s (none answered '
+                      f'within {limit:g} s); if the machine is just slow, raise graph.lockstep_timeout')
+            return
+        self._advance()
+
+    def _lose(self, uavs, why: str) -> None:
+        """Mark ``uavs`` lost and act as ``graph.uav_loss`` says (drop: release their cables)."""
+        self.stopped.update(uavs)
+        self.problem = f'UAV(s) {sorted(uavs)} {why}: lost ({self.graph.uav_loss})'
+        self.get_logger().error(self.problem)
+        if self.graph.uav_loss == 'drop':
+            for j in uavs:
+                if j not in self.plant.released and len(self.plant.released) < self.n - 1:
+                    self.plant.release(j)
+                    self.get_logger().error(f'UAV {j}: cable released from the payload at t = '
+                                            f'{self.plant.t:.3f} s (uav_loss: drop)')
+
+    # -- stepping ------------------------------------------------------------------------------
+    def _advance(self):
+        u = np.zeros((self.n, 3))
+        applied = list(self.applied)
+        for j in range(1, self.n + 1):
+            if j in self.stopped:
+                if self.graph.uav_loss == 'hover':
+                    u[j - 1, 2] = self.system.uav_mass[j - 1] * self.system.gravity
+                continue
+            u[j - 1] = self.held[j - 1]
+            applied[j - 1] = self.feedback[j - 1]
+        self.pending.clear()
+        try:
+            self.plant.step(u)
+        except (PlantDiverged, ValueError) as exc:
+            self._end(PlantStatus.STATE_FAILED, f'plant stopped: {exc}')
+            return
+        self.applied = applied
+        if self.plant.last_slack:
+            self.get_logger().warn(f'slack cable at t = {self.plant.t:.3f} s (min tension '
+                                   f'{self.plant.last_min_tension:.3f} N): {self.what} does not hold',
+                                   throttle_duration_sec=1.0)
+        self._wait_since = time.monotonic()
+        self._publish()
+        if self.graph.duration and self.plant.t >= self.graph.duration - 1e-12:
+            self.get_logger().info(f'reached the end of the run at t = {self.plant.t:.3f} s '
+                                   f'({self.plant.steps} steps, {self.plant.slack_steps} slack)')
+            self._end(PlantStatus.STATE_FINISHED, self.problem)
+
+    def _tick_realtime(self):
+        if self.finished:
+            return
+        self.times.tick()
+        now = self.plant.stamp_ns
+        for j in range(1, self.n + 1):
+            f = self.feedback[j - 1]
+            if j in self.stopped or not f.command_valid:
+                continue
+            if f.command_stamp_ns != now:
+                self.missing += 1
+            age = (now - f.command_stamp_ns) * 1e-9
+            if age > self.params.command_timeout:
+                self._lose([j], f'last command {age:.3f} s old')
+        self._advance()
+
+    def _end(self, state: int, why: str) -> None:
+        self.state = state
+        self.problem = why
+        if state in (PlantStatus.STATE_ALL_LOST, PlantStatus.STATE_FAILED):
+            self.get_logger().fatal(why)
+        self._publish_status()
+
+    def close(self):
+        if not self.finished:
+            self.state = PlantStatus.STATE_STOPPED
+            self._publish_status()
+        self.pubs.write(self.graph.counts_dir)
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
+
+    # -- outputs -------------------------------------------------------------------------------
+    def team_state(self) -> TeamState:
+        """The team state of the current step (what ``/team/state`` carries)."""
+        payload, cables = self.plant.observe()
+        for c in cables:
+            if c.uav_index in self.stopped and c.status == ACTIVE:
+                c.status = STOPPED
+        return TeamState(self.plant.stamp_ns, self.plant.steps, payload, cables, self.applied)
+
+    def _publish(self):
+        team = self.team_state()
+        stamp = team.stamp_ns
+        self.times.mark('state_tx', stamp)
+        self.pub_team.publish(cv.encode_team_state(team))
+        if self.plant.steps % self.graph.telemetry_decimation == 0:
+            if self.clock_listened():
+                self.pub_clock.publish(ClockMsg(clock=cv.time_from_ns(stamp)))
+            if self.sep_listened():
+                self.pub_sep.publish(cv.encode_separations(stamp, self.separations(team)))
+        key = (tuple(sorted(self.stopped)), self.rejected, self.problem, len(self.rogue),
+               self.plant.slack_steps)
+        every = max(1, round(self.params.status_period * self.params.control_rate))
+        if key != self._status_key or self.plant.steps % every == 0:
+            self._status_key = key
+            self._publish_status()
+
+    def separations(self, team: TeamState):
+        """D of every pair of attached UAVs (released ones have left the team)."""
+        keep = [c for c in team.cables if c.status != RELEASED]
+        x = np.array([c.uav_position for c in keep])
+        anchors = np.array([c.uav_position - c.length * c.direction for c in keep])
+        pairs = separations(x, anchors, self.system.uav_size, self.system.uav_thickness)
+        return [(keep[a - 1].uav_index, keep[b - 1].uav_index, d, kind) for a, b, d, kind in pairs]
+
+    def _publish_status(self):
+        note = self.problem
+        if self.rogue:
+            note = (note + '; ' if note else '') + (
+                f'ignored rogue thrust publishers on {len(self.rogue)} topic(s): ' + ', '.join(
+                    f'{t} ({", ".join(n)})' for t, n in sorted(self.rogue.items())))
+        self.pub_status.publish(cv.plant_status_msg(
+            self.plant.stamp_ns,
+            mode=PlantStatus.MODE_LOCKSTEP if self.lockstep else PlantStatus.MODE_REALTIME,
+            state=self.state, steps=self.plant.steps, slack_steps=self.plant.slack_steps,
+            contact_steps=int(getattr(self.plant, 'contact_steps', 0)),
+            min_tension=self.plant.min_tension if math.isfinite(self.plant.min_tension) else 0.0,
+            rejected_commands=self.rejected, late_commands=self.late, missing_commands=self.missing,
+            stopped_uavs=sorted(self.stopped), message=note))
