@@ -76,7 +76,9 @@ controller:
     max_xL: 1.5            #   [N]   clamp of the robust variant
     max_RL: 1.0            #   [N m] clamp of the robust variant
     max_xi: 0.75           #   [N]   clamp of the robust variant (delta = 0.5)
-  split:                   # ours: force allocation (robust variant: constrained)
+  split:                   # ours: force allocation
+    mode: min_norm         #   min_norm: eq. (17), the design (the UAVs' CBF keeps the cones);
+                           #   constrained: a central layer keeping mu_i^d in the cone, T >= T_min
     cone_margin: 0.02      #   [rad] desired cable directions kept this far inside theta_c
     facets: 16             #   faces of the polyhedral inner cone
     tension_min: 2.0       #   [N] T_min, floor of e3 . mu_i^d

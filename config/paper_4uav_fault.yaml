@@ -81,7 +81,10 @@ controller:
     max_xL: 1.5            #   [N]   clamp of the robust variant
     max_RL: 1.0            #   [N m] clamp of the robust variant
     max_xi: 0.75           #   [N]   clamp of the robust variant (delta = 0.5)
-  split:                   # ours: force allocation (robust variant: constrained)
+  split:                   # ours: force allocation
+    mode: constrained      #   the central layer: after the loss the minimum-norm split over the
+                           #   three corners asks one cable to push (measured: cable 4 slack for
+                           #   1.7 s, -2.3 N, RMS 10 cm); the constrained split keeps T >= T_min
     cone_margin: 0.02      #   [rad] desired cable directions kept this far inside theta_c
     facets: 16             #   faces of the polyhedral inner cone
     tension_min: 2.0       #   [N] T_min, floor of e3 . mu_i^d

@@ -133,8 +133,9 @@ def test_round_trip_every_custom_type(tmp_path, storage):
     assert len(sep.pairs) == 3
     assert run['/test/Separations']['pairs.distance'].shape == (3, 3)
     assert run['/test/PlantStatus']['stopped_uavs'].shape == (3, 3)
-    assert run['/test/PayloadState'].vec('position').shape == (3, 3)
-    assert run['/test/PayloadState'].quat('orientation').shape == (3, 4)
+    assert run['/test/TeamState'].vec('payload_position').shape == (3, 3)
+    assert run['/test/TeamState'].quat('payload_orientation').shape == (3, 4)
+    assert run['/test/TeamState']['uavs.cable_direction.z'].shape == (3, 3)
     assert run.clean_close is True and not run.problems
 
 
@@ -169,10 +170,10 @@ WRITER_CHILD = textwrap.dedent('''
         float(sys.argv[4]), sys.argv[5]
     store = bag.make_typestore()
     M = store.types
-    P = 'cbf_transport_msgs/msg/PayloadState'
+    P = 'geometry_msgs/msg/PointStamped'
     S = 'cbf_transport_msgs/msg/Separations'
     w = bag.BagWriter(path, storage=storage, flush_interval=interval)
-    w.add_topic('/payload/state', P)
+    w.add_topic('/point', P)
     w.add_topic('/separations', S)
     cf = open(counter, 'r+b')
     mm = mmap.mmap(cf.fileno(), 16)
@@ -183,10 +184,8 @@ WRITER_CHILD = textwrap.dedent('''
     k, flushes, t0 = 0, 0, time.monotonic()
     print('READY', flush=True)
     while True:
-        m = M[P](header=hdr(k), position=M['geometry_msgs/msg/Point'](x=k, y=0.0, z=0.0),
-                 velocity=V(x=0.0, y=0.0, z=0.0), orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0),
-                 angular_velocity=V(x=0.0, y=0.0, z=0.0))
-        w.write('/payload/state', store.serialize_cdr(m, P))
+        m = M[P](header=hdr(k), point=M['geometry_msgs/msg/Point'](x=k, y=0.0, z=0.0))
+        w.write('/point', store.serialize_cdr(m, P))
         s = M[S](header=hdr(k), pairs=[M['cbf_transport_msgs/msg/SeparationPair'](
             i=2, j=3, distance=0.001 * k, kind=0)])
         w.write('/separations', store.serialize_cdr(s, S))
@@ -221,7 +220,7 @@ def test_writer_survives_sigkill(tmp_path, storage):
             assert time.monotonic() < deadline, 'writer child too slow'
         assert len(flushed) == 4, f'writer child stopped early (exit {proc.poll()})'
         # kill once the open segment holds unflushed messages (about half-way to the next flush)
-        target = flushed[-1]['/payload/state'] + int(rate * interval / 2)
+        target = flushed[-1]['/point'] + int(rate * interval / 2)
         while struct.unpack('<q', counter.read_bytes()[:8])[0] < target:
             assert time.monotonic() < deadline and proc.poll() is None, 'writer child stalled'
             time.sleep(0.005)
@@ -234,21 +233,21 @@ def test_writer_survives_sigkill(tmp_path, storage):
             proc.wait()
     flushed += [json.loads(x.split(' ', 1)[1]) for x in rest.splitlines() if x.startswith('FLUSH')]
     assert proc.returncode == -signal.SIGKILL
-    written = dict(zip(['/payload/state', '/separations'],
+    written = dict(zip(['/point', '/separations'],
                        struct.unpack('<qq', counter.read_bytes()[:16])))
     last = flushed[-1]
-    assert last['/payload/state'] > 0
-    assert written['/payload/state'] > last['/payload/state'], 'kill came after a flush'
+    assert last['/point'] > 0
+    assert written['/point'] > last['/point'], 'kill came after a flush'
     # the bag opens as it is, with exactly the flushed messages (or, if the kill fell between a
     # flush and its announcement on stdout, with that later flush: more, still a prefix)
     run = bag.load_run(path)
     # (the child updates its counter after each pair of writes: it may lag one message)
     assert run.counts == last or (
-        last['/payload/state'] < run.counts['/payload/state'] <= written['/payload/state'] + 1), \
+        last['/point'] < run.counts['/point'] <= written['/point'] + 1), \
         (run.counts, flushed, written)
     last = run.counts
-    seq = run['/payload/state']['position.x']
-    np.testing.assert_array_equal(seq, np.arange(last['/payload/state']))
+    seq = run['/point']['point.x']
+    np.testing.assert_array_equal(seq, np.arange(last['/point']))
     np.testing.assert_array_equal(run['/separations']['header.stamp.sec'],
                                   np.arange(last['/separations']))
     assert any('open segment' in p for p in run.problems)
@@ -257,9 +256,9 @@ def test_writer_survives_sigkill(tmp_path, storage):
     assert out['anyreader_counts'] == last
     if storage == 'mcap':
         assert out['mcap_counts'] == last
-    lost = max(0, written['/payload/state'] - last['/payload/state'])
+    lost = max(0, written['/point'] - last['/point'])
     print(f'\n[{storage}] flush {interval} s at {rate:.0f} msg/s: written '
-          f'{written["/payload/state"]}, survived {last["/payload/state"]}, lost {lost}')
+          f'{written["/point"]}, survived {last["/point"]}, lost {lost}')
     assert lost <= rate * interval * 2
     # repair removes the dead segment; the counts stay
     report = bag.repair_bag(path)
@@ -283,9 +282,9 @@ def test_repair_adds_a_segment_renamed_but_not_yet_listed(tmp_path):
     s = StringIO()
     YAML(typ='safe').dump(y, s)
     (path / 'metadata.yaml').write_text(s.getvalue())
-    assert bag.load_run(path).counts['/test/PayloadState'] == 2
+    assert bag.load_run(path).counts['/test/TeamState'] == 2
     bag.repair_bag(path)
-    assert bag.load_run(path).counts['/test/PayloadState'] == 3
+    assert bag.load_run(path).counts['/test/TeamState'] == 3
 
 
 def test_missing_and_corrupt_bags_give_clear_errors(tmp_path):
@@ -334,13 +333,13 @@ def test_writer_refuses_bad_arguments(tmp_path):
 def test_empty_bag_lists_its_topics(tmp_path):
     path = tmp_path / 'nothing'
     with bag.BagWriter(path) as w:
-        w.add_topic('/payload/state', 'cbf_transport_msgs/msg/PayloadState')
+        w.add_topic('/team/state', 'cbf_transport_msgs/msg/TeamState')
     run = bag.load_run(path)
-    assert run.counts == {'/payload/state': 0}
-    assert run.msgtypes == {'/payload/state': 'cbf_transport_msgs/msg/PayloadState'}
+    assert run.counts == {'/team/state': 0}
+    assert run.msgtypes == {'/team/state': 'cbf_transport_msgs/msg/TeamState'}
 
 
 def test_synthetic_run_writes_every_graph_topic(tmp_path):
     counts = write_synthetic_run(tmp_path / 'syn', steps=20)
     assert bag.bag_counts(tmp_path / 'syn') == counts
-    assert len(counts) == 5 + 4 * 3 and set(counts.values()) == {20}
+    assert len(counts) == 3 + 3 * 3 and set(counts.values()) == {20}

@@ -83,12 +83,14 @@ def test_recorder_counts_equal_published_counts(ros, tmp_path, stop):
     run = bag.load_run(path)
     assert run.clean_close and not run.problems and run.counts == expected
     assert [p.name for p in path.glob('*.mcap')] == ['run.mcap']          # merged on close
-    ps = run[T.PAYLOAD_STATE]
-    np.testing.assert_array_equal(ps['header.stamp.sec'], np.arange(rounds))
-    sent = msgs[T.PAYLOAD_STATE]
-    assert ps['position.x'][0] == sent.position.x and ps['header.frame_id'][0] == sent.header.frame_id
-    sep = run[T.SEPARATIONS]['pairs.distance']
-    assert sep.shape == (rounds, len(msgs[T.SEPARATIONS].pairs))
+    ts = run[T.TEAM_STATE]
+    np.testing.assert_array_equal(ts['header.stamp.sec'], np.arange(rounds))
+    sent = msgs[T.TEAM_STATE]
+    assert ts['payload_position.x'][0] == sent.payload_position.x
+    assert ts['header.frame_id'][0] == sent.header.frame_id
+    assert ts['uavs.tension'].shape == (rounds, len(sent.uavs))
+    active = run[T.ALLOCATOR_STATUS]['active_uavs']
+    assert active.shape == (rounds, len(msgs[T.ALLOCATOR_STATUS].active_uavs))
 
 
 def test_recorder_killed_keeps_everything_flushed(ros, tmp_path):
@@ -108,7 +110,7 @@ def test_recorder_killed_keeps_everything_flushed(ros, tmp_path):
     run = bag.load_run(path)
     assert run.counts == expected and run.clean_close is False
     assert not bag.counts_path(path).exists()
-    np.testing.assert_array_equal(run[T.PAYLOAD_STATE]['header.stamp.sec'], np.arange(40))
+    np.testing.assert_array_equal(run[T.TEAM_STATE]['header.stamp.sec'], np.arange(40))
 
 
 def test_recorder_rejects_bad_parameters(ros, tmp_path):

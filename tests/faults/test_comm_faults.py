@@ -23,12 +23,12 @@ def test_lossy_delayed_link_in_real_time(tmp_path):
     m = re.search(r'emulated link: (\d+) commands dropped, (\d+) delayed', alog)
     assert m, alog[-2000:]
     dropped, delayed = int(m.group(1)), int(m.group(2))
-    run = load_run(out / 'bag', topics=['/allocator/status', '/uav1/allocator_command', '/payload/state'])
+    run = load_run(out / 'bag', topics=['/allocator/status', '/uav1/allocator_command', '/team/state'])
     steps = run['/allocator/status'].count
     sent = run['/uav1/allocator_command'].count
     assert dropped > 0.2 * 3 * steps and delayed > 0
     assert sent < 0.8 * steps                     # about 30 % of UAV 1's commands never came
-    assert np.all(np.isfinite(run['/payload/state'].vec('position')))
+    assert np.all(np.isfinite(run['/team/state'].vec('payload_position')))
 
 
 def test_link_faults_need_real_time(tmp_path):

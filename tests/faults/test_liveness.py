@@ -12,9 +12,10 @@ from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.paramfile import write_params_file
 from cbf_transport_common.ros import qos
-from cbf_transport_common.states import AllocatorCommand, CableState, PayloadState
+from cbf_transport_common.states import AllocatorCommand, CableState, PayloadState, TeamState, UavFeedback
 from cbf_transport_control.uav_controller import HOLD_DAMPING
-from cbf_transport_msgs.msg import SafetyStatus, ThrustCommand
+from cbf_transport_msgs.msg import AllocatorCommand as AllocatorCommandMsg
+from cbf_transport_msgs.msg import SafetyStatus, TeamState as TeamStateMsg, ThrustCommand
 from rosutil import Child, wait_for
 
 pytestmark = [pytest.mark.ros]
@@ -44,34 +45,37 @@ def test_silent_allocator_gives_safe_hold_and_nan_too(ros, tmp_path):
     ros.node('fake_allocator').create_subscription(ThrustCommand, topics.thrust_command(1),
                                                    lambda m: None, q)
     node.create_subscription(SafetyStatus, topics.safety_status(1), got['safety'].append, q)
-    pub_p = node.create_publisher(cv.PayloadState, topics.PAYLOAD_STATE, q)
-    pub_c = node.create_publisher(cv.CableState, topics.cable_state(1), q)
-    pub_a = node.create_publisher(cv.AllocatorCommand, topics.allocator_command(1), q)
+    pub_t = node.create_publisher(TeamStateMsg, topics.TEAM_STATE, q)
+    pub_a = node.create_publisher(AllocatorCommandMsg, topics.allocator_command(1), q)
     try:
-        wait_for(lambda: pub_p.get_subscription_count() >= 1 and pub_c.get_subscription_count() >= 1
-                 and pub_a.get_subscription_count() >= 1, 30, 'the UAV node to subscribe')
+        wait_for(lambda: pub_t.get_subscription_count() >= 1 and pub_a.get_subscription_count() >= 1,
+                 30, 'the UAV node to subscribe')
         z = np.zeros(3)
         qdir = np.array([0.1, 0.0, 1.0]) / np.linalg.norm([0.1, 0.0, 1.0])
         vel = np.array([0.2, 0.0, 0.0])
 
         def state(k):
             stamp = k * 5_000_000
-            pub_p.publish(cv.payload_state_to_msg(PayloadState(stamp, z, z, np.eye(3), z)))
-            pub_c.publish(cv.cable_state_to_msg(CableState(stamp, 1, qdir, z, 1.0, qdir, vel, 5.0)))
+            cables = [CableState(stamp, i, qdir, z, 1.0, qdir, vel, 5.0) for i in (1, 2, 3)]
+            fb = [UavFeedback(i, False, 0, z, False) for i in (1, 2, 3)]
+            pub_t.publish(cv.encode_team_state(TeamState(stamp, k, PayloadState(stamp, z, z, np.eye(3), z),
+                                                         cables, fb)))
             return stamp
 
         # step 0 with a NaN command -> safe hold at once
         s0 = state(0)
         nan = np.array([np.nan, 0.0, 0.0])
-        pub_a.publish(cv.allocator_command_to_msg(AllocatorCommand(s0, 1, nan, z, z, z, z, z, z, False)))
+        pub_a.publish(cv.encode_allocator_command(AllocatorCommand(s0, 1, nan, z, z, z, z, z, z, False)))
         wait_for(lambda: len(got['safety']) >= 1, 30, 'the answer to a NaN command')
         assert got['safety'][0].qp_status == SafetyStatus.QP_SAFE_HOLD
-        assert np.all(np.isfinite(cv.arr(got['thrust'][0].thrust)))
+        t0 = got['thrust'][0].thrust
+        assert np.all(np.isfinite([t0.x, t0.y, t0.z]))
         # step 1: states only, the allocator stays silent -> safe hold after peer_timeout
         state(1)
         wait_for(lambda: len(got['safety']) >= 2, 10, 'the safe hold of a silent allocator')
         assert got['safety'][1].qp_status == SafetyStatus.QP_SAFE_HOLD
-        u = cv.arr(got['thrust'][1].thrust)
+        t1 = got['thrust'][1].thrust
+        u = np.array([t1.x, t1.y, t1.z])
         sysp = cfg.system
         m, g = sysp.uav_mass[0], sysp.gravity
         t_h = sysp.payload_mass * g / sysp.n / max(qdir[2], 0.5)

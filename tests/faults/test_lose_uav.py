@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from cbf_transport_bringup.bag import load_run
+from cbf_transport_bringup.flight import flight_from_bag
 from faultutil import launch, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -29,8 +30,8 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     assert code == 0, log[-4000:]
     assert 'fault at plant t = 8.0' in log and 'SIGKILL uav2' in log
     run = load_run(out / 'bag')
-    ps = run['/payload/state']
-    assert ps.count == 2101                       # the run went on to the end
+    assert run['/team/state'].count == 2101        # the run went on to the end
+    f = flight_from_bag(out / 'bag')
     alloc = run['/allocator/status']
     t_a = t_of(alloc)
     active = alloc['active_uavs']
@@ -43,23 +44,19 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     # left never go slack (a released cable is not a slack one)
     st = run['/plant/status']
     assert int(st['slack_steps'][-1]) == 0
-    c2 = run['/uav2/cable_state']
-    assert np.all(np.abs(c2['tension'][t_of(c2) > 8.2]) < 1e-9)
-    assert np.min(c2['tension'][t_of(c2) < 7.9]) > 1.0
+    assert np.all(np.abs(f.tension[f.t > 8.2, 1]) < 1e-9)
+    assert np.min(f.tension[f.t < 7.9, 1]) > 1.0
+    assert np.all(f.extra['status'][f.t > 8.2, 1] == 2)          # RELEASED in the team state
     # UAV 2's thrusts: every step up to the kill is in the bag (nothing already recorded is lost)
     th2 = t_of(run['/uav2/thrust_command'])
     assert th2.max() >= 7.99 and len(th2) >= 1600
     # tracking: the payload error returns to the pre-fault level after the transient
-    ref = alloc.vec('reference_position')
-    x = ps.vec('position')[:len(ref)]
-    err = np.linalg.norm(x - ref, axis=1)
-    t = t_a[:len(err)]
+    err = f.position_error
     assert np.all(np.isfinite(err))
-    assert err[t > 8.0].max() < 0.4, err[t > 8.0].max()
+    assert err[f.t > 8.0].max() < 0.4, err[f.t > 8.0].max()
     # the three survivors' cables stay in the cone (h_i >= 0) after the fault
     for i in (1, 3, 4):
-        ss = run[f'/uav{i}/safety_status']
-        assert np.min(ss['barrier'][t_of(ss) > 8.0]) > -0.01
+        assert np.min(f.h[f.t > 8.0, i - 1]) > -0.01
 
 
 def test_three_uavs_lose_one_fail_safe_and_loudly(tmp_path):
@@ -76,5 +73,4 @@ def test_three_uavs_lose_one_fail_safe_and_loudly(tmp_path):
     deg = alloc['split_status'][t_a > 1.01]
     assert len(deg) > 0 and np.all(deg == SPLIT_DEGRADED)
     # the fail-safe hold keeps the payload from falling during the 0.5 s the run goes on
-    ps = run['/payload/state']
-    assert np.all(np.isfinite(ps.vec('position')))
+    assert np.all(np.isfinite(run['/team/state'].vec('payload_position')))

@@ -54,8 +54,9 @@ def test_graph_across_hosts_equals_one_host_then_a_cut_link_loses_one_uav(tmp_pa
     assert not hosts.existing()
     a, b = load_run(one / 'bag'), load_run(multi / 'bag')
     # 101 states (t = 0 .. 1 s); the final one is not answered, so 100 thrusts
-    for topic, fields, n in [('/payload/state', ['position', 'velocity', 'angular_velocity'], 101),
-                             ('/uav1/thrust_command', ['thrust'], 100), ('/uav3/cable_state', ['direction'], 101)]:
+    for topic, fields, n in [('/team/state', ['payload_position', 'payload_velocity', 'payload_angular_velocity',
+                                              'uavs.cable_direction'], 101),
+                             ('/uav1/thrust_command', ['thrust'], 100)]:
         assert a[topic].count == b[topic].count == n
         for f in fields:
             assert np.max(np.abs(a[topic].vec(f) - b[topic].vec(f))) <= 1e-9, (topic, f)
@@ -93,8 +94,8 @@ def test_graph_across_hosts_equals_one_host_then_a_cut_link_loses_one_uav(tmp_pa
                     os.killpg(proc.pid, signal.SIGKILL)
         assert code == 0, logf.read_text()[-3000:]
     assert not hosts.existing()
-    run = load_run(out / 'bag', topics=['/allocator/status', '/plant/status', '/payload/state'])
-    assert run['/payload/state'].count == 601
+    run = load_run(out / 'bag', topics=['/allocator/status', '/plant/status', '/team/state'])
+    assert run['/team/state'].count == 601
     last = run['/plant/status']['stopped_uavs'][-1]
     assert list(last) == [2]
     assert list(run['/allocator/status']['active_uavs'][-1]) == [1, 3, 4]

@@ -93,10 +93,10 @@ def test_node_killed_mid_run(tmp_path):
     assert not [n for n, p in pids.items() if alive(p)], 'orphan processes left'
     counts = assert_bag_opens(tmp_path / 'out' / 'bag')
     # every step the plant published before the failure is in the bag
-    steps = counts['/payload/state']
+    steps = counts['/team/state']
     assert steps > 20
-    for i in (1, 3):
-        assert counts[f'/uav{i}/cable_state'] == steps
+    for i in (1, 3):       # every answered state: one command per state but the one in flight
+        assert steps - 1 <= counts[f'/uav{i}/thrust_command'] <= steps
 
 
 def test_ctrl_c_stops_everything_and_keeps_the_bag(tmp_path):
@@ -114,4 +114,4 @@ def test_ctrl_c_stops_everything_and_keeps_the_bag(tmp_path):
     pids = pids_of(text)
     assert len(pids) == 6 and not [n for n, p in pids.items() if alive(p)]
     counts = assert_bag_opens(tmp_path / 'out' / 'bag')
-    assert counts['/payload/state'] > 0
+    assert counts['/team/state'] > 0
