@@ -39,7 +39,7 @@ BAD = [
     ('negative gain', 'controller: {payload_gains: {k_x: -6}}\n', ['controller.payload_gains.k_x', 'must be >']),
     ('bad bound', 'controller: {cbf: {bound: loose}}\n', ['controller.cbf.bound']),
     ('cbf switch not bool', 'controller: {cbf: {enabled: maybe}}\n', ['controller.cbf.enabled', 'true or false']),
-    ('bad trajectory', 'trajectory: {type: circle}\n', ['trajectory.type', 'paper_sine']),
+    ('bad trajectory', 'trajectory: {type: spiral}\n', ['trajectory.type', 'paper_sine']),
     ('bad start', 'trajectory: {start: sudden}\n', ['trajectory.start', 'paper, smooth']),
     ('disturbance scale', 'disturbances: {scale: -1}\n', ['disturbances.scale', '>= 0']),
     ('initial position shape', 'initial: {position: [0, 0]}\n', ['initial.position', 'shape 3']),

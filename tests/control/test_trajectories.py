@@ -66,8 +66,9 @@ def test_smooth_start_blends_speed_and_yaw_in():
 
 
 def test_config_reader():
-    t = trajectory_from_section(Section({'type': 'paper_sine', 'start': 'smooth', 'blend_time': 3.0}, 'f.yaml', 'trajectory'))
-    assert isinstance(t, PaperSine) and t.start == 'smooth' and t.blend_time == 3.0
+    # (a 3 s blend asks a cable for more than the allocation cone: refused, see test_paths.py)
+    t = trajectory_from_section(Section({'type': 'paper_sine', 'start': 'smooth', 'blend_time': 5.0}, 'f.yaml', 'trajectory'))
+    assert isinstance(t, PaperSine) and t.start == 'smooth' and t.blend_time == 5.0
     assert isinstance(trajectory_from_section(Section({}, 'f.yaml', 'trajectory')), PaperSine)
     h = trajectory_from_section(Section({'type': 'hover', 'position': [0, 0, 1], 'yaw': 0.5}, 'f.yaml', 'trajectory'))
     np.testing.assert_allclose(h.at(3.0).x, [0, 0, 1])

@@ -160,7 +160,9 @@ class FaultParams:
                 'link_seed': self.link_seed, 'uav_loss': self.uav_loss}
 
 
-def _readers(n: int) -> dict[str, Callable[[Section], Any]]:
+def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
+    """The reader of every section after ``system``, in reading order (``objects`` holds what
+    was read before: the trajectory is checked against the system and controller limits)."""
     from cbf_transport_control.params import ControllerParams
     from cbf_transport_control.trajectories import trajectory_from_section
     from cbf_transport_sim.disturbances import disturbances_from_section
@@ -171,8 +173,8 @@ def _readers(n: int) -> dict[str, Callable[[Section], Any]]:
         'initial': InitialConditions.from_section,
         'disturbances': lambda s: disturbances_from_section(s, n),
         'simulator': PlantParams.from_section,
-        'trajectory': trajectory_from_section,
         'controller': ControllerParams.from_section,
+        'trajectory': lambda s: trajectory_from_section(s, objects['system'], objects['controller']),
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
     }
@@ -286,7 +288,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
     params: dict = {}
     sys_sec = top.sub('system')
     objects['system'] = SystemParams.from_section(sys_sec)
-    for name, reader in _readers(objects['system'].n).items():
+    for name, reader in _readers(objects['system'].n, objects).items():
         objects[name] = reader(top.sub(name))
     for name in objects:   # one trace for the whole file: split it by section
         params[name] = trace_to_params([p for p in top.trace if p.key.startswith(name + '.')])
@@ -302,4 +304,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
         f'{where}: system.cone_half_angle: eq. (28) does not hold: l tan(theta_c) = {lhs:.4f} m '
         f'>= (B - s)/2 = {rhs:.4f} m, so keeping every cable in the cone no longer guarantees '
         'D > 0 between neighbouring UAVs; reduce cone_half_angle or cable_length']
+    note = getattr(objects['trajectory'], 'feasibility_note', None)
+    if note:
+        cfg.warnings.append(note)
     return cfg

@@ -85,7 +85,8 @@ def declare_config(node: Node, reader: Callable[[Section], object], section: str
     parameter ``<section>.<key>`` with a descriptor, and the values given to the node
     (``--params-file``) are collected. The reader then runs on those values; keys it reads only
     in the branch they select (``trajectory.type: hover`` reads ``trajectory.position``) are
-    declared and collected in turn, until no new key appears. Defaults, presets and cross-field
+    declared and collected in turn, until no new key appears; a reader that fails on a value
+    not collected yet (a required key read with an empty default) is run again once it is. Defaults, presets and cross-field
     checks therefore apply exactly as in the YAML check. Parameters left unset are finally set
     to the values the reader resolved, so ``ros2 param get`` shows what the node uses, and
     later changes are refused (the values were checked together at start-up).
@@ -99,9 +100,14 @@ def declare_config(node: Node, reader: Callable[[Section], object], section: str
     data: dict = {}
     while True:
         sec = Section(data, where, section)
-        result = reader(sec)
+        try:
+            result, failure = reader(sec), None
+        except ConfigError as exc:      # e.g. a required key of a branch: collect it, then retry
+            result, failure = None, exc
         new = [p for p in sec.trace if p.key not in declared]
         if not new:
+            if failure is not None:
+                raise failure
             break
         for p in new:
             declared[p.key] = p

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import numpy as np
@@ -110,6 +111,23 @@ class Section:
             raise self.error(name, f'must be one of {", ".join(sorted(choices))}; got {raw!r}')
         self._record(name, 'str', raw, None, None, what, choices=tuple(choices or ()))
         return raw
+
+    def file(self, name: str, default: Any = None, *, what: str = '') -> str:
+        """A file name. A relative one is taken from the folder of the config file (``where``,
+        when it names a file), else from the current directory; the absolute name is returned
+        and recorded, so a node given it as a parameter reads the same file from any working
+        directory. An empty string stays empty (the caller says what is missing)."""
+        raw = self._get(name, _REQUIRED if default is None else default)
+        if not isinstance(raw, str):
+            raise self.error(name, f'must be a file name (a string), got {raw!r:.40}' + (f' ({what})' if what else ''))
+        val = ''
+        if raw:
+            p = Path(raw).expanduser()
+            if not p.is_absolute():
+                p = (Path(self.where).parent if Path(self.where).is_file() else Path.cwd()) / p
+            val = str(p.resolve())
+        self._record(name, 'str', val, None, None, what)
+        return val
 
     def array(self, name: str, default: Any = None, *, shape: tuple | None = None,
               lo: float | None = None, hi: float | None = None, lo_open: bool = False,

@@ -56,7 +56,10 @@ class AllocatorNode(Node):
         self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, ControllerParams.from_section, 'controller')
         self.graph = declare_config(self, GraphParams.from_section, 'graph')
-        trajectory = declare_config(self, trajectory_from_section, 'trajectory')
+        trajectory = declare_config(
+            self, lambda sec: trajectory_from_section(sec, self.system, self.params), 'trajectory')
+        if getattr(trajectory, 'feasibility_note', None):
+            self.get_logger().warning(trajectory.feasibility_note)
         self.core = Allocator(self.system, self.params, trajectory)
         n = self.n = self.system.n
         q = qos(topics.LOCKSTEP)

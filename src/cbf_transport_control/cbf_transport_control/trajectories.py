@@ -1,80 +1,47 @@
-"""Reference trajectories of the payload: position, attitude and their derivatives.
+"""Reference trajectories of the payload, and the ``trajectory`` section of a config file.
 
-Every trajectory has ``at(t) -> Reference`` with analytic derivatives (tests compare each one
-with finite differences). The desired attitude is a pure yaw ``R^d = rot_z(psi)`` (roll = pitch
-= 0, section 5.1), so the body angular velocity and acceleration are ``[0, 0, psi']`` and
-``[0, 0, psi'']``.
+Every trajectory has ``at(t) -> Reference`` (``reference.py``) with analytic derivatives (tests
+compare each one with finite differences) and ``horizon`` [s] (after it the motion repeats or
+holds). The desired attitude is a pure yaw ``R^d = rot_z(psi)``.
 
-* :class:`PaperSine` -- the path of section 5.1, ``x^d(s) = [s, 2.5 sin(0.2 pi s), 0]``.
-  ``start='paper'``: ``s = t`` exactly as printed, yaw ``atan2(y', x')`` along the path: at
-  ``t = 0`` the reference already moves at 1.86 m/s and is yawed 57.5 degrees while the payload
-  rests at the origin with zero yaw. ``start='smooth'``: the same geometric path, entered through
-  a C^3 time warp ``s = sigma(t)`` with ``sigma(0) = sigma'(0) = sigma''(0) = 0`` and
-  ``sigma' = 1`` from ``blend_time`` on (``sigma' `` is the quintic smoothstep of ``t/blend_time``,
-  so after the blend ``sigma(t) = t - blend_time / 2``: the paper's reference delayed by half the
-  blend time), and with the yaw blended from ``initial_yaw`` (0, the payload's) to the path's yaw
-  by the same quintic smoothstep. Everything stays analytic.
-* :class:`Hover` -- constant position and yaw.
-* :class:`Line` -- constant velocity from a start point, constant yaw.
+=============== ===================================== ==========================================
+``type``        class                                  what
+=============== ===================================== ==========================================
+``paper_sine``  :class:`PaperSine` (here)              the path of section 5.1
+``hover``       :class:`Hover` (here)                  constant position and yaw
+``line``        :class:`Line` (here)                   constant velocity, constant yaw
+``figure8``     ``curves.Figure8``                     closed figure eight, smooth start
+``circle``      ``curves.Circle``                      closed circle, smooth start
+``waypoints``   ``polynomial_paths.PolynomialPath``    minimum snap through waypoints, rest to rest
+``file``        ``path_file.path_from_file``           minimum snap through the rows of a CSV
+=============== ===================================== ==========================================
 
+* :class:`PaperSine` -- ``x^d(s) = [s, 2.5 sin(0.2 pi s), 0]``. ``start='paper'``: ``s = t``
+  exactly as printed, yaw ``atan2(y', x')`` along the path: at ``t = 0`` the reference already
+  moves at 1.86 m/s and is yawed 57.5 degrees while the payload rests at the origin with zero
+  yaw. ``start='smooth'``: the same geometric path, entered through the C^3 time warp
+  ``reference.smooth_start_warp`` (after the blend the paper's reference delayed by half the
+  blend time), and with the yaw blended from ``initial_yaw`` (0, the payload's) to the path's
+  yaw by the quintic smoothstep. Everything stays analytic.
+
+Every path is checked when it is read (``path_feasibility.py``): a path the cables or the thrust
+limits cannot give is refused, naming the first time and the limit, or, with ``feasibility:
+time_scale``, flown slower just enough (the note is the returned object's ``feasibility_note``).
 Times before 0 are treated as 0 (the reference holds its initial value).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from cbf_transport_common.geometry import rot_z
-from cbf_transport_common.validation import Section
+from cbf_transport_common.validation import ConfigError, Section
 
+from .reference import (Reference, TimeScaled, blend_yaw, smooth_start_warp, smoothstep5,  # noqa: F401
+                        tangent_yaw, yaw_reference)
 
-@dataclass
-class Reference:
-    """Desired payload motion at one time.
-
-    Attributes:
-        t: time [s].
-        x, v, a, j: position, velocity, acceleration, jerk of the payload's centre of mass
-            [m, m/s, m/s^2, m/s^3; world].
-        R: desired attitude R_L^d, body -> world (3, 3).
-        Omega: desired angular velocity Omega_L^d [rad/s; body of R^d].
-        Omega_dot: its derivative [rad/s^2; body of R^d].
-        yaw, yaw_rate, yaw_acc: psi, psi', psi'' [rad, rad/s, rad/s^2].
-    """
-
-    t: float
-    x: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    j: np.ndarray
-    R: np.ndarray
-    Omega: np.ndarray
-    Omega_dot: np.ndarray
-    yaw: float
-    yaw_rate: float
-    yaw_acc: float
-
-
-def _yaw_reference(t: float, x, v, a, j, yaw: float, yaw_rate: float, yaw_acc: float) -> Reference:
-    return Reference(t, np.array(x, dtype=float), np.array(v, dtype=float), np.array(a, dtype=float),
-                     np.array(j, dtype=float), rot_z(yaw), np.array([0.0, 0.0, yaw_rate]),
-                     np.array([0.0, 0.0, yaw_acc]), yaw, yaw_rate, yaw_acc)
-
-
-def smoothstep5(u: float) -> tuple[float, float, float]:
-    """Quintic smoothstep ``6u^5 - 15u^4 + 10u^3`` on [0, 1] (0 before, 1 after) and its first
-    two derivatives with respect to ``u``; first and second derivatives vanish at both ends."""
-    if u <= 0.0:
-        return 0.0, 0.0, 0.0
-    if u >= 1.0:
-        return 1.0, 0.0, 0.0
-    u2 = u * u
-    return (u2 * u * (10.0 + u * (-15.0 + 6.0 * u)),
-            30.0 * u2 * (u - 1.0) ** 2,
-            60.0 * u * (2.0 * u - 1.0) * (u - 1.0))
+_yaw_reference = yaw_reference
 
 
 class PaperSine:
@@ -100,6 +67,7 @@ class PaperSine:
         self.amplitude = float(amplitude)
         self.w = 2.0 * math.pi * float(frequency)
         self.speed = float(speed)
+        self.horizon = (self.blend_time if start == 'smooth' else 0.0) + 1.0 / float(frequency)
 
     def _path(self, s: float):
         """Path point and its first three derivatives with respect to the path parameter s
@@ -112,24 +80,14 @@ class PaperSine:
     @staticmethod
     def _path_yaw(d1, d2, d3) -> tuple[float, float, float]:
         """psi(s) = atan2(p'_y, p'_x) and its first two derivatives with respect to s."""
-        num = d1[0] * d2[1] - d1[1] * d2[0]
-        den = d1[0] * d1[0] + d1[1] * d1[1]
-        dnum = d1[0] * d3[1] - d1[1] * d3[0]
-        dden = 2.0 * (d1[0] * d2[0] + d1[1] * d2[1])
-        return (math.atan2(d1[1], d1[0]), num / den, (dnum * den - num * dden) / (den * den))
+        return tangent_yaw(d1, d2, d3)
 
     def warp(self, t: float) -> tuple[float, float, float, float]:
         """``sigma(t)`` and its first three derivatives (identity for the paper start)."""
-        t = max(t, 0.0)
         if self.start == 'paper':
+            t = max(t, 0.0)
             return t, 1.0, 0.0, 0.0
-        T = self.blend_time
-        if t >= T:
-            return t - 0.5 * T, 1.0, 0.0, 0.0
-        u = t / T
-        sig = T * u ** 4 * (2.5 + u * (-3.0 + u))
-        s0, s1, s2 = smoothstep5(u)
-        return sig, s0, s1 / T, s2 / (T * T)
+        return smooth_start_warp(t, self.blend_time)
 
     def at(self, t: float) -> Reference:
         s, s1, s2, s3 = self.warp(t)
@@ -140,13 +98,7 @@ class PaperSine:
         py, py1, py2 = self._path_yaw(d1, d2, d3)
         if self.start == 'paper':
             return _yaw_reference(t, p, v, a, j, py, py1, py2)
-        w0, w1, w2 = smoothstep5(max(t, 0.0) / self.blend_time)
-        w1 /= self.blend_time
-        w2 /= self.blend_time ** 2
-        dy = py - self.initial_yaw
-        yaw = self.initial_yaw + w0 * dy
-        rate = w1 * dy + w0 * py1 * s1
-        acc = w2 * dy + 2.0 * w1 * py1 * s1 + w0 * (py2 * s1 * s1 + py1 * s2)
+        yaw, rate, acc = blend_yaw(t, self.blend_time, self.initial_yaw, (py, py1, py2), s1, s2)
         return _yaw_reference(t, p, v, a, j, yaw, rate, acc)
 
 
@@ -156,6 +108,7 @@ class Hover:
     def __init__(self, position=(0.0, 0.0, 0.0), yaw: float = 0.0):
         self.position = np.array(position, dtype=float)
         self.yaw = float(yaw)
+        self.horizon = 0.0
 
     def at(self, t: float) -> Reference:
         z = np.zeros(3)
@@ -169,6 +122,7 @@ class Line:
         self.start = np.array(start, dtype=float)
         self.velocity = np.array(velocity, dtype=float)
         self.yaw = float(yaw)
+        self.horizon = 0.0
 
     def at(self, t: float) -> Reference:
         z = np.zeros(3)
@@ -176,33 +130,160 @@ class Line:
                               z, z.copy(), self.yaw, 0.0, 0.0)
 
 
-TRAJECTORY_TYPES = ('paper_sine', 'hover', 'line')
+TRAJECTORY_TYPES = ('paper_sine', 'hover', 'line', 'figure8', 'circle', 'waypoints', 'file')
 
 
-def trajectory_from_section(sec: Section):
-    """Build a trajectory from the ``scenario.trajectory`` mapping of a config file.
+def trajectory_from_section(sec: Section, system=None, controller=None):
+    """Build and check a trajectory from the ``trajectory`` mapping of a config file.
 
-    Keys: ``type`` (paper_sine | hover | line, default paper_sine); for paper_sine ``start``
-    (paper | smooth, default paper), ``blend_time`` [s] (4.0), ``initial_yaw`` [rad] (0.0);
-    for hover ``position`` [m] ([0, 0, 0]) and ``yaw`` [rad] (0.0); for line ``position`` (the
-    start point, [0, 0, 0]), ``velocity`` [m/s] ([0.5, 0, 0]) and ``yaw`` [rad] (0.0).
-    Unknown keys are rejected.
+    Keys: ``type`` (one of ``TRAJECTORY_TYPES``, default paper_sine), the keys of that type
+    (below; every one has a ``what`` text, the ROS parameter descriptions show them), and
+    ``feasibility`` (``refuse``, default, or ``time_scale``): what to do with a path that the
+    team cannot fly (``path_feasibility.py``, with the limits of ``system`` and ``controller``;
+    the defaults of section 5.1 when not given). Unknown keys are rejected.
+
+    * paper_sine: ``start`` (paper | smooth), ``blend_time`` [s], ``initial_yaw`` [rad];
+    * hover: ``position`` [m], ``yaw`` [rad]; line: ``position`` (start), ``velocity`` [m/s], ``yaw``;
+    * figure8: ``size`` [L_x, L_y] [m], ``period`` [s]; circle: ``radius`` [m], ``period`` [s],
+      ``direction`` (ccw | cw); both: ``origin`` [m], ``height`` [m], ``yaw_mode`` (along |
+      fixed), ``yaw`` [rad] (fixed only), ``initial_yaw`` [rad], ``blend_time`` [s];
+    * waypoints: ``waypoints`` (N x 3) [m]; ``timing`` (speed | times) with ``speed`` [m/s],
+      ``yaw_rate`` [rad/s], ``ramp_time`` [s], or ``times`` (N) [s]; ``yaw_mode`` (fixed |
+      waypoints) with ``yaw`` [rad] or ``yaws`` (N) [rad];
+    * file: ``file`` (CSV of t, x, y, z[, yaw]; relative to the config file's folder), ``yaw``
+      [rad] when the file has no yaw column.
     """
+    from .path_feasibility import FEASIBILITY_MODES, FeasibilityLimits, InfeasiblePath, make_feasible
     kind = sec.str('type', 'paper_sine', choices=TRAJECTORY_TYPES, what='the reference trajectory')
-    if kind == 'paper_sine':
-        start = sec.str('start', 'paper', choices=('paper', 'smooth'),
-                        what="'paper': as printed, from rest into a moving reference; 'smooth': speed and yaw blended in")
-        blend = sec.float('blend_time', 4.0, lo=0.0, lo_open=True, what='duration of the smooth start in s')
-        yaw0 = sec.float('initial_yaw', 0.0, what='yaw the smooth start blends from, in rad')
-        sec.finish()
-        return PaperSine(start=start, blend_time=blend, initial_yaw=yaw0)
-    if kind == 'hover':
-        pos = sec.array('position', [0.0, 0.0, 0.0], shape=(3,), what='hover point in m, world frame')
-        yaw = sec.float('yaw', 0.0, what='yaw in rad')
-        sec.finish()
-        return Hover(pos, yaw)
+    traj, fix = _READERS[kind](sec)
+    mode = sec.str('feasibility', 'refuse', choices=FEASIBILITY_MODES,
+                   what="a path the team cannot fly: 'refuse' it, or 'time_scale' it (fly it slower)")
+    sec.finish()
+    if system is None:
+        from cbf_transport_common.system import SystemParams
+        system = SystemParams()
+    if controller is None:
+        from .params import ControllerParams
+        controller = ControllerParams.preset('robust')
+    try:
+        out, note = make_feasible(traj, FeasibilityLimits.from_params(system, controller), mode)
+    except InfeasiblePath as exc:
+        first = exc.report.first
+        where = f'{sec.where}: {sec.path or "trajectory"}'
+        if hasattr(traj, 'where'):
+            src = getattr(traj, 'source', None)
+            where = (f'{src}: ' if src else f'{where}: ') + traj.where(first.t)
+        hint = '' if mode == 'time_scale' else (
+            f' or set {sec.key("feasibility")}: time_scale to fly it slower automatically')
+        raise ConfigError(f'{where}: the path is too aggressive for the team: {exc}; {fix}{hint}') from None
+    out.feasibility_note = None if note is None else f'{sec.where}: {sec.path}: {note}'
+    return out
+
+
+def _paper_sine(sec: Section):
+    start = sec.str('start', 'paper', choices=('paper', 'smooth'),
+                    what="'paper': as printed, from rest into a moving reference; 'smooth': speed and yaw blended in")
+    blend = sec.float('blend_time', 4.0, lo=0.0, lo_open=True, what='duration of the smooth start in s')
+    yaw0 = sec.float('initial_yaw', 0.0, what='yaw the smooth start blends from, in rad')
+    return PaperSine(start=start, blend_time=blend, initial_yaw=yaw0), 'the paper path has no speed key'
+
+
+def _hover(sec: Section):
+    pos = sec.array('position', [0.0, 0.0, 0.0], shape=(3,), what='hover point in m, world frame')
+    yaw = sec.float('yaw', 0.0, what='yaw in rad')
+    return Hover(pos, yaw), 'check the system and controller limits'
+
+
+def _line(sec: Section):
     pos = sec.array('position', [0.0, 0.0, 0.0], shape=(3,), what='start point of the line in m, world frame')
     vel = sec.array('velocity', [0.5, 0.0, 0.0], shape=(3,), what='constant velocity in m/s, world frame')
     yaw = sec.float('yaw', 0.0, what='yaw in rad')
-    sec.finish()
-    return Line(pos, vel, yaw)
+    return Line(pos, vel, yaw), 'check the system and controller limits'
+
+
+def _curve_keys(sec: Section) -> dict:
+    origin = sec.array('origin', [0.0, 0.0, 0.0], shape=(3,),
+                       what="start point of the curve in m, world frame (the payload's initial position)")
+    height = sec.float('height', 0.0, what='height of the curve above origin in m, climbed during the blend')
+    mode = sec.str('yaw_mode', 'along', choices=('along', 'fixed'),
+                   what="'along': the yaw follows the curve's tangent; 'fixed': the constant yaw")
+    yaw = sec.float('yaw', 0.0, what='the fixed yaw in rad') if mode == 'fixed' else 0.0
+    yaw0 = sec.float('initial_yaw', 0.0, what="yaw the start blends from, in rad (the payload's initial yaw)")
+    blend = sec.float('blend_time', 4.0, lo=0.0, lo_open=True,
+                      what='seconds of the smooth start from rest (speed, climb and yaw blended in)')
+    return dict(origin=origin, height=height, yaw_mode=mode, yaw=yaw, initial_yaw=yaw0, blend_time=blend)
+
+
+def _figure8(sec: Section):
+    from .curves import Figure8
+    size = sec.array('size', [4.0, 2.0], shape=(2,), lo=0.0, lo_open=True,
+                     what='extent [L_x, L_y] of the figure eight in m')
+    period = sec.float('period', 20.0, lo=0.0, lo_open=True, what='seconds per lap')
+    return Figure8(size, period, **_curve_keys(sec)), (
+        f'slow it: a longer {sec.key("period")} (or a smaller {sec.key("size")})')
+
+
+def _circle(sec: Section):
+    from .curves import Circle
+    radius = sec.float('radius', 1.5, lo=0.0, lo_open=True, what='radius of the circle in m')
+    period = sec.float('period', 20.0, lo=0.0, lo_open=True, what='seconds per lap')
+    direction = sec.str('direction', 'ccw', choices=('ccw', 'cw'), what='ccw: counter-clockwise seen from above')
+    return Circle(radius, period, direction, **_curve_keys(sec)), (
+        f'slow it: a longer {sec.key("period")} (or a smaller {sec.key("radius")})')
+
+
+def _waypoints(sec: Section):
+    from .polynomial_paths import PolynomialPath, waypoint_times
+    wps = sec.array('waypoints', np.zeros((0, 3)), shape=(None, 3),
+                    what='N >= 2 positions [x, y, z] in m, world frame, e.g. [[0, 0, 0], [2, 0, 0]]')
+    n = len(wps)
+    if n < 2:
+        raise sec.error('waypoints', f'needs at least 2 waypoints (a start and an end), got {n}; '
+                                     'e.g. [[0, 0, 0], [2, 0, 0]]')
+    mode = sec.str('yaw_mode', 'fixed', choices=('fixed', 'waypoints'),
+                   what="'fixed': one yaw for the whole path; 'waypoints': a yaw per waypoint (yaws)")
+    if mode == 'fixed':
+        yaws = np.full(n, sec.float('yaw', 0.0, what='yaw of the whole path in rad'))
+    else:
+        yaws = sec.array('yaws', np.zeros(0), shape=(None,), what='one yaw per waypoint in rad')
+        if len(yaws) != n:
+            raise sec.error('yaws', f'needs one yaw per waypoint ({n}), got {len(yaws)}')
+    for k in range(n - 1):
+        if np.array_equal(wps[k], wps[k + 1]) and yaws[k] == yaws[k + 1]:
+            raise sec.error('waypoints', f'waypoints {k + 1} and {k + 2} are the same point with the '
+                                         'same yaw; remove one of them')
+    timing = sec.str('timing', 'speed', choices=('speed', 'times'),
+                     what="'speed': times from a cruise speed; 'times': a plant time per waypoint")
+    if timing == 'speed':
+        speed = sec.float('speed', 0.5, lo=0.0, lo_open=True, what='cruise speed between waypoints in m/s')
+        rate = sec.float('yaw_rate', 0.5, lo=0.0, lo_open=True,
+                         what='yaw rate in rad/s that sets the time of a segment that mostly turns')
+        ramp = sec.float('ramp_time', 2.0, lo=0.0,
+                         what='extra seconds for the first and the last segment to start and to stop')
+        times = waypoint_times(wps, yaws, speed, rate, ramp)
+        fix = f'lower {sec.key("speed")} (or raise {sec.key("ramp_time")})'
+    else:
+        times = sec.array('times', np.zeros(0), shape=(None,), lo=0.0,
+                          what='plant time in s at each waypoint, strictly increasing')
+        if len(times) != n:
+            raise sec.error('times', f'needs one time per waypoint ({n}), got {len(times)}')
+        for k in range(n - 1):
+            if not times[k + 1] > times[k]:
+                raise sec.error('times', f'times[{k + 1}] = {times[k + 1]:g} s is not after times[{k}] = '
+                                         f'{times[k]:g} s; the times must increase strictly')
+        fix = f'spread {sec.key("times")} further apart'
+    return PolynomialPath.through(times, wps, yaws), fix
+
+
+def _file(sec: Section):
+    from .path_file import path_from_rows, read_path_rows
+    name = sec.file('file', '', what='CSV of t, x, y, z[, yaw] rows (a relative name: from the config file\'s folder)')
+    if not name:
+        raise sec.error('file', 'is missing; give the CSV of t, x, y, z[, yaw] rows, e.g. paths/square.csv')
+    data, rows, has_yaw = read_path_rows(name)
+    yaw = 0.0 if has_yaw else sec.float('yaw', 0.0, what='yaw of the whole path in rad (the file has no yaw column)')
+    return path_from_rows(data, rows, has_yaw, yaw, name), 'space those rows further apart in time'
+
+
+_READERS = {'paper_sine': _paper_sine, 'hover': _hover, 'line': _line, 'figure8': _figure8,
+            'circle': _circle, 'waypoints': _waypoints, 'file': _file}
