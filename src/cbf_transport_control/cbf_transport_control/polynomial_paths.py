@@ -259,3 +259,22 @@ def splice(current, new, t_switch: float, duration: float = 2.0) -> Spliced:
     acceleration (see :class:`Spliced`). Check the result with ``path_feasibility.check`` (or
     use ``path_feasibility.feasible_splice``, which lengthens the transition until it passes)."""
     return Spliced(current, new, t_switch, duration)
+
+
+def polyline_deviation(path: PolynomialPath, positions, dt: float = 0.02) -> tuple[float, float]:
+    """The largest distance [m] of the path from the straight segment between the two knots
+    around it, and the time [s] where it is: how far a fit swings out between its points (uneven
+    times make the minimum-snap fit overshoot)."""
+    p = np.asarray(positions, dtype=float)
+    worst, t_worst = 0.0, float(path.times[0])
+    for t in np.arange(path.times[0], path.times[-1], dt):
+        m = path.poly.segment(t)
+        a, b = p[m], p[m + 1]
+        x = path.poly.derivatives(t, 0)[0, :3]
+        ab = b - a
+        L2 = float(ab @ ab)
+        u = 0.0 if L2 == 0.0 else min(max(float((x - a) @ ab) / L2, 0.0), 1.0)
+        d = float(np.linalg.norm(x - a - u * ab))
+        if d > worst:
+            worst, t_worst = d, float(t)
+    return worst, t_worst

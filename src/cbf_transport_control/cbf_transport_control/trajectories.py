@@ -149,9 +149,10 @@ def trajectory_from_section(sec: Section, system=None, controller=None):
       fixed), ``yaw`` [rad] (fixed only), ``initial_yaw`` [rad], ``blend_time`` [s];
     * waypoints: ``waypoints`` (N x 3) [m]; ``timing`` (speed | times) with ``speed`` [m/s],
       ``yaw_rate`` [rad/s], ``ramp_time`` [s], or ``times`` (N) [s]; ``yaw_mode`` (fixed |
-      waypoints) with ``yaw`` [rad] or ``yaws`` (N) [rad];
+      waypoints) with ``yaw`` [rad] or ``yaws`` (N) [rad]; ``max_deviation`` [m];
     * file: ``file`` (CSV of t, x, y, z[, yaw]; relative to the config file's folder), ``yaw``
-      [rad] when the file has no yaw column.
+      [rad] when the file has no yaw column, ``max_deviation`` [m] (waypoints and file: a fit
+      that swings out further than this from the straight lines between its points is refused).
     """
     from .path_feasibility import FEASIBILITY_MODES, FeasibilityLimits, InfeasiblePath, make_feasible
     kind = sec.str('type', 'paper_sine', choices=TRAJECTORY_TYPES, what='the reference trajectory')
@@ -272,7 +273,25 @@ def _waypoints(sec: Section):
                 raise sec.error('times', f'times[{k + 1}] = {times[k + 1]:g} s is not after times[{k}] = '
                                          f'{times[k]:g} s; the times must increase strictly')
         fix = f'spread {sec.key("times")} further apart'
-    return PolynomialPath.through(times, wps, yaws), fix
+    path = PolynomialPath.through(times, wps, yaws)
+    _check_deviation(sec, path, wps, f'space {sec.key("times")} in proportion to the distances' if timing == 'times'
+                     else 'add a waypoint at the corner')
+    return path, fix
+
+
+def _check_deviation(sec: Section, path, points, fix: str) -> None:
+    """Refuse a fit that swings out further than ``max_deviation`` from the straight lines
+    between its points (uneven times make a minimum-snap fit overshoot)."""
+    from .polynomial_paths import polyline_deviation
+    limit = sec.float('max_deviation', 1.0, lo=0.0, lo_open=True,
+                      what='largest distance in m the fitted path may swing out from the straight '
+                           'line between two of its points')
+    dev, t = polyline_deviation(path, points)
+    if dev > limit:
+        src = getattr(path, 'source', '') or f'{sec.where}: {sec.path}'
+        raise ConfigError(f'{src}: {path.where(t)}: the fitted path swings {dev:.2f} m away from the '
+                          f'straight line between them (at t = {t:.2f} s), more than '
+                          f'{sec.key("max_deviation")} = {limit:g} m; {fix}, or raise {sec.key("max_deviation")}')
 
 
 def _file(sec: Section):
@@ -282,7 +301,9 @@ def _file(sec: Section):
         raise sec.error('file', 'is missing; give the CSV of t, x, y, z[, yaw] rows, e.g. paths/square.csv')
     data, rows, has_yaw = read_path_rows(name)
     yaw = 0.0 if has_yaw else sec.float('yaw', 0.0, what='yaw of the whole path in rad (the file has no yaw column)')
-    return path_from_rows(data, rows, has_yaw, yaw, name), 'space those rows further apart in time'
+    path = path_from_rows(data, rows, has_yaw, yaw, name)
+    _check_deviation(sec, path, data[:, 1:4], 'space the times in proportion to the distances between the rows')
+    return path, 'space those rows further apart in time'
 
 
 _READERS = {'paper_sine': _paper_sine, 'hover': _hover, 'line': _line, 'figure8': _figure8,
