@@ -385,6 +385,8 @@ def main(argv=None) -> int:
         print(f'[reference] config error: {exc}', file=sys.stderr)
         return 2
     rows = []
+    for w in dict.fromkeys(w for cfg in cfgs for w in getattr(cfg, 'warnings', [])):
+        print(f'[reference] WARNING: {w}', file=sys.stderr)
     for cfg in cfgs:
         ws = cfg['run'].window_start if a.window_start is None else a.window_start
         c = cfg['controller']

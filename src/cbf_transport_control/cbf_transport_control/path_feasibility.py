@@ -23,7 +23,7 @@ The limits (:class:`FeasibilityLimits`, derived from the system and controller p
    every cable force of the split inside the allocation's cone (this catches what the total
    misses: the moments, e.g. of a fast yaw, and an uneven split). The reserve for the feedback
    and the disturbances is the one of limit 1 (the controller's own rule); the paper path uses
-   7.1 of these 10.1 degrees and 0.99 of the 1.20 m/s^2 of limit 1.
+   8.3 of these 10.1 degrees and 0.99 of the 1.20 m/s^2 of limit 1 (:func:`peak_usage`).
 3. **cable tension**, per cable: ``e3 . mu_i >= tension_min`` (``split.tension_min``): no slack
    cable (e.g. accelerating downwards faster than the cables allow).
 4. **thrust**, per UAV, when ``thrust_limits.enabled``: ``|u_x|, |u_y| <= xy_max - delta``,
@@ -232,6 +232,26 @@ def check(traj, limits: FeasibilityLimits, t0: float = 0.0, t1: float | None = N
     ts = sample_times(traj, t0, t1, dt)
     first = _first_violation(_Samples(traj, ts), limits, 1.0)
     return FeasibilityReport(first is None, first, float(ts[0]), float(ts[-1]), len(ts))
+
+
+def peak_usage(traj, limits: FeasibilityLimits, t0: float = 0.0, t1: float | None = None,
+               dt: float = SAMPLE_PERIOD) -> dict[str, Violation]:
+    """How close the path comes to each kind of limit: for every kind (``horizontal
+    acceleration``, ``cable tilt``, ``cable vertical pull``, ``thrust``) the sample where
+    ``value / limit`` (upper limits) or ``limit / value`` (lower limits) is largest, as a
+    :class:`Violation` record (a ratio < 1 is inside the limit)."""
+    s = _Samples(traj, sample_times(traj, t0, t1, dt))
+    cols, names = _evaluate(s, limits, 1.0)
+    out: dict[str, tuple[float, Violation]] = {}
+    for (val, lim, rel), (what, unit) in zip(cols, names):
+        kind = ('horizontal acceleration' if what.startswith('horizontal') else 'cable tilt' if 'tilt' in what
+                else 'cable vertical pull' if 'pull' in what else 'thrust')
+        with np.errstate(divide='ignore', invalid='ignore'):
+            ratio = val / lim if rel == '<=' else np.where(val > 0.0, lim / val, np.inf)
+        k = int(np.argmax(ratio))
+        if kind not in out or ratio[k] > out[kind][0]:
+            out[kind] = (float(ratio[k]), Violation(float(s.t[k]), what, float(val[k]), float(lim[k]), unit, rel))
+    return {k: v for k, (_, v) in out.items()}
 
 
 def required_scale(traj, limits: FeasibilityLimits, t0: float = 0.0, t1: float | None = None,

@@ -25,6 +25,7 @@ continuous in everything the controllers use. ``new`` is evaluated on the same c
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -133,38 +134,32 @@ class PiecewisePolynomial:
         self.times = np.asarray(times, dtype=float)
         self.coeffs = np.asarray(coeffs, dtype=float)
         self.h = np.diff(self.times)
-        n_c = self.coeffs.shape[1]
-        # derivative matrices: row n gives d^n/dtau^n coefficients shifted down by n
-        self._fall = np.array([[_falling(k, n) for k in range(n_c)] for n in range(n_c)])
+        M, n_c, D = self.coeffs.shape
+        # _dc[m, n, k] = coefficient of tau^k in the n-th TIME derivative of segment m
+        self._dc = np.zeros((M, n_c, n_c, D))
+        for n in range(n_c):
+            fall = np.array([_falling(k, n) for k in range(n, n_c)])
+            self._dc[:, n, :n_c - n] = (fall[None, :, None] * self.coeffs[:, n:]) / self.h[:, None, None] ** n
         self._start = self.coeffs[0, 0].copy()
         self._end = self.coeffs[-1].sum(axis=0)
+        self._t = self.times.tolist()
 
     def segment(self, t: float) -> int:
         """Index of the segment holding t (clipped to the first / last)."""
-        m = int(np.searchsorted(self.times, t, side='right')) - 1
+        m = bisect.bisect_right(self._t, t) - 1
         return min(max(m, 0), len(self.h) - 1)
 
     def derivatives(self, t: float, order: int) -> np.ndarray:
         """(order + 1, D): the value and its first ``order`` time derivatives at t."""
-        D = self.coeffs.shape[2]
-        out = np.zeros((order + 1, D))
-        if t < self.times[0]:
-            out[0] = self._start
-            return out
-        if t > self.times[-1]:
-            out[0] = self._end
+        if t < self._t[0] or t > self._t[-1]:
+            out = np.zeros((order + 1, self.coeffs.shape[2]))
+            out[0] = self._start if t < self._t[0] else self._end
             return out
         m = self.segment(t)
-        h = self.h[m]
-        tau = (t - self.times[m]) / h
-        c = self.coeffs[m]
-        n_c = c.shape[0]
+        tau = (t - self._t[m]) / self.h[m]
+        n_c = self.coeffs.shape[1]
         powers = tau ** np.arange(n_c, dtype=float)
-        for n in range(order + 1):
-            if n >= n_c:
-                break
-            out[n] = (self._fall[n, n:, None] * c[n:]).T @ powers[:n_c - n] / h ** n
-        return out
+        return np.tensordot(powers, self._dc[m, :order + 1], axes=([0], [1]))
 
 
 class PolynomialPath:
