@@ -107,7 +107,7 @@ def run_one(kind: str, config_dir: Path, out: Path) -> dict:
     png = figure(kind, cfg, res, usage, m, out)
     keep = ('position_rms', 'position_max', 'attitude_rms_deg', 'min_h', 'min_D', 'min_tension',
             'slack_steps', 'cbf_active_steps', 'diverged', 'window_start', 'end_time', 'wall_time_s')
-    row = {'type': kind, 'config': str(cfg.path), 'figure': str(png), **{k: m[k] for k in keep},
+    row = {'type': kind, 'config': f'{config_dir.name}/{EXAMPLES[kind]}', 'figure': str(png), **{k: m[k] for k in keep},
            'usage': {k: {'what': v.what, 'value': v.value, 'limit': v.limit, 'unit': v.unit, 't': v.t}
                      for k, v in usage.items()}}
     return row

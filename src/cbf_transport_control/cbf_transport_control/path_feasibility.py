@@ -115,11 +115,13 @@ class Violation:
     limit: float
     unit: str
     relation: str     # '<=' or '>=': what the limit requires
+    why: str = ''     # where the limit comes from
 
     def __str__(self) -> str:
         word = 'exceeds' if self.relation == '<=' else 'is below'
+        why = f' ({self.why})' if self.why else ''
         return (f'at t = {self.t:.2f} s the {self.what} = {self.value:.4g} {self.unit} {word} '
-                f'its limit {self.limit:.4g} {self.unit}')
+                f'its limit {self.limit:.4g} {self.unit}{why}')
 
 
 @dataclass
@@ -178,16 +180,18 @@ def _evaluate(s: _Samples, L: FeasibilityLimits, lam: float):
     ah = np.hypot(a[:, 0], a[:, 1])
     cap = L.share * L.tan_total * np.minimum(g, g + a[:, 2])
     cols.append((ah, cap, '<='))
-    names.append(('horizontal acceleration |a_xy|', 'm/s^2'))
+    names.append(('horizontal acceleration |a_xy|', 'm/s^2',
+                  f'{100 * L.share:.0f} % of what the cones give, controller.payload_limits'))
     n = L.rho.shape[0]
     mh = np.hypot(mu[..., 0], mu[..., 1])
     for i in range(n):
         tilt = np.degrees(np.arctan2(mh[:, i], mu[:, i, 2]))
         cols.append((tilt, np.full(K, math.degrees(L.theta_a)), '<='))
-        names.append((f'tilt of cable {i + 1} from the vertical', 'deg'))
+        names.append((f'tilt of cable {i + 1} from the vertical', 'deg',
+                      'system.cone_half_angle less controller.split.cone_margin'))
     for i in range(n):
         cols.append((mu[:, i, 2], np.full(K, L.tension_min), '>='))
-        names.append((f'vertical pull of cable {i + 1}', 'N'))
+        names.append((f'vertical pull of cable {i + 1}', 'N', 'controller.split.tension_min: no slack cable'))
     if L.thrust:
         q_b = nu / np.maximum(np.linalg.norm(nu, axis=2, keepdims=True), 1e-12)
         r = L.rho[None] + L.cable_length[None, :, None] * q_b          # UAV places [body]
@@ -197,28 +201,29 @@ def _evaluate(s: _Samples, L: FeasibilityLimits, lam: float):
         rot_w = np.stack([c[:, None] * rot_b[..., 0] - sn[:, None] * rot_b[..., 1],
                           sn[:, None] * rot_b[..., 0] + c[:, None] * rot_b[..., 1], rot_b[..., 2]], axis=2)
         u = mu + L.uav_mass[None, :, None] * (a[:, None, :] + rot_w + np.array([0.0, 0.0, g]))
+        thrust_why = 'controller.thrust_limits less controller.cbf.delta'
         for i in range(n):
             for ax, name in ((0, 'x'), (1, 'y')):
                 cols.append((np.abs(u[:, i, ax]), np.full(K, L.xy_max), '<='))
-                names.append((f'thrust |u_{name}| of UAV {i + 1}', 'N'))
+                names.append((f'thrust |u_{name}| of UAV {i + 1}', 'N', thrust_why))
             cols.append((u[:, i, 2], np.full(K, L.z_max), '<='))
-            names.append((f'vertical thrust u_z of UAV {i + 1}', 'N'))
+            names.append((f'vertical thrust u_z of UAV {i + 1}', 'N', thrust_why))
             cols.append((u[:, i, 2], np.full(K, L.z_min), '>='))
-            names.append((f'vertical thrust u_z of UAV {i + 1}', 'N'))
+            names.append((f'vertical thrust u_z of UAV {i + 1}', 'N', thrust_why))
     return cols, names
 
 
 def _first_violation(s: _Samples, L: FeasibilityLimits, lam: float, tol: float = 1e-9) -> Violation | None:
     cols, names = _evaluate(s, L, lam)
     bad_at = []
-    for (val, lim, rel), (what, unit) in zip(cols, names):
+    for (val, lim, rel), (what, unit, why) in zip(cols, names):
         excess = (val - lim) if rel == '<=' else (lim - val)
         scale = np.maximum(np.abs(lim), 1e-9)
         idx = np.flatnonzero(excess > tol * scale)
         if idx.size:
             k = int(idx[0])
             bad_at.append((k, -excess[k] / scale[k], Violation(float(s.t[k]), what, float(val[k]),
-                                                               float(lim[k]), unit, rel)))
+                                                               float(lim[k]), unit, rel, why)))
     if not bad_at:
         return None
     bad_at.sort(key=lambda b: (b[0], b[1]))      # earliest, then the largest relative excess
@@ -243,14 +248,14 @@ def peak_usage(traj, limits: FeasibilityLimits, t0: float = 0.0, t1: float | Non
     s = _Samples(traj, sample_times(traj, t0, t1, dt))
     cols, names = _evaluate(s, limits, 1.0)
     out: dict[str, tuple[float, Violation]] = {}
-    for (val, lim, rel), (what, unit) in zip(cols, names):
+    for (val, lim, rel), (what, unit, why) in zip(cols, names):
         kind = ('horizontal acceleration' if what.startswith('horizontal') else 'cable tilt' if 'tilt' in what
                 else 'cable vertical pull' if 'pull' in what else 'thrust')
         with np.errstate(divide='ignore', invalid='ignore'):
             ratio = val / lim if rel == '<=' else np.where(val > 0.0, lim / val, np.inf)
         k = int(np.argmax(ratio))
         if kind not in out or ratio[k] > out[kind][0]:
-            out[kind] = (float(ratio[k]), Violation(float(s.t[k]), what, float(val[k]), float(lim[k]), unit, rel))
+            out[kind] = (float(ratio[k]), Violation(float(s.t[k]), what, float(val[k]), float(lim[k]), unit, rel, why))
     return {k: v for k, (_, v) in out.items()}
 
 
