@@ -38,8 +38,7 @@ import numpy as np
 
 from cbf_transport_common.validation import ConfigError, Section
 
-from .reference import (Reference, TimeScaled, blend_yaw, smooth_start_warp, smoothstep5,  # noqa: F401
-                        tangent_yaw, yaw_reference)
+from .reference import Reference, blend_yaw, smooth_start_warp, tangent_yaw, yaw_reference  # noqa: F401 (Reference: re-exported)
 
 _yaw_reference = yaw_reference
 
