@@ -40,7 +40,8 @@ STUDIES = {
 def _one(job: tuple) -> dict:
     config, section, key, value, cbf, duration = job
     from . import reference_run as rr
-    sets = {section: {key: value}}
+    sets = {section: {key: value}, 'trajectory': {'feasibility': 'warn'}}     # beyond the limits on purpose
+    sets['trajectory'].update({key: value} if section == 'trajectory' else {})
     cfg = rr.load(config, rr.overrides_for(cbf=cbf, duration=duration, sets=sets))
     res = rr.run(cfg)
     m = res.metrics(cfg['run'].window_start)
