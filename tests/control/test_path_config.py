@@ -81,7 +81,7 @@ def test_too_fast_paths_are_refused_on_load_naming_time_limit_and_fix():
         assert w in msg, (w, msg)
     with pytest.raises(ConfigError, match=r'between waypoints 1 and 2 .*lower trajectory.speed'):
         read({'type': 'waypoints', 'waypoints': [[0, 0, 0], [6, 0, 0]], 'speed': 3.0, 'ramp_time': 0.0})
-    with pytest.raises(ConfigError, match='paper path has no speed key'):
+    with pytest.raises(ConfigError, match='a smaller trajectory.speed or trajectory.amplitude'):
         read({'type': 'paper_sine', 'start': 'smooth', 'blend_time': 3.0})   # its start asks too much
 
 
@@ -182,3 +182,9 @@ def test_six_waypoints_through_the_building():
     data = yaml.safe_load((CONFIG / 'waypoints.yaml').read_text())['trajectory']
     for k, t in enumerate(p.times):
         np.testing.assert_allclose(p.at(t).x, data['waypoints'][k], atol=1e-9)
+
+
+def test_warn_flies_a_path_beyond_the_limits_with_a_note():
+    t = read({'type': 'paper_sine', 'speed': 2.0, 'feasibility': 'warn'})
+    assert t.speed == 2.0 and 'beyond the limits' in t.feasibility_note
+    assert 'flown as given' in t.feasibility_note
