@@ -83,12 +83,27 @@ class LaunchParams:
 
     ``plant`` may name another node honouring docs/bridge_contract.md (a bridge to real
     vehicles); it gets the same parameters as the simulator.
+
+    Real-time runs (``simulator.mode: realtime``):
+
+    * ``priority``: ``auto`` starts the plant, the allocator and the UAV nodes at a raised CPU
+      priority (negative nice values, the plant highest; the recorder lowers its own), as a
+      vehicle's computer favours its control loop, when this machine allows it (otherwise a
+      warning and normal priority); ``off`` never.
+    * ``preflight``: ``auto`` first runs the same graph in lockstep for ``preflight_duration``
+      plant seconds and measures the pace this machine holds; a run whose rate needs more than
+      that pace divided by ``preflight_margin`` is refused, naming the highest rate it can hold
+      (``preflight.py``); ``off`` skips the measurement.
     """
 
     plant: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_sim', 'simulator_node'))
     allocator: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'allocator_node'))
     uav: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'uav_node'))
     shutdown_timeout: float = 10.0   # wall seconds a node gets to exit after SIGINT
+    priority: str = 'auto'
+    preflight: str = 'auto'
+    preflight_margin: float = 1.25
+    preflight_duration: float = 2.0
 
     @classmethod
     def from_section(cls, sec: Section) -> 'LaunchParams':
@@ -109,7 +124,15 @@ class LaunchParams:
 
         out = cls(spec('plant', d.plant), spec('allocator', d.allocator), spec('uav', d.uav),
                   sec.float('shutdown_timeout', d.shutdown_timeout, lo=0.0, lo_open=True,
-                            what='seconds a node gets to exit after SIGINT'))
+                            what='seconds a node gets to exit after SIGINT'),
+                  sec.str('priority', d.priority, choices=('auto', 'off'),
+                          what='real time: raise the control loop\'s CPU priority when the machine allows it'),
+                  sec.str('preflight', d.preflight, choices=('auto', 'off'),
+                          what='real time: measure first whether this machine holds the rate'),
+                  sec.float('preflight_margin', d.preflight_margin, lo=1.0, hi=10.0,
+                            what='lockstep pace needed, as a multiple of the real-time rate'),
+                  sec.float('preflight_duration', d.preflight_duration, lo=0.1, hi=60.0,
+                            what='plant seconds of the lockstep measurement'))
         sec.finish()
         return out
 

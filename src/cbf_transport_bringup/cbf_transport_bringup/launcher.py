@@ -138,10 +138,29 @@ class ManagedNode:
             self.log.close()
 
 
+#: Nice values of the control loop in real time (the plant above the controllers; the recorder
+#: lowers its own to +10). Not SCHED_FIFO: with it a DDS or executor thread that polls starves
+#: the others of its process and a lockstep step never completes (seen here).
+RT_NICE = {'simulator': -15, 'allocator': -10, 'uav': -10}
+
+
+def raised_priority_allowed() -> bool:
+    """Whether this process may start children with a negative nice value (CAP_SYS_NICE)."""
+    try:
+        return subprocess.run(['nice', '-n', '-1', 'true'], capture_output=True, timeout=10).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
+
+
 class Launcher:
     def __init__(self, cfg: ScenarioConfig, out_dir: Path, *, bag_path: Path | None = None,
-                 quiet: bool = False, progress_interval: float = 2.0, host_for=None):
+                 quiet: bool = False, progress_interval: float = 2.0, host_for=None,
+                 realtime_priority: bool | None = None):
         self.cfg = cfg
+        # the control loop's scheduling class: as launch.priority says for a real-time run
+        if realtime_priority is None:
+            realtime_priority = cfg['simulator'].mode == 'realtime'
+        self.realtime_priority = realtime_priority and cfg.launch.priority == 'auto'
         self.out = Path(out_dir)
         self.bag_path = bag_path or self.out / 'bag'
         self.quiet = quiet
@@ -186,11 +205,21 @@ class Launcher:
             # /clock deliveries to 4+ controllers per step would cost a fifth of the step
             return args + ['--params-file', str(file), '-p', 'use_sim_time:=false']
 
+        rt = {}
+        if self.realtime_priority:
+            if raised_priority_allowed():
+                rt = {k: ['nice', '-n', str(v)] for k, v in RT_NICE.items()}
+                _say(f'real time: the plant runs at nice {RT_NICE["simulator"]}, the allocator and the UAV '
+                     f'nodes at {RT_NICE["uav"]}, the recorder at +10 (launch.priority: auto)')
+            else:
+                _say('WARNING: this machine does not allow raising a process\'s priority (nice -n -1): '
+                     'the control loop runs at normal priority and competes with everything else; '
+                     'run as a user with CAP_SYS_NICE (or set launch.priority: off to silence this)')
         if cfg.run.record:
             f = write_params_file(params / 'recorder.yaml', '/recorder', {
                 'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
                 'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n,
-                'scenario': json.dumps(cfg.resolved())})
+                'scenario': json.dumps(cfg.resolved()), 'counts_dir': counts})
             self.nodes.append(ManagedNode('recorder', [find_executable('cbf_transport_bringup', 'recorder_node'),
                                                        *ros_args('recorder', '', f)], out / 'logs' / 'recorder.log'))
         exe = program(ln.uav)
@@ -198,15 +227,18 @@ class Launcher:
             p = cfg.node_params('uav', counts_dir=counts)
             p['uav'] = {'index': i}
             f = write_params_file(params / f'uav{i}.yaml', f'/uav{i}/uav_controller', p)
-            self.nodes.append(ManagedNode(f'uav{i}', [*exe, *ros_args('uav_controller', f'/uav{i}', f)],
+            self.nodes.append(ManagedNode(f'uav{i}', [*rt.get('uav', []), *exe,
+                                                      *ros_args('uav_controller', f'/uav{i}', f)],
                                           out / 'logs' / f'uav{i}.log'))
         f = write_params_file(params / 'allocator.yaml', '/allocator',
                               cfg.node_params('allocator', counts_dir=counts))
-        self.nodes.append(ManagedNode('allocator', [*program(ln.allocator), *ros_args('allocator', '', f)],
+        self.nodes.append(ManagedNode('allocator', [*rt.get('allocator', []), *program(ln.allocator),
+                                                    *ros_args('allocator', '', f)],
                                       out / 'logs' / 'allocator.log'))
         f = write_params_file(params / 'simulator.yaml', '/simulator',
                               cfg.node_params('plant', counts_dir=counts))
-        self.nodes.append(ManagedNode('simulator', [*program(ln.plant), *ros_args('simulator', '', f)],
+        self.nodes.append(ManagedNode('simulator', [*rt.get('simulator', []), *program(ln.plant),
+                                                    *ros_args('simulator', '', f)],
                                       out / 'logs' / 'simulator.log'))
 
     # -- running --------------------------------------------------------------------------------
@@ -215,6 +247,18 @@ class Launcher:
             raise ConfigError(f'the bag {self.bag_path} exists already: pass another --out or --bag, '
                               'or remove it (nothing was started)')
         (self.out / 'logs').mkdir(parents=True, exist_ok=True)
+        if self.cfg['simulator'].mode == 'realtime' and self.cfg.launch.preflight == 'auto':
+            from . import preflight
+            rate = self.cfg['simulator'].control_rate
+            _say(f'preflight: can this machine hold {rate:g} Hz in real time? A {self.cfg.launch.preflight_duration:g} s '
+                 'lockstep run of the same graph measures it')
+            v = preflight.decide(rate, preflight.measure(self.cfg, self.out / 'preflight', quiet=True),
+                                 self.cfg.launch.preflight_margin)
+            _say(f'preflight: {v.text()}')
+            if not v.ok:
+                self.failure = f'preflight: {v.text()}'
+                _say(f'FAILED: {self.failure}')
+                return EXIT_FAILED
         self._plan()
         with reserve_domain_id() as dom:
             env = dict(os.environ, ROS_DOMAIN_ID=str(dom.domain_id),
@@ -342,9 +386,12 @@ class Launcher:
         self.rtf, self.cpu = p['rtf'], p
         (self.out / 'cpu.json').write_text(json.dumps(p, indent=1) + '\n')
         total = sum(p['cpu_share'].values())
+        def node(k, v):
+            d = f' ({p["takes"][k]:.1f} in, {p["publishes"][k]:.1f} out)' if k in p['takes'] else ''
+            return f'{k.replace("__uav_controller", "")} {v:.0f} us{d}'
         _say(f'pace: {p["steps"]} steps in {p["wall_s"]:.2f} s of wall time, {p["rtf"]:.2f}x real time; '
-             f'CPU {total:.2f} of {os.cpu_count()} cores; per step: ' + ', '.join(
-                 f'{k.replace("__uav_controller", "")} {v:.0f} us' for k, v in sorted(p['cpu_us'].items())))
+             f'CPU {total:.2f} of {os.cpu_count()} cores; per step (CPU, messages taken, published): '
+             + ', '.join(node(k, v) for k, v in sorted(p['cpu_us'].items())))
 
     def _plant_silent(self, t_start: float) -> bool:
         """No /plant/status for longer than the plant may legitimately be quiet (start-up

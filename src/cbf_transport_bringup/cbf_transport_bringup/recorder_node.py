@@ -36,6 +36,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from cbf_transport_common.ros import qos, spin_node
+from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.topics import CLOCK, QosSpec, graph_topics
 from cbf_transport_common.validation import ConfigError
 
@@ -101,6 +102,8 @@ class RecorderNode(Node):
             'merge_on_close', P.BOOL, 'merge the segments into one file on a clean stop'))
         self.declare_parameter('scenario', '', _descriptor(
             'scenario', P.STRING, 'the scenario as JSON, stored in the bag metadata'))
+        self.declare_parameter('counts_dir', '', _descriptor(
+            'counts_dir', P.STRING, 'folder for timing/recorder.json: CPU and messages taken (empty: none)'))
         self.declare_parameter('nice', 10, _descriptor(
             'nice', P.INTEGER, 'lower the recorder\'s CPU priority by this much (0 = unchanged)',
             lo=0, hi=19))
@@ -140,6 +143,8 @@ class RecorderNode(Node):
         except bag.BagError as err:
             raise ConfigError(f'recorder: {err}') from None
         self.path = self.bag.path
+        self.counts_dir = str(self.get_parameter('counts_dir').value)
+        self.times = StepTimes()
         self._closed = False
         self._t0 = time.monotonic()
         profile = qos(QosSpec(reliable=True, transient_local=False, depth=max(depth, CLOCK.depth)))
@@ -162,9 +167,11 @@ class RecorderNode(Node):
 
     def _writer_for(self, topic: str):
         write = self.bag.write
+        touch = self.times.touch
 
         def callback(data: bytes) -> None:
             write(topic, data)
+            touch()
         return callback
 
     def activity(self) -> int:
@@ -193,6 +200,7 @@ class RecorderNode(Node):
             'counts': counts,
         }
         bag.counts_path(self.path).write_text(json.dumps(summary, indent=2) + '\n')
+        self.times.write(self.counts_dir, NODE_NAME, {'published': {}, 'taken': counts})
         # after an external shutdown the node's rosout publisher is gone: log without it
         log = rclpy.logging.get_logger('cbf_recorder')
         width = max(map(len, counts), default=0)

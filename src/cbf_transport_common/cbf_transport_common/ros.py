@@ -142,12 +142,15 @@ def declare_config(node: Node, reader: Callable[[Section], object], section: str
 
 
 class CountingPublishers:
-    """Publishers that count what they publish, so a run can show that the bag holds every
-    message that was published (``write`` dumps ``{topic: count}`` as JSON)."""
+    """The node's ledger of deliveries: publishers that count what they publish, and
+    subscriptions that count what they take, per topic. ``write`` dumps the published counts
+    (``{topic: count}``, so a run can show that the bag holds every message published);
+    ``deliveries()`` gives both, for the per-step figures of ``cbf_bench``."""
 
     def __init__(self, node: Node):
         self.node = node
         self.counts: dict[str, int] = {}
+        self.taken: dict[str, int] = {}
 
     def create(self, msg_type, topic: str, profile: QoSProfile):
         pub = self.node.create_publisher(msg_type, topic, profile)
@@ -164,6 +167,23 @@ class CountingPublishers:
                 return getattr(pub, attr)
 
         return _Counted()
+
+    def subscribe(self, msg_type, topic: str, callback, profile: QoSProfile, raw: bool = False):
+        """``node.create_subscription`` whose callback counts each message taken."""
+        taken = self.taken
+        holder: dict = {}
+
+        def counted(msg):
+            taken[holder['name']] += 1
+            callback(msg)
+
+        sub = self.node.create_subscription(msg_type, topic, counted, profile, raw=raw)
+        holder['name'] = sub.topic_name
+        taken.setdefault(sub.topic_name, 0)
+        return sub
+
+    def deliveries(self) -> dict:
+        return {'published': dict(self.counts), 'taken': dict(self.taken)}
 
     def write(self, folder: str) -> None:
         if not folder:

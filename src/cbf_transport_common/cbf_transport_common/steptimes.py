@@ -60,14 +60,20 @@ class StepTimes:
         if len(self.ticks) < self.limit:
             self.ticks.append(time.monotonic())
 
-    def write(self, folder: str, name: str) -> str | None:
+    def touch(self) -> None:
+        """Only the CPU and wall marks (a node without steps of its own, e.g. the recorder)."""
+        self._cpu(time.monotonic())
+
+    def write(self, folder: str, name: str, deliveries: dict | None = None) -> str | None:
+        """Dump the marks (and ``deliveries``: ``{'published': {topic: n}, 'taken': {topic: n}}``)."""
         if not folder:
             return None
         path = os.path.join(folder, 'timing')
         os.makedirs(path, exist_ok=True)
         fname = os.path.join(path, name.strip('/').replace('/', '__') + '.json')
         doc = {'events': {e: sorted(d.items()) for e, d in self.events.items()}, 'ticks': self.ticks,
-               'cpu': [self.cpu_first, self.cpu_last], 'wall': [self.wall_first, self.wall_last]}
+               'cpu': [self.cpu_first, self.cpu_last], 'wall': [self.wall_first, self.wall_last],
+               'deliveries': deliveries or {}}
         with open(fname, 'w') as f:
             json.dump(doc, f)
         return fname
@@ -86,20 +92,25 @@ def load_timing(folder) -> dict[str, dict]:
                 doc = json.load(f)
             out[fname[:-5]] = {'events': {e: {int(s): float(t) for s, t in v}
                                           for e, v in doc.get('events', {}).items()},
-                               'ticks': doc.get('ticks', []),
+                               'ticks': doc.get('ticks', []), 'deliveries': doc.get('deliveries', {}),
                                'cpu': doc.get('cpu', [None, None]), 'wall': doc.get('wall', [None, None])}
     return out
 
 
-def pace(timing: dict[str, dict]) -> dict:
+def pace(timing: dict[str, dict], skip_s: float = 0.0) -> dict:
     """The run's pace from the plant's marks: plant seconds per wall second between its first
     and last step (``rtf``), the steps, and per node the CPU microseconds per step between its
     own first and last mark (``cpu_us``; all threads of the process) and that CPU as a share
-    of the wall time (``cpu_share``)."""
+    of the wall time (``cpu_share``), and the messages it published and took per step
+    (``publishes``, ``takes``). ``skip_s``: the pace leaves out the first plant seconds."""
     tx = timing.get('simulator', {}).get('events', {}).get('state_tx', {})
-    out: dict = {'rtf': None, 'steps': len(tx), 'wall_s': None, 'cpu_us': {}, 'cpu_share': {}}
+    out: dict = {'rtf': None, 'steps': len(tx), 'wall_s': None, 'cpu_us': {}, 'cpu_share': {},
+                 'publishes': {}, 'takes': {}}
     if len(tx) > 1:
         s = sorted(tx)
+        if skip_s > 0.0:          # the pace after the start-up (first solves, caches)
+            later = [k for k in s if k >= s[0] + skip_s * 1e9]
+            s = later if len(later) > 1 else s
         wall = tx[s[-1]] - tx[s[0]]
         out['wall_s'] = wall
         out['rtf'] = (s[-1] - s[0]) * 1e-9 / wall if wall > 0 else None
@@ -109,6 +120,10 @@ def pace(timing: dict[str, dict]) -> dict:
             out['cpu_us'][name] = (c1 - c0) / (len(tx) - 1) * 1e6
             if w1 and w0 is not None and w1 > w0:
                 out['cpu_share'][name] = (c1 - c0) / (w1 - w0)
+        d = v.get('deliveries') or {}
+        if d and len(tx) > 1:
+            out['publishes'][name] = sum(d.get('published', {}).values()) / len(tx)
+            out['takes'][name] = sum(d.get('taken', {}).values()) / len(tx)
     return out
 
 

@@ -57,7 +57,7 @@ class AllocatorNode(Node):
                         for i in range(1, n + 1)]
         self.pub_status = self.pubs.create(AllocatorStatus, topics.ALLOCATOR_STATUS, qos(topics.TELEMETRY))
         self.status_listened = Listened(self.pub_status)
-        self.create_subscription(TeamState, topics.TEAM_STATE, self._on_team, qos(topics.LOCKSTEP), raw=True)
+        self.pubs.subscribe(TeamState, topics.TEAM_STATE, self._on_team, qos(topics.LOCKSTEP), raw=True)
         self.times = StepTimes()
         self.connected = False
         self.started_wait = time.monotonic()
@@ -171,7 +171,7 @@ class AllocatorNode(Node):
             self.get_logger().info(f'emulated link: {self.link_dropped} commands dropped, '
                                    f'{self.link_delayed} delayed, {len(self.link_queue)} still queued')
         self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
 
 
 def main(args=None):

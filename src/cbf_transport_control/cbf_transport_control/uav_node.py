@@ -68,9 +68,9 @@ class UavNode(Node):
         self.pub_thrust = self.pubs.create(ThrustCommand, topics.thrust_command(i), q)
         self.pub_safety = self.pubs.create(SafetyStatus, topics.safety_status(i), qos(topics.TELEMETRY))
         self.safety_listened = Listened(self.pub_safety)
-        self.create_subscription(TeamState, topics.TEAM_STATE,
+        self.pubs.subscribe(TeamState, topics.TEAM_STATE,
                                  lambda m: self._put(m, 'state', self._decode_state), q, raw=True)
-        self.create_subscription(AllocatorCommand, topics.allocator_command(i),
+        self.pubs.subscribe(AllocatorCommand, topics.allocator_command(i),
                                  lambda m: self._put(m, 'command', cv.decode_allocator_command), q, raw=True)
         self.lockstep = self.graph.lockstep
         self.sync = StepSync({'state', 'command'} if self.lockstep else {'state'})
@@ -207,7 +207,7 @@ class UavNode(Node):
 
     def close(self):
         self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
 
 
 def main(args=None):

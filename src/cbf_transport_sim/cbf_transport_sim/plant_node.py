@@ -82,9 +82,8 @@ class PlantNode(Node):
         self.pub_sep = self.pubs.create(Separations, topics.SEPARATIONS, qos(topics.TELEMETRY))
         self.pub_status = self.pubs.create(PlantStatus, topics.PLANT_STATUS, qos(topics.STATUS))
         self.clock_listened, self.sep_listened = Listened(self.pub_clock), Listened(self.pub_sep)
-        self.subs = [self.create_subscription(ThrustCommand, topics.thrust_command(i),
-                                              lambda m, i=i: self._on_thrust(i, m),
-                                              qos(topics.LOCKSTEP), raw=True)
+        self.subs = [self.pubs.subscribe(ThrustCommand, topics.thrust_command(i),
+                                         lambda m, i=i: self._on_thrust(i, m), qos(topics.LOCKSTEP), raw=True)
                      for i in range(1, n + 1)]
 
         self.pending: dict[int, object] = {}              # lockstep: commands for the awaited step
@@ -300,7 +299,7 @@ class PlantNode(Node):
             self.state = PlantStatus.STATE_STOPPED
             self._publish_status()
         self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
 
     # -- outputs -------------------------------------------------------------------------------
     def team_state(self) -> TeamState:
