@@ -19,7 +19,9 @@ def test_bench_measures_the_graph(ros, tmp_path):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     doc = json.loads(out.read_text())
     assert doc['inprocess']['rtf']['median'] > 0
-    assert doc['floor']['roundtrip_us']['median']['median'] > 0
+    fl = doc['floor']
+    assert fl['bytes'] > 500 and fl['one_way_us']['median'] > 0
+    assert fl['publish_cpu_us']['median'] > 0 and fl['take_cpu_us']['median'] > 0
     for variant in ('graph', 'recording'):
         g = doc['lockstep']['200'][variant]
         assert g['rtf']['median'] > 0
@@ -27,8 +29,14 @@ def test_bench_measures_the_graph(ros, tmp_path):
             h = g['hops_us'][hop]['median']['median']
             assert h is not None and 0 < h < 1e6, (variant, hop, h)
         assert {'simulator', 'allocator', 'uav1', 'uav2', 'uav3'} <= set(g['cpu_us']), g['cpu_us']
-    for what in ('in-process real-time factor', 'graph lockstep real-time factor at 200 Hz',
-                 'worst hop median / one-way floor', 'UAV control step incl. QP'):
+        # one team state in and its commands out per step: the layout's delivery counts
+        assert g['takes']['allocator']['median'] == pytest.approx(1.0, abs=0.02)
+        assert g['takes']['uav2']['median'] == pytest.approx(2.0, abs=0.02)
+        assert g['takes']['simulator']['median'] == pytest.approx(3.0, abs=0.05)
+        assert g['publishes']['uav1']['median'] == pytest.approx(2.0 if variant == 'recording' else 1.0, abs=0.05)
+    assert 'recorder' in doc['lockstep']['200']['recording']['cpu_us']
+    for what in ('Floor of this layout', 'graph lockstep real-time factor at 200 Hz',
+                 'worst hop median / one-way floor', 'lockstep step wall time', 'messages taken, published'):
         assert what in r.stdout
     rep = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.bench', '--report', str(out)],
                          env=ros.env, capture_output=True, text=True, timeout=60)

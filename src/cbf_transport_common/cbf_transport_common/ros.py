@@ -224,15 +224,15 @@ def isolated_env(domain_id: int | None = None, base: dict | None = None) -> dict
     return env
 
 
-def make_executor():
+def make_executor(context=None):
     """The executor every node spins in: ``CBF_EXECUTOR=events`` (default) takes rclpy's
     EventsExecutor, ``single`` the SingleThreadedExecutor."""
     kind = os.environ.get('CBF_EXECUTOR', 'events')
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
+        return EventsExecutor(context=context)
     from rclpy.executors import SingleThreadedExecutor
-    return SingleThreadedExecutor()
+    return SingleThreadedExecutor(context=context)
 
 
 def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,
