@@ -64,47 +64,19 @@ if __name__ == '__main__':
     sys.exit(main())
 
 
-MATRIX = [(v, c, s) for v in ('printed', 'robust') for s in ('paper', 'smooth') for c in (True, False)]
-
-
-def _outcome(run_dir: Path, metrics: dict) -> str:
-    """'ok'; 'lost' when control was lost (a cable at or below the horizontal, h < -cos(theta_c),
-    or the payload more than 1 m off its reference); 'diverged' when the plant stopped."""
-    from .bag import load_run
-    st = load_run(run_dir / 'bag', topics=['/plant/status'])['/plant/status']
-    if st.count and int(st['state'][-1]) == STATE_FAILED:
-        return f'diverged at t = {st["t"][-1]:.2f} s'
-    h = metrics.get('min_barrier_overall')
-    e = metrics.get('position_error_max_m')
-    if (h is not None and h < -0.9) or (e is not None and e > 1.0):
-        return 'lost (cable below horizontal or error > 1 m)'
-    return 'ok'
-
-
-def results_table(rows: list[dict]) -> str:
-    """Markdown table of the matrix of runs."""
-    def f(v, fmt):
-        return '-' if v is None else format(v, fmt)
-    head = ('| variant | CBF | start | outcome | min h | min D 1-2 | min D 1-3 | min D 2-3 | '
-            'min tension [N] | slack steps | RMS pos. [cm] | max pos. [cm] | CBF active steps |')
-    lines = [head, '|' + ' --- |' * (head.count('|') - 1)]
-    for r in rows:
-        m = r['metrics']
-        d = m.get('min_separation_m', {})
-        lines.append(
-            f"| {r['variant']} | {'on' if r['cbf'] else 'off'} | {r['start']} | {r['outcome']} | "
-            f"{f(m.get('min_barrier_overall'), '.4f')} | {f(d.get('1-2'), '.3f')} | {f(d.get('1-3'), '.3f')} | "
-            f"{f(d.get('2-3'), '.3f')} | {f(m.get('min_tension_N'), '.2f')} | {m.get('slack_steps', '-')} | "
-            f"{f(None if m.get('position_error_rms_m') is None else 100 * m['position_error_rms_m'], '.2f')} | "
-            f"{f(None if m.get('position_error_max_m') is None else 100 * m['position_error_max_m'], '.2f')} | "
-            f"{m.get('cbf_active_steps', '-')} |")
-    return '\n'.join(lines)
+#: (variant, split mode, CBF, start): both variants with and without the CBF on both starts,
+#: and the constrained split (the central safety layer) on the paper start.
+MATRIX = ([(v, 'min_norm', c, st) for v in ('printed', 'robust') for st in ('paper', 'smooth') for c in (True, False)]
+          + [('robust', 'constrained', c, 'paper') for c in (True, False)])
 
 
 def matrix_main(argv=None) -> int:
-    """``cbf_results``: both variants, with and without the CBF, on both starts, each run by the
-    distributed graph and analysed from its bag; writes ``results.md`` and ``results.json``."""
+    """``cbf_results``: the matrix of runs (:data:`MATRIX`), each by the distributed graph and
+    analysed from its bag; writes ``results.md`` and ``results.json``."""
     import json
+
+    from .flight import flight_from_bag
+    from .metrics import flight_metrics, metrics_table
     ap = argparse.ArgumentParser(prog='cbf_results', description=matrix_main.__doc__.split(';')[0])
     ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
     ap.add_argument('--duration', type=launcher.duration_arg, help='plant seconds of each run')
@@ -112,12 +84,12 @@ def matrix_main(argv=None) -> int:
     a = ap.parse_args(argv)
     out = a.out or Path('out') / time.strftime('results-%Y%m%d-%H%M%S')
     config = a.config or launcher.default_config()
-    from . import analysis
     rows = []
     t0 = time.monotonic()
-    for k, (variant, cbf, start) in enumerate(MATRIX, 1):
-        name = f'{variant}_{"cbf" if cbf else "nocbf"}_{start}'
-        over = {'controller': {'variant': variant, 'cbf': {'enabled': cbf}}, 'trajectory': {'start': start}}
+    for k, (variant, split, cbf, start) in enumerate(MATRIX, 1):
+        name = f'{variant}_{split}_{"cbf" if cbf else "nocbf"}_{start}'
+        over = {'controller': {'variant': variant, 'cbf': {'enabled': cbf}, 'split': {'mode': split}},
+                'trajectory': {'start': start}}
         if a.duration:
             over['run'] = {'duration': a.duration}
         try:
@@ -130,11 +102,12 @@ def matrix_main(argv=None) -> int:
         if code != launcher.EXIT_OK:
             print(f'[results] {name} failed (exit {code}); logs in {out / name / "logs"}', file=sys.stderr)
             return code
-        doc = analysis.analyze([out / name / 'bag'], out / name / 'analysis', [name],
-                               cfg.run.window_start, figures=False)
-        rows.append({'variant': variant, 'cbf': cbf, 'start': start, 'outcome': _outcome(out / name, doc['runs'][0]),
-                     'metrics': doc['runs'][0]})
-    table = results_table(rows)
+        f = flight_from_bag(out / name / 'bag')
+        m = flight_metrics(f, cfg.run.window_start)
+        m.update(variant=variant, split=split, start=start,
+                 diverged=f.extra['plant_status'].get('state') == STATE_FAILED)
+        rows.append(m)
+    table = metrics_table(rows, first=('variant', 'split', 'cbf', 'start'))
     (out / 'results.md').write_text(table + '\n')
     (out / 'results.json').write_text(json.dumps(rows, indent=2, default=str) + '\n')
     print(table)
