@@ -425,7 +425,7 @@ class BagWriter:
     def __enter__(self) -> BagWriter:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(self, exc_type, *_) -> None:
         if exc_type is None or exc_type in (KeyboardInterrupt, SystemExit):
             self.close()
         else:

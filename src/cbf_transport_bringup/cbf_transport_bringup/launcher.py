@@ -72,12 +72,9 @@ def program(spec) -> list[str]:
 def find_executable(package: str, executable: str) -> str:
     """``lib/<package>/<executable>`` (or ``bin/``) of the sourced workspace, as ``ros2 run``."""
     try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+        from ament_index_python.packages import get_package_prefix
         prefix = get_package_prefix(package)
-    except (ImportError, LookupError, ValueError) as exc:
-        raise ConfigError(f'launch: package {package!r} not found ({exc}); build the workspace '
-                          f'(ros2_ws/setup.sh) or fix launch.*.package') from None
-    except Exception as exc:  # PackageNotFoundError lives in the module imported above
+    except Exception as exc:  # noqa: BLE001 - ImportError, or ament's PackageNotFoundError (a KeyError)
         raise ConfigError(f'launch: package {package!r} not found ({exc}); build the workspace '
                           f'(ros2_ws/setup.sh) or fix launch.*.package') from None
     for sub in ('lib/' + package, 'bin'):
@@ -293,7 +290,7 @@ class Launcher:
         self.status = m
         self.status_rx = time.monotonic()
 
-    def _on_sigint(self, signum, frame):
+    def _on_sigint(self, signum, _frame):
         if not self.interrupted:
             _say(f'{signal.Signals(signum).name}: stopping every node')
         self.interrupted = True

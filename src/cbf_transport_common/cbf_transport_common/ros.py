@@ -159,11 +159,11 @@ class CountingPublishers:
         counts = self.counts
 
         class _Counted:
-            def publish(self_, msg):
+            def publish(_, msg):
                 pub.publish(msg)
                 counts[name] += 1
 
-            def __getattr__(self_, attr):
+            def __getattr__(_, attr):
                 return getattr(pub, attr)
 
         return _Counted()

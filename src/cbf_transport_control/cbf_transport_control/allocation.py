@@ -206,18 +206,6 @@ class DualActiveSetQP:
             self.x, self.active, self.u = x, active, np.array(u)
 
 
-def dual_active_set_qp(G_inv: np.ndarray, a: np.ndarray, N: np.ndarray, b: np.ndarray,
-                       tol: float = 1e-10, max_iter: int = 200) -> tuple[np.ndarray, list[int], np.ndarray, bool]:
-    """One-shot :class:`DualActiveSetQP` for ``N^T x >= b`` (columns of N are the normals).
-    Returns ``(x, active, multipliers, ok)``."""
-    qp = DualActiveSetQP(G_inv, max(N.shape[1], 1))
-    qp.start(a)
-    for j in range(N.shape[1]):
-        qp.add(N[:, j], b[j])
-    ok = qp.solve(tol, max_iter)
-    return qp.x, qp.active, qp.u, ok
-
-
 @dataclass
 class SplitResult:
     """``mu`` (N, 3) [N; world], ``status`` (SPLIT_*), ``residual`` |P nu - w| [N, N m],
@@ -277,7 +265,6 @@ class ConstrainedSplit:
         qp = qp or QpParams()
         if solver not in ('active_set', 'osqp'):
             raise ValueError(f"solver must be 'active_set' or 'osqp', got {solver!r}")
-        self.solver_name = solver
         self.mn = MinNormSplit(rho)
         self.n = n = self.mn.n
         self.K = int(facets)
@@ -296,8 +283,6 @@ class ConstrainedSplit:
         self._PtS = PtS
         self.H_inv = np.linalg.inv(H)
         self._q = np.zeros(3 * n)
-        self.solves = 0
-        self.warm_hits = 0
         # constraints N^T nu >= b of the active-set solver: per cable K faces, then the floor
         self._N = np.zeros((3 * n, n * rows))
         self._b = np.tile(np.concatenate([np.zeros(self.K), [self.T_min]]), n)
@@ -321,10 +306,6 @@ class ConstrainedSplit:
             self.solver.setup(Hu, self._q, A, l, u, verbose=False, eps_abs=qp.eps_abs,
                               eps_rel=qp.eps_rel, polishing=False, warm_starting=True,
                               max_iter=qp.max_iter)
-
-    def cone_violation(self, mu: np.ndarray) -> np.ndarray:
-        """Per cable: largest face violation ``max_k n_k . mu_xy - tan_in mu_z`` [N] (<= 0 inside)."""
-        return np.max(mu @ self.G.T, axis=1)
 
     def feasible(self, mu: np.ndarray, tol: float = 0.0) -> bool:
         """Every ``mu_i`` (N, 3; world) inside the polyhedral cone and above the floor."""
@@ -380,13 +361,11 @@ class ConstrainedSplit:
             return SplitResult(mu_mn, SPLIT_CONSTRAINED, 0.0, False, time.perf_counter() - t0)
         w = self.mn._w
         self._q[:] = -(self._PtS @ w) - self.eps * nu_mn
-        self.solves += 1
         if self.solver is None:
             self._constraints(R)
             x = self._try_active_set(self._last_active)
             if x is not None:
                 ok, iters = True, 0
-                self.warm_hits += 1
             else:
                 gi = self.gi
                 gi.start(self._q)

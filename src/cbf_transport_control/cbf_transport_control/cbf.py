@@ -94,15 +94,6 @@ def hocbf_row(q, omega, m: float, l: float, alpha: float, beta: float, cos_theta
     return a, b0, bnd
 
 
-def hocbf_psi(q, omega, omega_dot, alpha: float, beta: float, cos_theta_c: float) -> tuple[float, float]:
-    """``psi_1`` and ``psi_2`` evaluated from the state and a given ``omega'`` (for tests)."""
-    q, omega, omega_dot = (np.asarray(v, dtype=float) for v in (q, omega, omega_dot))
-    h = float(q[2]) - cos_theta_c
-    qd = _cross(omega, q)
-    qdd = _cross(omega_dot, q) + _cross(omega, qd)
-    return float(qd[2]) + alpha * h, float(qdd[2]) + (alpha + beta) * float(qd[2]) + alpha * beta * h
-
-
 def _cross(a, b) -> np.ndarray:
     a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
     b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])

@@ -176,10 +176,6 @@ class UavController:
         self.keep_last = False              # store intermediate values in self.last (tests)
         self.last: dict = {}
 
-    def reset_estimate(self, value=(0.0, 0.0, 0.0)) -> None:
-        self.D = tuple(float(x) for x in value)
-        self._est_last_ns = None
-
     # ------------------------------------------------------------------------------------
     def step(self, payload: PayloadState, cable: CableState, cmd: AllocatorCommand
              ) -> tuple[ThrustCommand, SafetyStatus]:

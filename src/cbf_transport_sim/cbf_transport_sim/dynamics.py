@@ -82,10 +82,6 @@ def _kernel(fn):
     return _numba.njit(cache=True, nogil=True)(fn) if JIT else fn
 
 
-#: Levi-Civita symbol: ``einsum('ijk,nj,nk->ni', _EPS, a, b)`` is the row-wise ``a_n x b_n``
-_EPS = np.zeros((3, 3, 3))
-_EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
-_EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
 #: offset of UAV i's constants in P: P[_P0 + _PK i : ...] = m_i, l_i, m_i l_i, 1/m_i, 1/l_i, rho_i,
 #: a_i (1 = attached, 0 = its cable released: m_i, m_i l_i, 1/m_i are then 0 too)
 _P0 = 11
@@ -119,9 +115,6 @@ class PlantState:
                           self.q.copy(), self.omega.copy())
 
 
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product ``a_n x b_n`` of two (N, 3) arrays (faster than np.cross for small N)."""
-    return np.einsum('ijk,nj,nk->ni', _EPS, a, b)
 
 
 # --- the kernels -----------------------------------------------------------------------------
@@ -483,12 +476,6 @@ class PayloadCableModel:
         if self.rho.shape != (self.n, 3) or self.l.shape != (self.n,):
             raise ValueError('system: uav_mass, cable_length and attachment_points disagree on N')
         self.ml = self.m * self.l
-        self.ml_col = self.ml[:, None]
-        self.m_col = self.m[:, None]
-        self.inv_m_col = 1.0 / self.m_col
-        self.inv_l_col = 1.0 / self.l[:, None]
-        self.ge3 = np.array([0.0, 0.0, self.g])
-        self.m_total = self.m_L + float(np.sum(self.m))
         self.attached = np.ones(self.n)        # 0 once a UAV's cable is released (release())
         self._P = self._constants()
         self._dy = _buffer(18 + 6 * self.n)

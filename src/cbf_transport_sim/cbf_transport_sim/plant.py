@@ -192,12 +192,6 @@ class Plant:
         """A copy of the current state."""
         return self.integrator.unpack(self._y)
 
-    def set_state(self, state: PlantState) -> None:
-        """Replace the state (copied and projected); time and counters are unchanged."""
-        self._check_state(state)
-        self._y = self.integrator.pack(state)
-        self.integrator.project_flat(self._y)
-
     # --- stepping --------------------------------------------------------------------------
     def step(self, u: np.ndarray) -> None:
         """Integrate one control period with thrust ``u`` (N, 3) [N; world] held, advance ``stamp_ns``.
@@ -207,13 +201,7 @@ class Plant:
         """
         u = self._check_thrust(u)
         t0 = self.t
-        y = self._y
-        t_min = math.inf
-        try:
-            y, t_min = self.integrator.steps_flat(y, u, self.disturbances, t0, self.h, self.substeps)
-        except np.linalg.LinAlgError as exc:
-            raise PlantDiverged(f'plant state degenerated in the step from t = {t0:.9f} s ({exc}); '
-                                f'the step h = {self.h} s is too large or the input absurd') from exc
+        y, t_min = self.integrator.steps_flat(self._y, u, self.disturbances, t0, self.h, self.substeps)
         if not np.isfinite(y).all() or not math.isfinite(t_min):
             raise PlantDiverged(f'plant state became non-finite in the step from t = {t0:.9f} s '
                                 f'(thrust {u.tolist()}); the step h = {self.h} s is too large or the input absurd')
