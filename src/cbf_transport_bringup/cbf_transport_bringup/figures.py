@@ -165,17 +165,17 @@ def make_figures(runs: list[Flight], out: Path, window_start: float = 5.0,
         cone_half_angle = float(np.arccos(np.clip(r.q[0, 0, 2] - r.h[0, 0], -1, 1)))
     fig, axes = _columns(1, runs, r'Angle of each cable from the vertical against the cone $\theta_c$',
                          row_height=3.4)
+    lim = math.degrees(cone_half_angle)
+    top = 1.05 * max([lim * 1.2] + [float(np.nanmax(tilt_deg(r))) for r in runs if r.steps])
     for c, r in enumerate(runs):
         ax = axes[0, c]
         tilt = tilt_deg(r)
         for i in range(r.n):
             ax.plot(r.t, tilt[:, i], lw=1.2, color=UAV_COLORS[i % len(UAV_COLORS)],
                     label=f'cable {i + 1} (max {np.nanmax(tilt[:, i]):.1f} deg)')
-        lim = math.degrees(cone_half_angle)
         ax.axhline(lim, color='k', lw=1.2, ls='--', label=rf'$\theta_c$ = {lim:.2f} deg')
-        lo, hi = ax.get_ylim()
-        ax.axhspan(lim, max(hi, lim * 1.05), color='tab:red', alpha=0.08, lw=0, label='outside the cone')
-        ax.set_ylim(0.0, max(hi, lim * 1.2))
+        ax.axhspan(lim, top, color='tab:red', alpha=0.08, lw=0, label='outside the cone')
+        ax.set_ylim(0.0, top)
         ax.set_ylabel('angle from vertical [deg]')
         ax.grid(alpha=0.3)
         ax.legend(loc='upper right', fontsize=8)
