@@ -1,4 +1,4 @@
-# The scenario of section 5.1 of the paper (shared/seed/000_...: "Cooperative payload
+# The scenario of section 5.1 of the paper ("Cooperative payload
 # transportation ... conic control barrier functions"), read by cbf_transport_bringup.config.
 # Every number of the paper is marked "paper"; everything else is ours and marked "ours".
 # The paper gives NO gains, rates or limits: every gain below is ours (see the docstrings of

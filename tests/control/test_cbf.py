@@ -38,7 +38,7 @@ def random_case(rng, tilt_scale):
 
 
 def predicted_accelerations(state, d, mu_d):
-    """paper-notes: with u_par of eq. (11), the payload obeys these exactly (disturbances known)."""
+    """docs/paper/notes.md: with u_par of eq. (11), the payload obeys these exactly (disturbances known)."""
     q, R = state.q, state.R
     f = q * np.einsum('ij,ij->i', q, mu_d)[:, None] + q * np.einsum('ij,ij->i', q, d[1])[:, None]
     xdd = (d[0] + f.sum(axis=0)) / SYS.payload_mass - np.array([0, 0, SYS.gravity])

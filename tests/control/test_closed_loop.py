@@ -38,7 +38,7 @@ def test_hover_settles_on_the_desired_directions_and_tensions(tmp_path):
 
 @pytest.mark.slow
 def test_printed_divergence_is_detected_and_reported():
-    """The printed method with the CBF on the paper start diverges (findings.md): the run stops
+    """The printed method with the CBF on the paper start diverges (docs/paper/findings.md): the run stops
     cleanly with the reason instead of crashing, and the arrays end at the last step."""
     cfg, res = run(4.0, variant='printed', cbf=True, start='paper')
     m = res.metrics(5.0)

@@ -9,7 +9,7 @@ CBF-active flag; in lockstep the commands of t_{k-1}):
    ``Delta-bar_xi^par = q_i q_i^T Delta-bar_xi``;
 2. F^d, M^d (eqs. 12-13, ``payload_controller.py``);
 3. the split mu_i^d (eq. 17, or the constrained split of the robust variant, ``allocation.py``);
-4. the predicted accelerations (paper-notes): with ``mu_i = q_i q_i^T mu_i^d`` and the estimates
+4. the predicted accelerations (docs/paper/notes.md): with ``mu_i = q_i q_i^T mu_i^d`` and the estimates
    in place of the disturbances, eqs. (1)-(2) with ``u_par`` of eq. (11) reduce exactly to::
 
        x_L''   = (Delta-bar_xL + sum (mu_i + Delta-bar_xi^par)) / m_L - g e3                [world]

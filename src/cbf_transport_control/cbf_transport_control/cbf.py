@@ -11,14 +11,14 @@ where ``b0 - a . (u~ + Delta)`` is *exactly* the constrained quantity (psi_2 for
 ``B' + gamma B`` for the tilt barrier) for a disturbance ``Delta``, and ``bnd`` >= ``-a . Delta``
 for every ``|Delta| <= delta`` (worst case, the paper's eq. 34 or the tight bound).
 
-``hocbf`` -- the paper (eqs. 30-35, corrected in paper-notes): ``h = q . e3 - cos(theta_c)``,
+``hocbf`` -- the paper (eqs. 30-35, corrected in docs/paper/notes.md): ``h = q . e3 - cos(theta_c)``,
 ``psi_1 = h' + alpha h``, ``psi_2 = h'' + (alpha + beta) h' + alpha beta h >= 0``::
 
     a  = hat(q)^2 e3 / (m l) = (q q_z - e3) / (m l)
     b0 = e3 . hat(omega)^2 q + (alpha + beta) e3 . (omega x q) + alpha beta h
     bnd = 2 delta / (m l)  ('paper', eq. 34)   or   |(I - q q^T) e3| delta / (m l)  ('tight').
 
-Its failure mode (findings.md): ``|a| = sin(angle(q, e3)) / (m l)`` vanishes at the cone's axis,
+Its failure mode (docs/paper/findings.md): ``|a| = sin(angle(q, e3)) / (m l)`` vanishes at the cone's axis,
 where ``psi_2 = -|omega|^2 + alpha beta (1 - cos theta_c) - bnd`` whatever the input: a cable
 crossing the axis faster than ``sqrt(alpha beta (1 - cos theta_c))`` (0.83 rad/s) makes the row
 demand an unbounded input, and with the paper's bound the row is infeasible at the axis even at
@@ -71,7 +71,7 @@ def barrier_rate(q, omega) -> float:
 
 def hocbf_row(q, omega, m: float, l: float, alpha: float, beta: float, cos_theta_c: float,
               delta: float, bound: str = 'paper') -> tuple[np.ndarray, float, float]:
-    """The HOCBF row of eq. (35) (paper-notes' derivation): ``a . u~ <= b0 - bnd``.
+    """The HOCBF row of eq. (35) (docs/paper/notes.md' derivation): ``a . u~ <= b0 - bnd``.
 
     ``q``, ``omega``: sequences of 3 floats. Returns ``(a (3,), b0, bnd)``;
     ``psi_2 = b0 - a . (u~ + Delta)``.

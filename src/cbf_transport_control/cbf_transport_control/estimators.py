@@ -1,6 +1,6 @@
 """Integral-action disturbance estimators, eqs. (25)-(27).
 
-Read as in paper-notes: the printed ``Delta'`` is the rate of the **estimate** ``Delta-bar``::
+Read as in docs/paper/notes.md: the printed ``Delta'`` is the rate of the **estimate** ``Delta-bar``::
 
     Delta-bar_xL' = gamma_xL / m_L (e_v + c_x e_x)                                     (25)
     Delta-bar_RL' = gamma_RL (e_Omega + c_R e_R)                             [body]    (26)

@@ -2,7 +2,7 @@
 
 The paper gives the physical numbers of section 5.1 (``SystemParams``) and ``theta_c``,
 ``delta``; it gives **no gains**. Every gain, rate, filter and limit below is ours, chosen for the
-scenario of section 5.1 (starting point: the hand-tuned prototype of ``shared/findings.md``), and
+scenario of section 5.1 (starting point: the hand-tuned prototype of ``docs/paper/findings.md``), and
 the same in both variants.
 
 Two variants, one code base. ``variant`` selects a *preset* of every robustness switch; each
@@ -11,7 +11,7 @@ the desired wrench with the paper's minimum-norm split (eq. 17): keeping every c
 is the job of each UAV's own CBF, not of the central allocator.
 
 ============================== ============ =========== ==========================================
-switch                          printed      robust      closes (findings.md)
+switch                          printed      robust      closes (docs/paper/findings.md)
 ============================== ============ =========== ==========================================
 cbf.barrier                     hocbf        tilt        the HOCBF row loses all input authority at
                                                          the cone's axis (see ``cbf.py``)
@@ -120,7 +120,7 @@ class PayloadLimits:
 class EstimatorParams:
     """Integral-action disturbance estimators, eqs. (25)-(27) (gains not the paper's).
 
-    The rates are those of the *estimates* (paper-notes). Chosen by pole placement on the
+    The rates are those of the *estimates* (docs/paper/notes.md). Chosen by pole placement on the
     linearised loops (perfect tracking of the cables):
 
     * position, per horizontal axis: ``s^3 + k_v s^2 + (k_x + g') s + c_x g'`` with

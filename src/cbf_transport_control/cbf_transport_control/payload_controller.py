@@ -1,7 +1,7 @@
 """Payload controller: desired force F^d and moment M^d (eqs. 12-13) and the payload's
 disturbance estimators (eqs. 25-26).
 
-Corrected as in paper-notes::
+Corrected as in docs/paper/notes.md::
 
     F^d = m_L (-k_x e_x - k_v e_v + x_L^d'' + g e3) - Delta-bar_xL - sum_i Delta-bar_xi^par        (12)
     M^d = -Delta-bar_RL - k_R e_R - k_Omega e_Omega + hat(Omega_b^d) J_L Omega_b^d + J_L Omega_b^d'
@@ -11,7 +11,7 @@ with ``Omega_b^d = R_L^T R^d Omega^d``, ``Omega_b^d' = R_L^T R^d Omega^d'`` (the
 Lee 2018), ``e_x = x_L - x^d``, ``e_v = v_L - v^d``, ``e_R = ((R^d)^T R_L - R_L^T R^d)^vee / 2``
 (body), ``e_Omega = Omega_L - Omega_b^d`` (body), and ``Delta-bar_xi^par = q_i q_i^T Delta-bar_xi``.
 
-Why these signs: with ``u_i^par`` of eq. (11) the payload obeys exactly (paper-notes)
+Why these signs: with ``u_i^par`` of eq. (11) the payload obeys exactly (docs/paper/notes.md)
 ``m_L (x_L'' + g e3) = Delta_xL + sum (mu_i + Delta_xi^par)`` and
 ``J Omega' + Omega x J Omega = Delta_RL + sum hat(rho_i) R^T (mu_i + Delta_xi^par)``; with
 ``mu_i = mu_i^d`` and perfect estimates the errors obey ``e_x'' = -k_x e_x - k_v e_v`` and Lee's

@@ -1,6 +1,6 @@
 """UAV i's controller: cable tension and direction control with the conic-CBF safety filter.
 
-One step, in order (eq. numbers of the paper, corrected as in paper-notes):
+One step, in order (eq. numbers of the paper, corrected as in docs/paper/notes.md):
 
 1. ``a_i = x_L'' + g e3 + R_L hat(Omega_L)^2 rho_i - R_L hat(rho_i) Omega_L'`` (eq. 10 corrected),
    with the allocator's *predicted* ``x_L''``, ``Omega_L'`` (explicit; see ``allocator.py``).

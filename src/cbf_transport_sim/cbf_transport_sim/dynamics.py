@@ -1,6 +1,6 @@
 """Equations of motion of the payload, N rigid cables and N point-mass UAVs (eqs. 1-5).
 
-Frame and conventions (``/work/shared/paper-notes.md``): world ``e3`` points up, gravity is
+Frame and conventions (``docs/paper/notes.md``): world ``e3`` points up, gravity is
 ``-g e3``; ``q_i`` is the unit vector from the attachment point ``x_L + R rho_i`` to UAV i, so
 ``x_i = x_L + R rho_i + l_i q_i``; the cable tension ``T_i`` pulls the payload along ``+q_i``
 and UAV i along ``-q_i``; ``R`` maps body to world, ``Omega`` is in the body frame, ``omega_i``
