@@ -99,7 +99,7 @@ def test_estimate_goes_out_in_the_thrust_command():
     e = p.estimators
     rate = rate_xi(e.gamma_xi, 1.8, 1.0, 1.0, q, np.eye(3), SYS.attachment_points[0], np.full(3, 0.1),
                    np.full(3, 0.1), np.full(3, 0.01), np.full(3, 0.01), L['e_q'], L['e_omega'], e.c_x, e.c_R, e.c_q)
-    np.testing.assert_allclose(th1.disturbance_estimate, 0.005 * rate, atol=1e-14)
+    np.testing.assert_allclose(th1.disturbance_estimate, 0.005 * np.asarray(rate), atol=1e-14)
     _, _, cmd = inputs(10 * MS, q=q, err=0.1)
     cmd.hold_estimates = True
     th2, _ = ctl.step(*inputs(10 * MS, q=q, err=0.1)[:2], cmd)

@@ -288,7 +288,7 @@ def main(argv=None) -> int:
             print(f'cbf_bench: cannot report {a.report}: {exc!r}; pass a file written by --json', file=sys.stderr)
             return 2
         return 0
-    from cbf_transport_common.domain import reserve_domain_id
+    from cbf_transport_common.domain import local_discovery, reserve_domain_id
     from .bench_floor import bench_floor
     config = a.config or launcher.default_config()
     tmp = Path(tempfile.mkdtemp(prefix='cbf_bench_'))
@@ -301,7 +301,7 @@ def main(argv=None) -> int:
     print('[bench] in-process done', flush=True)
     with reserve_domain_id() as dom:
         os.environ['ROS_DOMAIN_ID'] = str(dom.domain_id)
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST'
+        os.environ.update(local_discovery())
         floors = [bench_floor() for _ in range(a.repeats)]
         del os.environ['ROS_DOMAIN_ID']
     doc['floor'] = {'bytes': floors[0]['bytes']}

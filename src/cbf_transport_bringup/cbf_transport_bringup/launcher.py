@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cbf_transport_common import topics
-from cbf_transport_common.domain import reserve_domain_id
+from cbf_transport_common.domain import local_discovery, reserve_domain_id
 from cbf_transport_common.paramfile import write_params_file
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_msgs.msg import PlantStatus
@@ -258,9 +258,8 @@ class Launcher:
                 return EXIT_FAILED
         self._plan()
         with reserve_domain_id() as dom:
-            env = dict(os.environ, ROS_DOMAIN_ID=str(dom.domain_id),
-                       ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST',
-                       PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
+            env = local_discovery(dict(os.environ, ROS_DOMAIN_ID=str(dom.domain_id), PYTHONUNBUFFERED='1',
+                                       RCUTILS_COLORIZED_OUTPUT='0'))
             _say(f'ROS_DOMAIN_ID={dom.domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE='
                  f'{env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; output in {self.out}')
             import rclpy

@@ -141,7 +141,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.echo:
         return echo_main()
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.update(local_discovery())
     with reserve_domain_id() as dom:
         print(f'[smoke] ROS_DOMAIN_ID={dom.domain_id} '
               f'ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]}')

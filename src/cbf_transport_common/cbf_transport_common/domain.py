@@ -57,6 +57,18 @@ def reserve_domain_id(env: dict | None = None) -> DomainReservation:
                        f'on this machine; stop some, or set ROS_DOMAIN_ID explicitly')
 
 
+#: Discovery stays on this machine unless the user asks for another range.
+DEFAULT_DISCOVERY_RANGE = 'LOCALHOST'
+
+
+def local_discovery(env: dict | None = None) -> dict:
+    """``env`` (default: this process's) with ROS_AUTOMATIC_DISCOVERY_RANGE set to LOCALHOST
+    unless it already names a range."""
+    out = dict(os.environ if env is None else env)
+    out['ROS_AUTOMATIC_DISCOVERY_RANGE'] = out.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or DEFAULT_DISCOVERY_RANGE
+    return out
+
+
 def main(argv=None) -> int:
     """``python -m cbf_transport_common.domain CMD ARGS...``: run CMD with a reserved
     ``ROS_DOMAIN_ID`` (held until CMD exits) and loopback discovery, unless the caller set
@@ -68,8 +80,7 @@ def main(argv=None) -> int:
         print('usage: python -m cbf_transport_common.domain CMD [ARGS...]', file=sys.stderr)
         return 2
     with reserve_domain_id() as res:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(res.domain_id))
-        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST'
+        env = local_discovery(dict(os.environ, ROS_DOMAIN_ID=str(res.domain_id)))
         try:
             return subprocess.call(args, env=env)
         except FileNotFoundError:

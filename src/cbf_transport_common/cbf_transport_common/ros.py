@@ -216,8 +216,8 @@ class Listened:
 
 def isolated_env(domain_id: int | None = None, base: dict | None = None) -> dict:
     """An environment for a process that starts ROS: loopback discovery and a domain id."""
-    env = dict(os.environ if base is None else base)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST'
+    from .domain import local_discovery
+    env = local_discovery(base)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 10))

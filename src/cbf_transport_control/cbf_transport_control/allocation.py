@@ -77,6 +77,12 @@ SPLIT_FALLBACK = 3
 SPLIT_DEGRADED = 4
 
 
+def polygon_tangent(cone_half_angle: float, facets: int) -> float:
+    """``tan(theta_a) cos(pi/K)``: the slope of the K-gon inscribed in the cone of half-angle
+    theta_a (every horizontal section's largest inscribed circle), the split's inner cone."""
+    return math.tan(cone_half_angle) * math.cos(math.pi / facets)
+
+
 def wrench_matrix(rho: np.ndarray) -> np.ndarray:
     """``P`` of eq. (15) for N attachment points (6 x 3N)."""
     rho = np.asarray(rho, dtype=float)
@@ -268,8 +274,7 @@ class ConstrainedSplit:
         self.mn = MinNormSplit(rho)
         self.n = n = self.mn.n
         self.K = int(facets)
-        self.tan_a = math.tan(cone_half_angle)
-        self.tan_in = self.tan_a * math.cos(math.pi / self.K)
+        self.tan_in = polygon_tangent(cone_half_angle, self.K)
         self.T_min = float(tension_min)
         ang = 2.0 * math.pi * np.arange(self.K) / self.K
         # rows act on mu (world): n_k . mu_xy - tan_in mu_z <= 0 (K faces); last row: mu_z >= T_min

@@ -103,18 +103,20 @@ class Allocator:
         self.J_inv = np.linalg.inv(self.J)
         self.g_e3 = np.array([0.0, 0.0, system.gravity])
         self.ctrl = PayloadController(system, params)
-        sp = params.split
-        if sp.mode == 'constrained':
-            self.split = ConstrainedSplit(self.rho, cone_half_angle_for_split(system.cone_half_angle, sp),
-                                          sp.facets, sp.tension_min, sp.moment_weight,
-                                          sp.regularization, params.qp, sp.solver)
-        else:
-            self.split = MinNormSplit(self.rho)
+        self.split = self._make_split(self.rho)
         self._zeros = np.zeros((self.n, 3))
         self.active = list(range(1, self.n + 1))
         self.full_split = self.split
         # [hat(rho_1) ... hat(rho_N)] (3 x 3N): sum_i rho_i x v_i = Hrho @ v.ravel()
         self.Hrho = np.hstack([hat(r) for r in self.rho])
+
+    def _make_split(self, rho: np.ndarray):
+        """The split of ``controller.split.mode`` over the attachment points ``rho`` (M, 3)."""
+        sp = self.p.split
+        if sp.mode == 'constrained':
+            return ConstrainedSplit(rho, cone_half_angle_for_split(self.sys.cone_half_angle, sp), sp.facets,
+                                    sp.tension_min, sp.moment_weight, sp.regularization, self.p.qp, sp.solver)
+        return MinNormSplit(rho)
 
     def set_active(self, active) -> bool:
         """Split over the UAVs ``active`` (1-based) only; False when fewer than 3 remain
@@ -126,14 +128,7 @@ class Allocator:
         if len(active) == self.n:
             self.split = self.full_split
         elif len(active) >= 3:
-            rho = self.rho[[i - 1 for i in active]]
-            sp = self.p.split
-            if sp.mode == 'constrained':
-                self.split = ConstrainedSplit(rho, cone_half_angle_for_split(self.sys.cone_half_angle, sp),
-                                              sp.facets, sp.tension_min, sp.moment_weight,
-                                              sp.regularization, self.p.qp, sp.solver)
-            else:
-                self.split = MinNormSplit(rho)
+            self.split = self._make_split(self.rho[[i - 1 for i in active]])
         return len(active) >= 3
 
     def step(self, team: TeamState) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
@@ -206,5 +201,5 @@ class Allocator:
         status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, share * k, z.copy(), 0.0,
                                      SPLIT_DEGRADED, time.perf_counter() - t0,
                                      self.ctrl.est_xL.value.copy(), self.ctrl.est_RL.value.copy(),
-                                     True, list(self.active) if len(self.active) < 3 else [])
+                                     True, list(self.active))
         return cmds, status

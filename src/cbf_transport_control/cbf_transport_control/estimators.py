@@ -28,8 +28,6 @@ import math
 
 import numpy as np
 
-from cbf_transport_common.geometry import hat
-
 
 def rate_xL(gamma: float, m_L: float, e_x: np.ndarray, e_v: np.ndarray, c_x: float) -> np.ndarray:
     """Eq. (25) [N/s; world]."""
@@ -41,13 +39,25 @@ def rate_RL(gamma: float, e_R: np.ndarray, e_Omega: np.ndarray, c_R: float) -> n
     return (e_Omega + c_R * e_R) * gamma
 
 
-def rate_xi(gamma: float, m_L: float, m_i: float, l_i: float, q: np.ndarray, R: np.ndarray,
-            rho: np.ndarray, e_x: np.ndarray, e_v: np.ndarray, e_R: np.ndarray,
-            e_Omega: np.ndarray, e_q: np.ndarray, e_omega: np.ndarray, c_x: float, c_R: float,
-            c_q: float) -> np.ndarray:
-    """Eq. (27) [N/s; world]."""
-    lin = (e_v + c_x * e_x) / m_L - R @ (hat(rho) @ (e_Omega + c_R * e_R))
-    return q * (gamma * float(q @ lin)) - (hat(q) @ (e_omega + c_q * e_q)) * (gamma / (m_i * l_i))
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def rate_xi(gamma: float, m_L: float, m_i: float, l_i: float, q, R, rho, e_x, e_v, e_R, e_Omega,
+            e_q, e_omega, c_x: float, c_R: float, c_q: float) -> tuple[float, float, float]:
+    """Eq. (27) [N/s; world]: ``gamma q q^T ((e_v + c_x e_x) / m_L - R hat(rho) (e_Omega + c_R e_R))
+    - gamma / (m_i l_i) hat(q) (e_omega + c_q e_q)``. Written in floats on 3-sequences (``R`` by
+    rows), as the UAV's step calls it once per control period."""
+    t = _cross(rho, (e_Omega[0] + c_R * e_R[0], e_Omega[1] + c_R * e_R[1], e_Omega[2] + c_R * e_R[2]))
+    lin = tuple((e_v[j] + c_x * e_x[j]) / m_L - _dot(R[j], t) for j in range(3))
+    ql = gamma * _dot(q, lin)
+    r2 = _cross(q, tuple(e_omega[j] + c_q * e_q[j] for j in range(3)))
+    k2 = gamma / (m_i * l_i)
+    return tuple(q[j] * ql - r2[j] * k2 for j in range(3))
 
 
 class EulerEstimate:

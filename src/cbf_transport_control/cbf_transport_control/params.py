@@ -94,19 +94,17 @@ class CableGains:
 class PayloadLimits:
     """Bounded-input form of the payload PD (robust variant; not in the paper).
 
-    ``F^d = m_L (a_fb + x^d'' + g e3) - ...`` with, when ``enabled``::
-
-        a_fb = -k_v (e_v + sat_V((k_x / k_v) e_x))          (nested saturation, V = max_approach_speed)
-        |a_fb,xy| <= max(a_cap - |x^d''_xy|, min_fraction a_cap),  a_cap = accel_fraction g tan(theta_a')
-
-    where ``tan(theta_a')`` is the allocation cone's inner tangent (``tan(theta_c - margin)
-    cos(pi/K)``): the cables can give the payload at most about ``g tan(theta_a')`` (1.7 m/s^2) of
-    horizontal acceleration. For small errors (|e_x| < V k_v / k_x = 0.83 m and a feedback
-    below the cap) this *is* the paper's PD (12); it only changes what the controller asks for
-    when the error is large -- the paper start, where the reference runs away at 1.86 m/s while
-    the payload rests. Without it the saturated PD winds up: the payload catches up too fast and
-    overshoots by about 1 m, and settles only after ~8 s. ``accel_fraction`` 0.7 leaves room
-    for the moment and the disturbances; ``max_approach_speed`` 1 m/s relative to the reference.
+    ``F^d = m_L (a_fb + x^d'' + g e3) - ...`` with, when ``enabled``, ``a_fb = -k_v (e_v + y(e_x))``:
+    the PD with a desired approach velocity ``y`` that is ``(k_x / k_v) e_x`` near the reference,
+    the braking curve ``sqrt(2 A (|e_x| - d / 2))`` beyond ``d = A / (k_x / k_v)^2``, and at most
+    ``V`` in magnitude (``A = approach_accel`` [m/s^2], ``V = max_approach_speed`` [m/s]); then
+    the horizontal part of ``a_fb`` is scaled by the largest ``s`` in ``[min_fraction a_cap /
+    |a_fb,xy|, 1]`` that keeps ``|x^d''_xy + s a_fb,xy| <= a_cap``, with ``a_cap = accel_fraction g
+    tan(theta_a')`` and ``tan(theta_a')`` the split's inner-cone slope
+    (``allocation.polygon_tangent``): about the most horizontal acceleration the cables can give
+    the payload inside their cones. For errors below ``d`` and a demand below the cap this *is*
+    the paper's PD (12); it only changes what the controller asks for when the error is large --
+    the paper start, where the reference runs away at 1.86 m/s while the payload rests.
     """
 
     enabled: bool = True

@@ -48,7 +48,7 @@ import numpy as np
 
 from cbf_transport_common.system import SystemParams
 
-from .allocation import wrench_matrix
+from .allocation import polygon_tangent, wrench_matrix
 from .params import ControllerParams, cone_half_angle_for_split
 from .reference import TimeScaled
 
@@ -96,7 +96,7 @@ class FeasibilityLimits:
                    np.array(system.attachment_points, dtype=float),
                    np.array(system.uav_mass, dtype=float), np.array(system.cable_length, dtype=float),
                    lim.accel_fraction * (1.0 - lim.min_fraction),
-                   math.tan(th_a) * math.cos(math.pi / sp.facets), th_a,
+                   polygon_tangent(th_a, sp.facets), th_a,
                    sp.tension_min, bool(tl.enabled), tl.xy_max - d, tl.z_min + d, tl.z_max - d)
 
     @property

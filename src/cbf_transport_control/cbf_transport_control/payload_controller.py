@@ -29,8 +29,9 @@ import numpy as np
 from cbf_transport_common.geometry import vee
 from cbf_transport_common.system import SystemParams
 
+from .allocation import polygon_tangent
 from .estimators import EulerEstimate, rate_RL, rate_xL
-from .params import ControllerParams
+from .params import ControllerParams, cone_half_angle_for_split
 from .trajectories import Reference
 
 
@@ -65,7 +66,7 @@ class PayloadController:
         self.g_e3 = np.array([0.0, 0.0, system.gravity])
         lim = params.payload_limits
         sp = params.split
-        tan_in = math.tan(max(system.cone_half_angle - sp.cone_margin, 1e-3)) * math.cos(math.pi / sp.facets)
+        tan_in = polygon_tangent(cone_half_angle_for_split(system.cone_half_angle, sp), sp.facets)
         self.a_cap = lim.accel_fraction * system.gravity * tan_in
         e = params.estimators
         clamp = e.clamp

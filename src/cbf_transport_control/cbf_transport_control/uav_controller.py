@@ -24,8 +24,8 @@ One step, in order (eq. numbers of the paper, corrected as in docs/paper/notes.m
    input is sent (clipped to the limits when they are enabled), status QP_DISABLED.
 8. ``u_i = u_par + u_ff + u~*`` (37).
 9. Eq. (27): the estimate ``Delta-bar_xi`` advances to the value of the next step, which goes out
-   in ``ThrustCommand.disturbance_estimate`` (the time stepping of ``estimators.py``, written out
-   in floats here; the tests check it against ``estimators.rate_xi``). Held when the allocator says so
+   in ``ThrustCommand.disturbance_estimate`` (``estimators.rate_xi``, an Euler step over the stamp
+   interval, clamped as ``estimators.EulerEstimate`` does). Held when the allocator says so
    (``hold_estimates``) or, with ``hold_on_constraint``, when this step's filter changed the
    nominal input.
 
@@ -53,6 +53,7 @@ from cbf_transport_common.states import (AllocatorCommand, CableState, PayloadSt
 from cbf_transport_common.system import SystemParams
 
 from . import cbf as cbfmod
+from .estimators import rate_xi
 from .params import ControllerParams
 from .qp import CbfQp
 
@@ -267,13 +268,9 @@ class UavController:
         if last is None or stamp > last:
             self._est_last_ns = stamp
         if e.enabled and h_est > 0.0 and not (cmd.hold_estimates or (e.hold_on_constraint and active)):
-            s = e.c_R
-            t = _cross(rho, (e_W[0] + s * e_R[0], e_W[1] + s * e_R[1], e_W[2] + s * e_R[2]))
-            lin = tuple((e_v[j] + e.c_x * e_x[j]) / self.m_L - _dot(R[j], t) for j in range(3))
-            ql = e.gamma_xi * _dot(q, lin)
-            r2 = _cross(q, tuple(e_w[j] + e.c_q * e_q[j] for j in range(3)))
-            k2 = e.gamma_xi / ml
-            Dn = [D[j] + h_est * (q[j] * ql - r2[j] * k2) for j in range(3)]
+            r = rate_xi(e.gamma_xi, self.m_L, self.m, self.l, q, R, rho, e_x, e_v, e_R, e_W, e_q, e_w,
+                        e.c_x, e.c_R, e.c_q)
+            Dn = [D[j] + h_est * r[j] for j in range(3)]
             nD = math.sqrt(_dot(Dn, Dn))
             if nD > self.est_max:
                 Dn = [x * (self.est_max / nD) for x in Dn]
