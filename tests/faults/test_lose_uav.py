@@ -21,7 +21,8 @@ def t_of(arr):
 def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     import yaml
     from rosutil import CONFIG
-    data = yaml.safe_load((CONFIG / 'paper_4uav_fault.yaml').read_text())
+    from cbf_transport_bringup.config import load_yaml
+    data = load_yaml(CONFIG / 'paper_4uav_fault.yaml')
     data['run']['duration'] = 10.5
     data['faults'].update(kill=['uav2:8.0'], lockstep_timeout=3.0, peer_timeout=5.0)
     cfg = tmp_path / 'fault4.yaml'

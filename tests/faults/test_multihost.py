@@ -62,7 +62,8 @@ def test_graph_across_hosts_equals_one_host_then_a_cut_link_loses_one_uav(tmp_pa
             assert np.max(np.abs(a[topic].vec(f) - b[topic].vec(f))) <= 1e-9, (topic, f)
 
     # 4 UAVs; UAV 2's link is cut at t >= 1 s: the plant stops it, the allocator drops it
-    data = yaml.safe_load((CONFIG / 'paper_4uav_fault.yaml').read_text())
+    from cbf_transport_bringup.config import load_yaml
+    data = load_yaml(CONFIG / 'paper_4uav_fault.yaml')
     data['run']['duration'] = 3.0
     data['faults'].update(kill=[], lockstep_timeout=3.0, peer_timeout=5.0)
     cfg4 = tmp_path / 'cut4.yaml'

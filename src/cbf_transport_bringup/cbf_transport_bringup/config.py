@@ -20,7 +20,6 @@ section         reader                                nodes that get it as ROS p
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -28,7 +27,7 @@ from typing import Any, Callable
 import yaml
 
 from cbf_transport_common.graph import GraphParams, read_fault_settings
-from cbf_transport_common.paramfile import merge, trace_to_params
+from cbf_transport_common.paramfile import merge, set_dotted, trace_to_params
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
 
@@ -261,16 +260,6 @@ class ScenarioConfig:
                      self.graph_params(**graph_extra))
 
 
-def deep_update(base: dict, overrides: dict) -> dict:
-    out = copy.deepcopy(base)
-    for k, v in (overrides or {}).items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = deep_update(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
-
-
 def parse_set(assignments: list[str]) -> dict:
     """``['controller.cbf.alpha=4', 'run.duration=5']`` -> nested overrides (YAML values)."""
     out: dict = {}
@@ -282,18 +271,20 @@ def parse_set(assignments: list[str]) -> dict:
             value = yaml.safe_load(raw)
         except yaml.YAMLError as exc:
             raise ConfigError(f'--set {a!r}: the value is not valid YAML ({exc})') from None
-        d = out
-        parts = key.strip().split('.')
-        for p in parts[:-1]:
-            d = d.setdefault(p, {})
-        d[parts[-1]] = value
+        set_dotted(out, key.strip(), value)
     return out
 
 
-def load_yaml(path: str | Path) -> dict:
+def load_yaml(path: str | Path, _chain: tuple = ()) -> dict:
+    """The mapping of a scenario file. A file may start from another: ``base: paper.yaml`` (a
+    path relative to the file's folder) loads that one first and merges this file over it,
+    section into section and key into key (``paramfile.merge``), except that a section whose
+    ``type`` differs from the base's replaces it whole (a figure-8 trajectory does not inherit
+    the paper sine's keys)."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f'{path}: no such config file; pass an existing file, e.g. config/paper.yaml')
+        via = f' (the base of {_chain[-1]})' if _chain else ''
+        raise ConfigError(f'{path}{via}: no such config file; pass an existing file, e.g. config/paper.yaml')
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -309,13 +300,28 @@ def load_yaml(path: str | Path) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: the top level must be a mapping of sections '
                           f'(run, system, simulator, ...), got {type(data).__name__}')
-    return data
+    base = data.pop('base', None)
+    if base is None:
+        return data
+    if not isinstance(base, str) or not base.strip():
+        raise ConfigError(f'{path}: base: must name another scenario file (e.g. base: paper.yaml), '
+                          f'got {base!r}')
+    bpath = (path.parent / base).resolve()
+    if bpath in _chain or bpath == path.resolve():
+        raise ConfigError(f'{path}: base: {base} makes a cycle ({" -> ".join(str(c) for c in _chain + (path,))}); '
+                          'a base must not lead back to this file')
+    under = load_yaml(bpath, _chain + (path.resolve(),))
+    for name, sec in data.items():
+        if isinstance(sec, dict) and isinstance(under.get(name), dict) and \
+                'type' in sec and sec['type'] != under[name].get('type'):
+            under[name] = {}
+    return merge(under, data)
 
 
 def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConfig:
     """Read and check a scenario file (plus ``overrides``, applied on top of its contents)."""
     where = str(path)
-    data = deep_update(load_yaml(path), overrides or {})
+    data = merge(load_yaml(path), overrides or {})
     top = Section(data, where, '')
     objects: dict = {}
     params: dict = {}

@@ -53,11 +53,13 @@ def decide(rate: float, pace: float | None, margin: float) -> Verdict:
 def measure(cfg, out: Path, quiet: bool = True) -> float | None:
     """Run the graph of ``cfg`` in lockstep for ``launch.preflight_duration`` plant seconds, with
     the scheduling priority of the real-time run; returns its pace [steps/s] (None: it failed)."""
-    from .config import deep_update, load_config
+    from cbf_transport_common.paramfile import merge
+
+    from .config import load_config
     from .launcher import Launcher
     over = {'simulator': {'mode': 'lockstep'}, 'run': {'duration': cfg.launch.preflight_duration},
             'faults': {'kill': []}, 'launch': {'preflight': 'off'}}
-    check = load_config(cfg.path, deep_update(cfg.data, over))     # cfg.data: file + overrides
+    check = load_config(cfg.path, merge(cfg.data, over))     # cfg.data: file + overrides
     launch = Launcher(check, out, quiet=quiet, progress_interval=1e9, realtime_priority=True)
     if launch.run() != 0:
         return None

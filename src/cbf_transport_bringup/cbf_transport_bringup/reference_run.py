@@ -55,7 +55,7 @@ def load(config: str | Path, overrides: dict | None = None):
 def overrides_for(variant: str | None = None, cbf: bool | None = None, start: str | None = None,
                   duration: float | None = None, sets: dict | None = None) -> dict:
     """Nested overrides for the common switches (``variant``, CBF on/off, trajectory start)."""
-    from .config import deep_update
+    from cbf_transport_common.paramfile import merge
     ov: dict = {}
     if variant is not None:
         ov.setdefault('controller', {})['variant'] = variant
@@ -65,7 +65,7 @@ def overrides_for(variant: str | None = None, cbf: bool | None = None, start: st
         ov.setdefault('trajectory', {})['start'] = start
     if duration is not None:
         ov.setdefault('run', {})['duration'] = float(duration)
-    return deep_update(ov, sets or {})
+    return merge(ov, sets or {})
 
 
 @dataclass

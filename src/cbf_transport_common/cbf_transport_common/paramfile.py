@@ -8,6 +8,7 @@ same keys (``ros.declare_config``).
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Callable
 
@@ -27,15 +28,33 @@ def ros_value(p: Param):
     return p.value
 
 
+def set_dotted(d: dict, key: str, value) -> dict:
+    """``d['a']['b']['c'] = value`` for ``key = 'a.b.c'`` (creating the levels); returns ``d``."""
+    parts = key.split('.')
+    for part in parts[:-1]:
+        d = d.setdefault(part, {})
+    d[parts[-1]] = value
+    return d
+
+
+def merge(*dicts: dict) -> dict:
+    """A new nested dict: each of ``dicts`` in turn merged into the result, mapping into
+    mapping, anything else replacing (deep copies: the inputs are never changed)."""
+    out: dict = {}
+    for d in dicts:
+        for k, v in (d or {}).items():
+            if isinstance(v, dict) and isinstance(out.get(k), dict):
+                out[k] = merge(out[k], v)
+            else:
+                out[k] = copy.deepcopy(v)
+    return out
+
+
 def trace_to_params(trace: list[Param]) -> dict:
     """Nested ``{section: {key: value}}`` of every value a reader resolved."""
     out: dict = {}
     for p in trace:
-        d = out
-        parts = p.key.split('.')
-        for part in parts[:-1]:
-            d = d.setdefault(part, {})
-        d[parts[-1]] = ros_value(p)
+        set_dotted(out, p.key, ros_value(p))
     return out
 
 
@@ -47,17 +66,6 @@ def read_section(reader: Callable[[Section], object], data, where: str, name: st
     sec = Section(data, where, name)
     obj = reader(sec)
     return obj, trace_to_params(sec.trace)
-
-
-def merge(*dicts: dict) -> dict:
-    out: dict = {}
-    for d in dicts:
-        for k, v in d.items():
-            if isinstance(v, dict) and isinstance(out.get(k), dict):
-                out[k] = merge(out[k], v)
-            else:
-                out[k] = v
-    return out
 
 
 def write_params_file(path: Path, node_fqn: str, params: dict) -> Path:

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .paramfile import set_dotted
 from .topics import QosSpec
 from .validation import ConfigError, Param, Section
 
@@ -70,13 +71,6 @@ def _from_ros(p: Param, value):
     return value
 
 
-def _set_nested(d: dict, key: str, value) -> None:
-    parts = key.split('.')
-    for part in parts[:-1]:
-        d = d.setdefault(part, {})
-    d[parts[-1]] = value
-
-
 def declare_config(node: Node, reader: Callable[[Section], object], section: str):
     """Declare the ROS parameters of one config section and build its params object.
 
@@ -117,7 +111,7 @@ def declare_config(node: Node, reader: Callable[[Section], object], section: str
             except ParameterUninitializedException:
                 unset.append(p)
                 continue
-            _set_nested(given, p.key, _from_ros(p, value))
+            set_dotted(given, p.key, _from_ros(p, value))
         data = given.get(section, {}) if section else given
     values = {p.key: p for p in sec.trace}
     to_set = [Parameter(p.key, _ROS_TYPE[p.kind], _to_ros(p, values[p.key].value))
