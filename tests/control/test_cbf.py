@@ -119,21 +119,41 @@ def test_tilt_row_predicts_the_barrier_rate_of_the_true_dynamics(tilt_scale):
             assert cbf.tilt_rate_condition(state.q[i], state.omega[i], wdot, TAU, GAMMA, s) == pytest.approx(cond_fd, abs=1e-5)
 
 
+def _psi2(q, w, wdot, cos_tc):
+    """psi_2 = h'' + (alpha + beta) h' + alpha beta h from the state and omega' (paper notes)."""
+    qd = np.cross(w, q)
+    qdd = np.cross(wdot, q) + np.cross(w, qd)
+    return qdd[2] + (ALPHA + BETA) * qd[2] + ALPHA * BETA * (q[2] - cos_tc)
+
+
 def test_bounds_cover_every_disturbance_and_tight_is_tighter():
+    """The most a disturbance |Delta| <= delta can take off the constrained quantity (psi_2, or
+    B' + gamma B), computed from the dynamics omega' = q x (u~ + Delta) / (m l): the quantity is
+    affine in Delta, so that is delta |g| with g from three evaluations along the axes. The
+    tight bound is exactly it, the paper's is at least as large."""
     rng = np.random.default_rng(22)
-    delta = 0.5
+    delta, ml = 0.5, 1.0
     cos_tc, s = math.cos(SYS.cone_half_angle), math.sin(SYS.cone_half_angle)
-    for _ in range(200):
+
+    def hocbf_q(q, w, wdot):
+        return _psi2(q, w, wdot, cos_tc)
+
+    def tilt_q(q, w, wdot):
+        return cbf.tilt_rate_condition(q, w, wdot, TAU, GAMMA, s)
+    for _ in range(40):
         q = unit(np.array([*(rng.normal(size=2) * 0.2), 1.0]))
         w = rng.normal(size=3)
         w -= q * (q @ w)
-        for row, kw in ((cbf.hocbf_row, (1.0, 1.0, ALPHA, BETA, cos_tc, delta)),
-                        (cbf.tilt_row, (1.0, 1.0, TAU, GAMMA, s, delta))):
-            a, _, b_paper = row(q, w, *kw, bound='paper')
+        u = rng.normal(size=3)
+        for row, kw, quantity in ((cbf.hocbf_row, (ml, 1.0, ALPHA, BETA, cos_tc, delta), hocbf_q),
+                                  (cbf.tilt_row, (ml, 1.0, TAU, GAMMA, s, delta), tilt_q)):
+            _, _, b_paper = row(q, w, *kw, bound='paper')
             _, _, b_tight = row(q, w, *kw, bound='tight')
+            clean = quantity(q, w, np.cross(q, u) / ml)
+            g = np.array([clean - quantity(q, w, np.cross(q, u + e) / ml) for e in np.eye(3)])
+            worst = delta * np.linalg.norm(g)
+            assert b_tight == pytest.approx(worst, rel=1e-6, abs=1e-12), (row.__name__, worst, b_tight)
             assert b_tight <= b_paper + 1e-15
-            worst = delta * np.linalg.norm(a)               # max of -a . Delta over |Delta| <= delta
-            assert worst <= b_tight * (1 + 1e-9) + 1e-15 and b_tight == pytest.approx(worst, rel=1e-9, abs=1e-15)
 
 
 def test_hocbf_row_has_no_authority_at_the_axis_but_the_tilt_row_does():

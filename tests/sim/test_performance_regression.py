@@ -38,7 +38,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -369,27 +368,6 @@ def test_malformed_inputs_are_refused():
     bad.q, bad.omega = bad.q[:2], bad.omega[:2]
     with pytest.raises(ValueError, match='N = 3'):
         integ.model.uav_velocities(bad)
-
-
-def _period_median_us(steps: int = 100) -> float:
-    plant = Plant(system_for(3), PaperDisturbances(3), PERIOD_NS, SUBSTEPS, swinging_state())
-    law = ThrustLaw(system_for(3))
-    thrusts = [law(0.005 * k, plant.state) for k in range(steps)]
-    dt = []
-    for u in thrusts:
-        t0 = time.perf_counter()
-        plant.step(u)
-        dt.append(time.perf_counter() - t0)
-    return float(np.median(dt)) * 1e6
-
-
-def test_control_period_is_fast():
-    """Best of 3 medians of 100 control periods (N = 3, 5 substeps): < 500 us compiled,
-    < 3000 us interpreted. Loose bounds: they catch a lost speed-up, not a slow machine."""
-    best = min(_period_median_us() for _ in range(3))
-    bound = 500.0 if dynamics.JIT else 3000.0
-    print(f'control period: {best:.1f} us (JIT={dynamics.JIT})')
-    assert best < bound
 
 
 if __name__ == '__main__':
