@@ -1,0 +1,103 @@
+"""Bag -> flight arrays, and cbf_animate: frame count, formats, named errors (synthetic bags)."""
+
+from __future__ import annotations
+
+import math
+
+import bagsynth as S
+import numpy as np
+import pytest
+from PIL import Image
+
+from cbf_transport_bringup import animate, flight
+from cbf_transport_bringup.config import load_config
+from cbf_transport_bringup.launcher import default_config
+from cbf_transport_common.paramfile import write_params_file
+
+STEPS = 120      # 2.4 s of the synthetic run
+
+
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp('runs')
+    S.write_synthetic_run(root / 'cbf' / 'bag', cbf=True, steps=STEPS)
+    S.write_synthetic_run(root / 'nocbf' / 'bag', cbf=False, steps=STEPS)
+    return root / 'cbf' / 'bag', root / 'nocbf' / 'bag'
+
+
+def test_flight_arrays_carry_the_bag(bags):
+    f = flight.load_flight(bags[0])
+    assert f.steps == STEPS and f.n == 3 and f.label.startswith('with CBF')
+    np.testing.assert_allclose(f.t, np.arange(STEPS) * S.DT, atol=1e-9)
+    np.testing.assert_allclose(f.cable_directions[:, :, 2], 1.0)
+    # attachment point = x_i - l_i q_i; the synthetic UAVs fly at z = 1.2 on 1 m cables
+    np.testing.assert_allclose(f.attachment_points[:, :, 2], 0.2)
+    np.testing.assert_allclose(f.barrier[:, 0], 0.05)
+    np.testing.assert_allclose(f.barrier[:, 2], 0.01)
+    p23 = f.pairs.index((2, 3))
+    k = np.arange(STEPS)
+    np.testing.assert_allclose(f.separation[:, p23], 0.3 + 0.4 * np.cos(2 * math.pi * k / STEPS))
+    np.testing.assert_allclose(f.reference_position[:, 0], f.t, atol=1e-9)
+    step = f.step(10)
+    assert len(step.separations) == 3 and step.stamp_ns == f.stamp_ns[10]
+    assert f.index_at(0.05) == 2 and f.index_at(99.0) == STEPS - 1
+
+
+def test_system_of_a_run_is_read_from_its_params_file(tmp_path):
+    cfg = load_config(default_config(), {'system': {'cone_half_angle': 0.25, 'uav_size': 0.18}})
+    write_params_file(tmp_path / 'params' / 'simulator.yaml', '/simulator', cfg.node_params('plant'))
+    system, source = flight.system_for_bag(tmp_path / 'bag')
+    assert source.endswith('simulator.yaml')
+    assert system.cone_half_angle == 0.25 and system.uav_size == 0.18
+    np.testing.assert_array_equal(system.attachment_points, cfg.system.attachment_points)
+    np.testing.assert_array_equal(system.payload_inertia, cfg.system.payload_inertia)
+
+
+def test_animation_writes_the_requested_frames(bags, tmp_path, capsys):
+    out = tmp_path / 'clip.gif'
+    rc = animate.main([str(bags[0]), str(bags[1]), '--out', str(out), '--start', '0.4',
+                       '--length', '1.2', '--fps', '5', '--speed', '0.5', '--width', '320'])
+    assert rc == 0, capsys.readouterr().err
+    want = math.floor(1.2 * 5 / 0.5)          # 12 frames of 0.1 s of plant time
+    with Image.open(out) as img:
+        assert img.n_frames == want
+        assert img.size[0] == 320
+    err = capsys.readouterr().err
+    assert f'frame {want} of {want}' in err and 'ETA' in err
+
+
+def test_png_is_one_frame(bags, tmp_path):
+    out = tmp_path / 'frame.png'
+    assert animate.main([str(bags[0]), '--out', str(out), '--start', '1.0', '--width', '300']) == 0
+    with Image.open(out) as img:
+        assert img.size == (300, 240)
+
+
+@pytest.mark.parametrize('args, code, words', [
+    (['--fps', '0'], 2, '--fps'),
+    (['--speed', '-1'], 2, '--speed'),
+    (['--width', '50'], 2, '--width'),
+    (['--end', '1', '--length', '1'], 2, '--end or --length'),
+    (['--start', '50'], 2, '--start 50'),
+    (['--start', '1', '--end', '0.5'], 2, 'after --start'),
+    (['--out', 'OUT/clip.avi'], 2, 'unknown format'),
+    (['--out', 'OUT/nowhere/clip.gif'], 2, 'does not exist'),
+    (['--labels', 'a', 'b'], 2, '--labels'),
+])
+def test_bad_options_are_named(bags, tmp_path, capsys, args, code, words):
+    args = [a.replace('OUT', str(tmp_path)) for a in args]
+    if '--out' not in args:
+        args += ['--out', str(tmp_path / 'x.gif')]
+    assert animate.main([str(bags[0]), *args]) == code
+    assert words in capsys.readouterr().err
+
+
+def test_bad_bag_and_missing_ffmpeg_are_named(bags, tmp_path, capsys, monkeypatch):
+    assert animate.main([str(tmp_path / 'nobag'), '--out', str(tmp_path / 'x.gif')]) == 1
+    err = capsys.readouterr().err
+    assert 'nobag' in err and 'does not exist' in err
+    assert animate.main([str(bags[0])] * 3 + ['--out', str(tmp_path / 'x.gif')]) == 2
+    assert '3 bags' in capsys.readouterr().err
+    monkeypatch.setattr(animate.shutil, 'which', lambda name: None)
+    assert animate.main([str(bags[0]), '--out', str(tmp_path / 'x.mp4')]) == 2
+    assert 'apt-get install ffmpeg' in capsys.readouterr().err
