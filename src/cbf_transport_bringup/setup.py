@@ -23,6 +23,7 @@ setup(
             'cbf_results = cbf_transport_bringup.paper:matrix_main',
             'cbf_analyze = cbf_transport_bringup.analysis:main',
             'cbf_animate = cbf_transport_bringup.animate:main',
+            'cbf_markers = cbf_transport_bringup.marker_bag:main',
             'cbf_reference = cbf_transport_bringup.reference_run:main',
             'cbf_smoke = cbf_transport_bringup.smoke:main',
             'cbf_bench = cbf_transport_bringup.bench:main',

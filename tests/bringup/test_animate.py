@@ -101,3 +101,15 @@ def test_bad_bag_and_missing_ffmpeg_are_named(bags, tmp_path, capsys, monkeypatc
     monkeypatch.setattr(animate.shutil, 'which', lambda name: None)
     assert animate.main([str(bags[0]), '--out', str(tmp_path / 'x.mp4')]) == 2
     assert 'apt-get install ffmpeg' in capsys.readouterr().err
+
+
+def test_gif_palette_keeps_the_barrier_colours():
+    from PIL import Image
+
+    from cbf_transport_bringup import markers as mk
+    frame = Image.new('RGB', (64, 64), (255, 255, 255))
+    cols = animate.gif_palette(frame, mk.MarkerStyle())
+    assert len(cols) <= 256 and len(set(cols)) == len(cols)
+    for h in (0.0, 0.25, 0.5, 1.0):
+        rgb = tuple(int(round(255 * c)) for c in mk.barrier_color(h, 1.0))
+        assert min(sum((a - b) ** 2 for a, b in zip(rgb, c)) for c in cols) <= 3 * 6 ** 2

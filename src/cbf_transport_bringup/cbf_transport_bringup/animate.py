@@ -39,6 +39,10 @@ LW_PER_M = 100.0          # line width [pt] per metre of a LINE marker's scale.x
 FONT_PER_M = 70.0         # font size [pt] per metre of a TEXT marker's scale.z
 PATH_POINTS = 400         # the paths are drawn with at most this many points
 DPI = 100
+# drawing order (mplot3d's depth sort is unreliable for touching objects): paths under the box,
+# the translucent cones over it, cables and UAVs on top, labels last
+ZORDER = {'reference': 1, 'flown': 1, 'payload': 2, 'cone': 3, 'cable': 4, 'separation': 5,
+          'uav': 6, 'separation_label': 10}
 
 
 class AnimateError(ValueError):
@@ -97,6 +101,7 @@ class SceneRenderer:
             if m.action != mk.ADD:
                 continue
             color = _rgba(m)
+            z = ZORDER.get(m.ns, 5)
             if m.type in (mk.CUBE, mk.CYLINDER, mk.TRIANGLE_LIST):
                 if m.type == mk.CUBE:
                     faces, edge, lw = _box_faces(m), _darker(color), 0.6
@@ -104,7 +109,8 @@ class SceneRenderer:
                     faces, edge, lw = _cylinder_faces(m), 'none', 0.0
                 else:
                     faces, edge, lw = list(m.world_points().reshape(-1, 3, 3)), 'none', 0.0
-                col = Poly3DCollection(faces, facecolors=[color], edgecolors=edge, linewidths=lw)
+                col = Poly3DCollection(faces, facecolors=[color], edgecolors=edge, linewidths=lw,
+                                       zorder=z)
                 ax.add_collection3d(col, axlim_clip=True)
                 self.artists.append(col)
             elif m.type in (mk.LINE_STRIP, mk.LINE_LIST):
@@ -113,11 +119,11 @@ class SceneRenderer:
                 for s in segs:
                     self.artists += ax.plot(s[:, 0], s[:, 1], s[:, 2], color=color,
                                             lw=max(0.8, LW_PER_M * m.scale[0]), axlim_clip=True,
-                                            solid_capstyle='round')
+                                            solid_capstyle='round', zorder=z)
             elif m.type == mk.TEXT_VIEW_FACING:
                 self.artists.append(ax.text(*m.position, m.text, color=color[:3], ha='center',
                                             fontsize=max(6.0, FONT_PER_M * m.scale[2]),
-                                            axlim_clip=True))
+                                            axlim_clip=True, zorder=z))
 
 
 # --------------------------------------------------------------------------------------------
@@ -149,7 +155,7 @@ class Animation:
     """The figure of one or two runs; :meth:`render` draws the frame at a plant time."""
 
     def __init__(self, flights: list[FlightArrays], systems: list[SystemParams], *, width: int,
-                 view: str = 'follow', style: mk.MarkerStyle | None = None, half_width: float = 1.6):
+                 view: str = 'follow', style: mk.MarkerStyle | None = None, half_width: float = 1.25):
         import matplotlib  # noqa: PLC0415
         matplotlib.use('Agg')
         import matplotlib.pyplot as plt  # noqa: PLC0415
@@ -166,7 +172,8 @@ class Animation:
         self.axes = [self.fig.add_subplot(1, n, i + 1, projection='3d') for i in range(n)]
         self.renderers = [SceneRenderer(ax) for ax in self.axes]
         for ax in self.axes:
-            ax.view_init(elev=22, azim=-60)
+            ax.computed_zorder = False
+            ax.view_init(elev=18, azim=-60)
             ax.tick_params(labelsize=6, pad=0)
             for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
                 axis.pane.set_facecolor((1, 1, 1, 0))
@@ -185,11 +192,11 @@ class Animation:
         else:
             c = f.payload_position[k]
             w = self.half_width
-            lo, hi = c + np.array([-w, -w, -0.5]), c + np.array([w, w, 1.7])
+            lo, hi = c + np.array([-w, -w, -0.4]), c + np.array([w, w, 1.5])
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(hi - lo))
+        ax.set_box_aspect(tuple(hi - lo), zoom=1.2)
 
     def render(self, t: float) -> None:
         for ax, rend, f, system in zip(self.axes, self.renderers, self.flights, self.systems):
@@ -212,18 +219,47 @@ class Animation:
 # writers
 
 
-class _GifWriter:
-    """Frames -> GIF with Pillow, one palette for all frames (small files, no flicker)."""
+def gif_palette(first_frame, style: mk.MarkerStyle, h_levels: int = 24) -> list[tuple]:
+    """RGB colours of the GIF palette: the barrier colour map and every style colour (pure and
+    half blended with white, for antialiased edges), then the first frame's main colours."""
+    cols: list[tuple] = []
 
-    def __init__(self, path: Path, fps: float):
-        self.path, self.fps, self.frames, self.palette = path, fps, [], None
+    def add(rgb, a=1.0):
+        for f in (1.0, 0.5):
+            c = tuple(int(round(255 * (f * a * x + (1 - f * a)))) for x in rgb[:3])
+            if c not in cols:
+                cols.append(c)
+
+    for u in np.linspace(0.0, 1.0, h_levels):
+        add(mk.barrier_color(float(u), 1.0))
+    add(mk.H_UNKNOWN)
+    for rgba in (style.payload_color, style.uav_color, style.reference_color, style.flown_color,
+                 style.separation_color, style.collision_color):
+        add(rgba)
+    add(style.cone_color, style.cone_alpha)
+    main = first_frame.quantize(colors=256 - len(cols), method=2).getpalette()  # 2: FASTOCTREE
+    for k in range(0, len(main) // 3 * 3, 3):
+        c = tuple(main[k:k + 3])
+        if c not in cols and len(cols) < 256:
+            cols.append(c)
+    return cols
+
+
+class _GifWriter:
+    """Frames -> GIF with Pillow and one palette for every frame (:func:`gif_palette`: the colour
+    map is always in it, so a cable turning red stays red)."""
+
+    def __init__(self, path: Path, fps: float, style: mk.MarkerStyle):
+        self.path, self.fps, self.style, self.frames, self.palette = path, fps, style, [], None
 
     def add(self, fig) -> None:
         from PIL import Image  # noqa: PLC0415
         fig.canvas.draw()
         img = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
         if self.palette is None:
-            self.palette = img.quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+            cols = gif_palette(img, self.style)
+            self.palette = Image.new('P', (1, 1))
+            self.palette.putpalette([v for c in cols for v in c] + [0, 0, 0] * (256 - len(cols)))
         self.frames.append(img.quantize(palette=self.palette, dither=Image.Dither.NONE))
 
     def finish(self) -> None:
@@ -287,7 +323,7 @@ def animate(flights: list[FlightArrays], systems: list[SystemParams], out: Path,
             anim.render(float(times[0]))
             anim.fig.savefig(out, dpi=DPI)
             return 1
-        writer = _GifWriter(out, fps) if suffix == '.gif' else _Mp4Writer(out, fps, anim.fig)
+        writer = _GifWriter(out, fps, anim.style) if suffix == '.gif' else _Mp4Writer(out, fps, anim.fig)
         t0 = time.monotonic()
         every = max(1, len(times) // 20)
         for k, t in enumerate(times):

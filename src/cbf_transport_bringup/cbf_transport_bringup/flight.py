@@ -42,6 +42,8 @@ class FlightArrays:
         pairs: the P unordered pairs (a, b), a < b, 1-based; separation: D (K, P) [m];
         separation_kind: (K, P) 0 UAV-UAV, 1 cable-UAV.
         reference_position: x_L^d (K, 3) [m].
+        log_time_ns: (K,) bag time of the payload state [ns] (when the recorder got it), so
+            data derived from the run can be laid on the same time line as the bag.
     """
 
     label: str
@@ -57,6 +59,7 @@ class FlightArrays:
     separation: np.ndarray
     separation_kind: np.ndarray
     reference_position: np.ndarray
+    log_time_ns: np.ndarray
 
     @property
     def steps(self) -> int:
@@ -170,22 +173,27 @@ def flight_from_run(run: bagmod.Run, label: str | None = None) -> FlightArrays:
         label=label or run.path.name, stamp_ns=stamps, t=(stamps - stamps[0]) * 1e-9,
         payload_position=ps.vec('position')[order], payload_orientation=ps.quat('orientation')[order],
         cable_directions=q, uav_positions=x, attachment_points=anchors, barrier=h, pairs=pairs,
-        separation=dist, separation_kind=kind, reference_position=ref)
+        separation=dist, separation_kind=kind, reference_position=ref,
+        log_time_ns=ps['log_time_ns'].astype(np.int64)[order])
 
 
 def load_flight(bag_path: Path | str, label: str | None = None) -> FlightArrays:
     """Read only the topics of the flight from a bag and return its :class:`FlightArrays`.
 
-    The default label says whether the run had the CBF (``analysis.RunSeries``'s label)."""
+    The default label says whether the run had the CBF (any QP status other than disabled) and
+    names the run (the bag's folder, or the run's folder for ``<out>/bag``)."""
     from .analysis import RunSeries  # noqa: PLC0415
 
     names = bagmod.bag_counts(bag_path) if Path(bag_path).is_dir() else None
     run = bagmod.load_run(bag_path, topics=flight_topics(names) if names is not None else None)
     if label is None:
+        path = Path(bag_path)
+        name = path.parent.name if path.name == 'bag' else path.name   # <out>/bag of cbf_launch
         try:
-            label = RunSeries(run).label
+            cbf = RunSeries(run).cbf
         except bagmod.BagError:
-            label = None
+            cbf = None
+        label = name if cbf is None else f'{"with" if cbf else "without"} CBF ({name})'
     return flight_from_run(run, label)
 
 

@@ -307,7 +307,7 @@ def flight_markers(step: FlightStep, system: SystemParams, *, reference_path=Non
             out.append(Marker('separation', pid, LINE_LIST, scale=np.full(3, style.separation_width),
                               color=col, points=seg, stamp_ns=ns_t, lifetime=life))
             out.append(Marker('separation_label', pid, TEXT_VIEW_FACING,
-                              position=seg.mean(axis=0) + np.array([0.0, 0.0, 0.6 * style.text_height]),
+                              position=seg.mean(axis=0) + np.array([0.0, 0.0, 2.5 * style.text_height]),
                               scale=np.array([style.text_height] * 3), color=col,
                               text=f'D{min(i, j)}{max(i, j)} = {d:.2f} m', stamp_ns=ns_t,
                               lifetime=life))
