@@ -170,3 +170,14 @@ def test_bad_inputs_are_named():
         mk.MarkerStyle(cable_width=0.0)
     with pytest.raises(ValueError, match='payload_orientation'):
         mk.as_quaternion(np.eye(2))
+
+
+def test_core_modules_import_no_rclpy():
+    import subprocess
+    import sys
+    code = ('import sys; import cbf_transport_bringup.markers, cbf_transport_bringup.flight, '
+            'cbf_transport_bringup.animate; '
+            'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "visualization_msgs")]; '
+            'assert not bad, bad')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
