@@ -25,6 +25,7 @@ setup(
             'cbf_animate = cbf_transport_bringup.animate:main',
             'cbf_markers = cbf_transport_bringup.marker_bag:main',
             'cbf_reference = cbf_transport_bringup.reference_run:main',
+            'cbf_collision_study = cbf_transport_bringup.collision_study:main',
             'cbf_smoke = cbf_transport_bringup.smoke:main',
             'cbf_bench = cbf_transport_bringup.bench:main',
             'recorder_node = cbf_transport_bringup.recorder_node:main',

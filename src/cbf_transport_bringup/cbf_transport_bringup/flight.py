@@ -1,65 +1,72 @@
-"""A recorded run as per-step arrays for the 3D views (no rclpy).
+"""One run as per-step arrays (no rclpy): :class:`Flight`, built from a bag of the graph
+(:func:`flight_from_bag`) or by the in-process run (``reference_run.ReferenceResult`` is a
+Flight). The metrics (``metrics.py``), the figures (``figures.py``) and the animation read only
+this, so a bag and an in-process run are measured by one piece of code.
 
-:func:`flight_from_run` is the only place that knows which topics and fields of a bag carry the
-flight (payload state, cable states, barriers, separations, reference); everything downstream
-(``markers.flight_markers``, ``cbf_animate``) takes :class:`FlightArrays` / ``FlightStep``.
-:func:`system_for_bag` finds the physical parameters the run was made with.
+Rows are control steps: the team states the allocator answered (the plant's final state at
+``run.duration`` is not answered, and not a row). Shapes: K steps, N UAVs, P pairs; SI units,
+world frame unless noted; values a run does not carry are NaN (telemetry sent every
+``telemetry_decimation`` steps, a topic not recorded).
+
+From a bag: the payload, cables, UAVs, tensions and the CBF flag come from ``/team/state``;
+``thrust`` from ``/uav<i>/thrust_command``; ``mu_d`` from ``/uav<i>/allocator_command``; the
+reference and the split status from ``/allocator/status``; the QP's status, time and relaxation
+from ``/uav<i>/safety_status``. ``h`` and ``D`` are computed from the team state with the cone
+angle and UAV size of the scenario the recorder stored in the bag's metadata
+(``cbf_transport.scenario``).
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass
+import json
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from cbf_transport_common import topics as T
-from cbf_transport_common.system import SystemParams
-from cbf_transport_common.validation import ConfigError, Section
+from cbf_transport_common.geometry import quaternion_to_rotation
+from cbf_transport_common.separation import separations
 
 from . import bag as bagmod
-from .markers import FlightStep
 
-_UAV_TOPIC = re.compile(r'^/uav(\d+)/(cable_state|safety_status)$')
+QP_DISABLED = 4          # cbf_transport_msgs/SafetyStatus.QP_DISABLED
+SCENARIO_KEY = 'cbf_transport.scenario'
 
 
 @dataclass
-class FlightArrays:
-    """One run on the stamps of its payload states: K steps, N UAVs, P = N (N - 1) / 2 pairs.
+class Flight:
+    """Per-step arrays of one run (see the module docstring)."""
 
-    Every array is in the world frame (e3 up) in SI units; a value a topic did not provide at a
-    step is NaN (the separation kind -1).
-
-    Attributes:
-        label: name of the run for titles.
-        stamp_ns: (K,) plant time [ns]; ``t`` (K,) [s] since the first step.
-        payload_position: x_L (K, 3) [m]; payload_orientation: R_L (K, 4) quaternion x, y, z, w.
-        cable_directions: q_i (K, N, 3); uav_positions: x_i (K, N, 3) [m];
-        attachment_points: x_i - l_i q_i = x_L + R_L rho_i (K, N, 3) [m].
-        barrier: h_i (K, N) [-] as the UAV computed it (``SafetyStatus.barrier``).
-        pairs: the P unordered pairs (a, b), a < b, 1-based; separation: D (K, P) [m];
-        separation_kind: (K, P) 0 UAV-UAV, 1 cable-UAV.
-        reference_position: x_L^d (K, 3) [m].
-        log_time_ns: (K,) bag time of the payload state [ns] (when the recorder got it), so
-            data derived from the run can be laid on the same time line as the bag.
-    """
-
-    label: str
-    stamp_ns: np.ndarray
-    t: np.ndarray
-    payload_position: np.ndarray
-    payload_orientation: np.ndarray
-    cable_directions: np.ndarray
-    uav_positions: np.ndarray
-    attachment_points: np.ndarray
-    barrier: np.ndarray
-    pairs: list[tuple[int, int]]
-    separation: np.ndarray
-    separation_kind: np.ndarray
-    reference_position: np.ndarray
-    log_time_ns: np.ndarray
+    t: np.ndarray                 # (K,) plant time [s]
+    x: np.ndarray                 # (K, 3) payload position
+    v: np.ndarray                 # (K, 3)
+    R: np.ndarray                 # (K, 3, 3) body -> world
+    Omega: np.ndarray             # (K, 3) [rad/s; body]
+    x_ref: np.ndarray             # (K, 3) reference position (NaN where unknown)
+    v_ref: np.ndarray             # (K, 3)
+    R_ref: np.ndarray             # (K, 3, 3)
+    q: np.ndarray                 # (K, N, 3) cable directions
+    omega: np.ndarray             # (K, N, 3)
+    uav_position: np.ndarray      # (K, N, 3)
+    tension: np.ndarray           # (K, N) [N]
+    slack: np.ndarray             # (K, N) bool
+    h: np.ndarray                 # (K, N) barrier q_i . e3 - cos(theta_c)
+    D: np.ndarray                 # (K, P) separations, pairs in ``pairs`` order (NaN: pair gone)
+    pairs: list                   # [(i, j), ...] 1-based, sorted
+    thrust: np.ndarray            # (K, N, 3) u_i sent for the step
+    mu_d: np.ndarray              # (K, N, 3) desired cable forces
+    qp_status: np.ndarray         # (K, N) SafetyStatus.QP_* (-1 unknown)
+    qp_time: np.ndarray           # (K, N) [s] OSQP update + solve (0 when skipped)
+    cbf_active: np.ndarray        # (K, N) the filter changed the nominal input (CBF enabled)
+    relaxation: np.ndarray        # (K, N) slack of the CBF row
+    split_status: np.ndarray      # (K,) SPLIT_* (-1 unknown)
+    estimates_held: np.ndarray    # (K,) bool
+    cbf: bool | None = True       # the CBF was enabled
+    label: str = ''
+    source: str = ''              # bag path or config path
+    extra: dict = field(default_factory=dict)
 
     @property
     def steps(self) -> int:
@@ -67,179 +74,160 @@ class FlightArrays:
 
     @property
     def n(self) -> int:
-        return self.uav_positions.shape[1]
+        return self.q.shape[1] if self.q.ndim == 3 else 0
 
-    def index_at(self, t: float) -> int:
-        """The last step at or before time ``t`` [s] (clamped to the run)."""
-        return int(np.clip(np.searchsorted(self.t, t + 1e-9, side='right') - 1, 0, self.steps - 1))
+    @property
+    def position_error(self) -> np.ndarray:
+        """|x - x_ref| per step [m] (NaN where the reference is unknown)."""
+        return np.linalg.norm(self.x - self.x_ref, axis=1)
 
-    def step(self, k: int) -> FlightStep:
-        """Step ``k`` as the markers core takes it (pairs ordered as ``separation.separations``:
-        the higher UAV first for kind 1)."""
-        x = self.uav_positions[k]
-        pairs = []
-        for p, (a, b) in enumerate(self.pairs):
-            d, kind = float(self.separation[k, p]), int(self.separation_kind[k, p])
-            if kind < 0 or not np.isfinite(d):
-                continue
-            if kind == 1 and x[b - 1, 2] > x[a - 1, 2]:
-                a, b = b, a
-            pairs.append((a, b, d, kind))
-        return FlightStep(int(self.stamp_ns[k]), self.payload_position[k], self.payload_orientation[k],
-                          self.cable_directions[k], x, self.attachment_points[k], self.barrier[k],
-                          pairs)
-
-    def min_separation(self, k: int) -> tuple[float, tuple[int, int] | None]:
-        """Smallest D at step ``k`` and its pair (``inf, None`` when none is known)."""
-        row = self.separation[k]
-        if not np.any(np.isfinite(row)):
-            return float('inf'), None
-        p = int(np.nanargmin(row))
-        return float(row[p]), self.pairs[p]
+    @property
+    def attitude_error(self) -> np.ndarray:
+        """Angle of R_ref^T R [rad] per step."""
+        c = (np.einsum('kji,kji->k', self.R_ref, self.R) - 1.0) * 0.5
+        return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def _on(stamps: np.ndarray, data_stamps: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """``values`` (M, ...) placed on ``stamps`` (K,) by equal stamp; NaN where none."""
-    out = np.full((len(stamps),) + values.shape[1:], np.nan)
-    _, ia, ib = np.intersect1d(stamps, data_stamps, return_indices=True)
-    out[ia] = values[ib]
+def separation_rows(uav_position: np.ndarray, q: np.ndarray, length: np.ndarray, present: np.ndarray,
+                    uav_size: float, uav_thickness: float) -> tuple[list, np.ndarray]:
+    """D (K, P) of every pair from the UAV positions and cables (anchor ``x_i - l_i q_i``);
+    ``present`` (K, N) False for a UAV that left the team (released): its pairs are NaN."""
+    K, N = uav_position.shape[:2]
+    pairs = [(i + 1, j + 1) for i in range(N) for j in range(i + 1, N)]
+    col = {p: c for c, p in enumerate(pairs)}
+    D = np.full((K, len(pairs)), np.nan)
+    anchors = uav_position - length[..., None] * q
+    for k in range(K):
+        keep = np.flatnonzero(present[k])
+        for a, b, d, _ in separations(uav_position[k, keep], anchors[k, keep], uav_size, uav_thickness):
+            D[k, col[tuple(sorted((int(keep[a - 1]) + 1, int(keep[b - 1]) + 1)))]] = d
+    return pairs, D
+
+
+def scenario_of(run: bagmod.Run) -> dict | None:
+    """The scenario the recorder stored in the bag's metadata (None for a bag without it)."""
+    text = run.custom_data.get(SCENARIO_KEY)
+    return json.loads(text) if text else None
+
+
+def _by_stamp(stamps: np.ndarray, data: bagmod.TopicData | None, cols) -> dict:
+    """Arrays of ``data``'s fields aligned to ``stamps`` (NaN where the topic has no message)."""
+    out = {}
+    idx = None
+    if data is not None and data.count:
+        pos = {int(s): k for k, s in enumerate(data['stamp_ns'])}
+        idx = np.array([pos.get(int(s), -1) for s in stamps])
+    for name, get, width in cols:
+        shape = (len(stamps),) + ((width,) if width else ())
+        a = np.full(shape, np.nan)
+        if idx is not None:
+            ok = idx >= 0
+            a[ok] = np.asarray(get(data), dtype=float)[idx[ok]]
+        out[name] = a
     return out
 
 
-def flight_topics(topic_names) -> list[str]:
-    """The topics :func:`flight_from_run` reads, among a bag's ``topic_names``."""
-    fixed = {T.PAYLOAD_STATE, T.SEPARATIONS, T.ALLOCATOR_STATUS}
-    return sorted(t for t in topic_names if t in fixed or _UAV_TOPIC.match(t))
-
-
-def flight_from_run(run: bagmod.Run, label: str | None = None) -> FlightArrays:
-    """The per-step arrays of a run read by ``bag.load_run`` (see :class:`FlightArrays`).
-
-    Reads ``/payload/state`` (x_L, R_L; its stamps are the steps), ``/uav<i>/cable_state``
-    (q_i, x_i, l_i), ``/uav<i>/safety_status`` (h_i), ``/separations`` (D per pair) and
-    ``/allocator/status`` (x_L^d). Raises ``BagError`` naming the bag when it has no payload
-    state or no cable state.
-    """
-    ps = run.get(T.PAYLOAD_STATE)
-    if ps is None or not ps.count:
-        raise bagmod.BagError(f'bag {run.path} has no {T.PAYLOAD_STATE} messages: it is not a '
+def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = None) -> Flight:
+    """Read a bag of the graph into a :class:`Flight` (raises ``bag.BagError`` naming the fix)."""
+    run = bagmod.load_run(path)
+    team = run.get(T.TEAM_STATE)
+    if team is None or not team.count:
+        raise bagmod.BagError(f'bag {run.path} has no {T.TEAM_STATE} messages: it is not a '
                               f'recording of the graph (topics: {sorted(run.counts)})')
-    stamps = ps['stamp_ns'].astype(np.int64)
-    order = np.argsort(stamps, kind='stable')
-    stamps = stamps[order]
-    k = len(stamps)
-    uavs = sorted({int(m.group(1)) for t in run.msgtypes if (m := _UAV_TOPIC.match(t))})
-    n = max(uavs, default=0)
-    if n == 0 or run.get(T.cable_state(1)) is None or not run[T.cable_state(1)].count:
-        raise bagmod.BagError(f'bag {run.path} has no {T.cable_state(1)} messages: the 3D view needs '
-                              f'the cable states (topics: {sorted(run.counts)})')
-    q = np.full((k, n, 3), np.nan)
-    x = np.full((k, n, 3), np.nan)
-    anchors = np.full((k, n, 3), np.nan)
-    h = np.full((k, n), np.nan)
+    sc = scenario or scenario_of(run)
+    if sc is None:
+        raise bagmod.BagError(f'bag {run.path} does not say which scenario it recorded (no '
+                              f'{SCENARIO_KEY} in its metadata): pass the scenario file '
+                              '(cbf_analyze --config FILE)')
+    system = sc['system']
+    cos_tc = math.cos(float(system.get('cone_half_angle', math.pi / 16)))
+    stamps_all = team['stamp_ns'].astype(np.int64)
+    n = team['uavs.uav_index'].shape[1]
+    answered = set()
     for i in range(1, n + 1):
-        cs = run.get(T.cable_state(i))
-        if cs is not None and cs.count:
-            st = cs['stamp_ns'].astype(np.int64)
-            qi, xi = cs.vec('direction'), cs.vec('uav_position')
-            q[:, i - 1] = _on(stamps, st, qi)
-            x[:, i - 1] = _on(stamps, st, xi)
-            anchors[:, i - 1] = _on(stamps, st, xi - cs['length'].astype(float)[:, None] * qi)
-        ss = run.get(T.safety_status(i))
+        c = run.get(T.allocator_command(i))
+        if c is not None and c.count:
+            answered.update(int(s) for s in c['stamp_ns'])
+    rows = np.array([s in answered for s in stamps_all.tolist()]) if answered else \
+        np.ones(len(stamps_all), bool)
+    stamps = stamps_all[rows]
+
+    def v3(d, f):
+        return np.stack([d[f'{f}.{a}'] for a in 'xyz'], axis=-1).astype(float)[rows]
+    quat = np.stack([team[f'payload_orientation.{a}'] for a in 'xyzw'], axis=-1).astype(float)[rows]
+    R = np.array([quaternion_to_rotation(qq) for qq in quat]).reshape(-1, 3, 3)
+    q = v3(team, 'uavs.cable_direction')
+    status = team['uavs.status'][rows].astype(int)
+    length = team['uavs.cable_length'][rows].astype(float)
+    upos = v3(team, 'uavs.position')
+    pairs, D = separation_rows(upos, q, length, status != 2, float(system['uav_size']),
+                               float(system['uav_thickness']))
+    K = len(stamps)
+    thrust, mu_d = np.full((K, n, 3), np.nan), np.full((K, n, 3), np.nan)
+    qp_status, qp_time, relax = np.full((K, n), -1), np.full((K, n), np.nan), np.full((K, n), np.nan)
+    safety_active = np.zeros((K, n), bool)
+    have_safety = False
+    for i in range(n):
+        th = _by_stamp(stamps, run.get(T.thrust_command(i + 1)), [('u', lambda d: d.vec('thrust'), 3)])
+        thrust[:, i] = th['u']
+        cm = _by_stamp(stamps, run.get(T.allocator_command(i + 1)),
+                       [('mu', lambda d: d.vec('desired_cable_force'), 3)])
+        mu_d[:, i] = cm['mu']
+        ss = run.get(T.safety_status(i + 1))
         if ss is not None and ss.count:
-            h[:, i - 1] = _on(stamps, ss['stamp_ns'].astype(np.int64), ss['barrier'].astype(float))
-    pairs = [(a, b) for a in range(1, n + 1) for b in range(a + 1, n + 1)]
-    dist = np.full((k, len(pairs)), np.nan)
-    kind = np.full((k, len(pairs)), -1, dtype=int)
-    sep = run.get(T.SEPARATIONS)
-    if sep is not None and sep.count:
-        col = {p: c for c, p in enumerate(pairs)}
-        row = {int(s): r for r, s in enumerate(stamps)}
-        for s, ii, jj, dd, kk in zip(sep['stamp_ns'], sep['pairs.i'], sep['pairs.j'],
-                                     sep['pairs.distance'], sep['pairs.kind']):
-            r = row.get(int(s))
-            if r is None:
-                continue
-            for i, j, d, kd in zip(np.atleast_1d(ii), np.atleast_1d(jj), np.atleast_1d(dd),
-                                   np.atleast_1d(kk)):
-                c = col.get((min(int(i), int(j)), max(int(i), int(j))))
-                if c is not None:
-                    dist[r, c], kind[r, c] = float(d), int(kd)
-    ref = np.full((k, 3), np.nan)
-    al = run.get(T.ALLOCATOR_STATUS)
-    if al is not None and al.count:
-        ref = _on(stamps, al['stamp_ns'].astype(np.int64), al.vec('reference_position'))
-    return FlightArrays(
-        label=label or run.path.name, stamp_ns=stamps, t=(stamps - stamps[0]) * 1e-9,
-        payload_position=ps.vec('position')[order], payload_orientation=ps.quat('orientation')[order],
-        cable_directions=q, uav_positions=x, attachment_points=anchors, barrier=h, pairs=pairs,
-        separation=dist, separation_kind=kind, reference_position=ref,
-        log_time_ns=ps['log_time_ns'].astype(np.int64)[order])
+            have_safety = True
+            s = _by_stamp(stamps, ss, [('st', lambda d: d['qp_status'], 0), ('t', lambda d: d['solve_time'], 0),
+                                      ('r', lambda d: d['relaxation'], 0),
+                                      ('a', lambda d: d['constraint_active'], 0)])
+            known = np.isfinite(s['st'])
+            qp_status[known, i] = s['st'][known].astype(int)
+            qp_time[:, i], relax[:, i] = s['t'], s['r']
+            safety_active[:, i] = (np.nan_to_num(s['a']) > 0) & (qp_status[:, i] != QP_DISABLED)
+    cbf_on = bool(sc.get('controller', {}).get('cbf', {}).get('enabled', True))
+    if have_safety:
+        cbf_active = safety_active
+    else:
+        # the flag the plant echoes in the next team state, for the steps whose next state is there
+        echo = team['uavs.constraint_active'].astype(bool)
+        nxt = np.flatnonzero(rows) + 1
+        cbf_active = np.zeros((K, n), bool)
+        ok = nxt < len(stamps_all)
+        cbf_active[ok] = echo[nxt[ok]] & cbf_on
+    al = _by_stamp(stamps, run.get(T.ALLOCATOR_STATUS), [
+        ('x', lambda d: d.vec('reference_position'), 3), ('v', lambda d: d.vec('reference_velocity'), 3),
+        ('q', lambda d: d.quat('reference_orientation'), 4), ('split', lambda d: d['split_status'], 0),
+        ('held', lambda d: d['estimates_held'], 0)])
+    R_ref = np.full((K, 3, 3), np.nan)
+    ok = np.all(np.isfinite(al['q']), axis=1)
+    if np.any(ok):
+        R_ref[ok] = np.array([quaternion_to_rotation(qq) for qq in al['q'][ok]])
+    return Flight(
+        t=stamps * 1e-9, x=v3(team, 'payload_position'), v=v3(team, 'payload_velocity'), R=R,
+        Omega=v3(team, 'payload_angular_velocity'), x_ref=al['x'], v_ref=al['v'], R_ref=R_ref,
+        q=q, omega=v3(team, 'uavs.cable_angular_velocity'), uav_position=upos,
+        tension=team['uavs.tension'][rows].astype(float), slack=team['uavs.slack'][rows].astype(bool),
+        h=q[:, :, 2] - cos_tc, D=D, pairs=pairs, thrust=thrust, mu_d=mu_d, qp_status=qp_status,
+        qp_time=qp_time, cbf_active=cbf_active, relaxation=relax,
+        split_status=np.where(np.isfinite(al['split']), al['split'], -1).astype(int),
+        estimates_held=np.nan_to_num(al['held']) > 0, cbf=cbf_on, label=label or run.path.name,
+        source=str(run.path),
+        extra={'status': status, 'counts': dict(run.counts), 'clean_close': run.clean_close,
+               'problems': list(run.problems), 'scenario': sc,
+               'wall_s': _wall(run), 'plant_status': _last_status(run)})
 
 
-def load_flight(bag_path: Path | str, label: str | None = None) -> FlightArrays:
-    """Read only the topics of the flight from a bag and return its :class:`FlightArrays`.
-
-    The default label says whether the run had the CBF (any QP status other than disabled) and
-    names the run (the bag's folder, or the run's folder for ``<out>/bag``)."""
-    from .analysis import RunSeries  # noqa: PLC0415
-
-    names = bagmod.bag_counts(bag_path) if Path(bag_path).is_dir() else None
-    run = bagmod.load_run(bag_path, topics=flight_topics(names) if names is not None else None)
-    if label is None:
-        path = Path(bag_path)
-        name = path.parent.name if path.name == 'bag' else path.name   # <out>/bag of cbf_launch
-        try:
-            cbf = RunSeries(run).cbf
-        except bagmod.BagError:
-            cbf = None
-        label = name if cbf is None else f'{"with" if cbf else "without"} CBF ({name})'
-    return flight_from_run(run, label)
+def _wall(run: bagmod.Run) -> float:
+    log = [d['log_time_ns'] for d in run.topics.values() if d.count]
+    if not log:
+        return 0.0
+    log = np.concatenate(log)
+    return float((log.max() - log.min()) * 1e-9)
 
 
-# --------------------------------------------------------------------------------------------
-# the physical parameters of a run
-
-
-def _system_shapes() -> dict[str, tuple]:
-    probe = Section({}, 'defaults', 'system')
-    SystemParams.from_section(probe)
-    return {p.key.split('.', 1)[1]: p.shape for p in probe.trace}
-
-
-def system_from_params_file(path: Path | str) -> SystemParams:
-    """The ``system`` parameters of a node's ROS parameter file written by the launcher
-    (``<out>/params/simulator.yaml``: arrays flattened row by row)."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-        params = next(iter(data.values()))['ros__parameters']['system']
-    except (OSError, yaml.YAMLError, AttributeError, KeyError, TypeError, StopIteration) as err:
-        raise ConfigError(f'{path}: not a parameter file with a system section ({err}); give a '
-                          f'scenario file with --config') from None
-    shapes = _system_shapes()
-    sec_data = {}
-    for key, value in params.items():
-        shape = shapes.get(key, ())
-        if key == 'payload_inertia' and isinstance(value, list) and len(value) == 9:
-            value = [value[r:r + 3] for r in range(0, 9, 3)]
-        elif len(shape) == 2 and isinstance(value, list) and len(value) % shape[1] == 0:
-            value = [value[r:r + shape[1]] for r in range(0, len(value), shape[1])]
-        sec_data[key] = value
-    return SystemParams.from_section(Section(sec_data, str(path), 'system'))
-
-
-def system_for_bag(bag_path: Path | str, config: Path | str | None = None) -> tuple[SystemParams, str]:
-    """The physical parameters of the run that wrote ``bag_path`` and where they came from:
-    ``config`` (a scenario file) when given, else ``<run>/params/simulator.yaml`` next to the bag
-    (what the launcher gave the simulator), else ``config/paper.yaml``."""
-    from .config import load_config  # noqa: PLC0415
-    from .launcher import default_config  # noqa: PLC0415
-
-    if config is not None:
-        return load_config(config).system, str(config)
-    params = Path(bag_path).resolve().parent / 'params' / 'simulator.yaml'
-    if params.is_file():
-        return system_from_params_file(params), str(params)
-    path = default_config()
-    return load_config(path).system, str(path)
+def _last_status(run: bagmod.Run) -> dict:
+    ps = run.get(T.PLANT_STATUS)
+    if ps is None or not ps.count:
+        return {}
+    keys = ('state', 'steps', 'slack_steps', 'contact_steps', 'min_tension', 'rejected_commands',
+            'late_commands', 'missing_commands', 'message')
+    return {k: (ps[k][-1].item() if hasattr(ps[k][-1], 'item') else ps[k][-1]) for k in keys if k in ps}
