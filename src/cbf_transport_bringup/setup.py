@@ -29,6 +29,7 @@ setup(
             'cbf_smoke = cbf_transport_bringup.smoke:main',
             'cbf_bench = cbf_transport_bringup.bench:main',
             'recorder_node = cbf_transport_bringup.recorder_node:main',
+            'visualizer_node = cbf_transport_bringup.visualizer_node:main',
         ],
     },
 )

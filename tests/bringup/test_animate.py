@@ -1,7 +1,8 @@
-"""Bag -> flight arrays, and cbf_animate: frame count, formats, named errors (synthetic bags)."""
+"""Bag -> Flight -> marker steps, and cbf_animate: frame count, formats, named errors (synthetic bags)."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import bagsynth as S
@@ -9,10 +10,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from cbf_transport_bringup import animate, flight
+from cbf_transport_bringup import animate, scene
 from cbf_transport_bringup.config import load_config
 from cbf_transport_bringup.launcher import default_config
-from cbf_transport_common.paramfile import write_params_file
+from cbf_transport_common import separation
+from cbf_transport_common.validation import ConfigError
 
 STEPS = 120      # 2.4 s of the synthetic run
 
@@ -25,32 +27,44 @@ def bags(tmp_path_factory):
     return root / 'cbf' / 'bag', root / 'nocbf' / 'bag'
 
 
-def test_flight_arrays_carry_the_bag(bags):
-    f = flight.load_flight(bags[0])
+def test_a_flight_row_is_the_step_the_markers_draw(bags):
+    f, system, source = scene.load_view(bags[0])
     assert f.steps == STEPS and f.n == 3 and f.label.startswith('with CBF')
-    np.testing.assert_allclose(f.t, np.arange(STEPS) * S.DT, atol=1e-9)
-    np.testing.assert_allclose(f.cable_directions[:, :, 2], 1.0)
-    # attachment point = x_i - l_i q_i; the synthetic UAVs fly at z = 1.2 on 1 m cables
-    np.testing.assert_allclose(f.attachment_points[:, :, 2], 0.2)
-    np.testing.assert_allclose(f.barrier[:, 0], 0.05)
-    np.testing.assert_allclose(f.barrier[:, 2], 0.01)
-    p23 = f.pairs.index((2, 3))
+    assert 'stored in' in source and system.n == 3
+    assert system.cone_half_angle == S.THETA_C and system.uav_size == S.UAV_SIZE
+    np.testing.assert_allclose(f.cable_length, 1.0)
+    assert f.log_time_ns.shape == (STEPS,) and np.all(np.diff(f.log_time_ns) > 0)
     k = np.arange(STEPS)
-    np.testing.assert_allclose(f.separation[:, p23], 0.3 + 0.4 * np.cos(2 * math.pi * k / STEPS))
-    np.testing.assert_allclose(f.reference_position[:, 0], f.t, atol=1e-9)
-    step = f.step(10)
-    assert len(step.separations) == 3 and step.stamp_ns == f.stamp_ns[10]
-    assert f.index_at(0.05) == 2 and f.index_at(99.0) == STEPS - 1
+    p23 = f.pairs.index((2, 3))
+    np.testing.assert_allclose(f.D[:, p23], 0.3 + 0.4 * np.cos(2 * math.pi * k / STEPS), atol=1e-9)
+    assert set(np.unique(f.D_kind)) == {separation.UAV_UAV}, 'the synthetic UAVs fly level'
+    step = scene.step_of(f, 10)
+    # attachment point = x_i - l_i q_i; the synthetic UAVs fly 1.2 m above the payload on 1 m cables
+    np.testing.assert_allclose(step.attachment_points[:, 2] - f.x[10, 2], 1.2 - f.q[10, :, 2], atol=1e-12)
+    np.testing.assert_allclose(step.barrier, [S.H[1], S.H[2], S.H[3]], atol=1e-12)
+    assert len(step.separations) == 3 and step.stamp_ns == 10 * int(S.DT * 1e9)
+    assert scene.index_at(f, 0.05) == 2 and scene.index_at(f, 99.0) == STEPS - 1
+    ref = scene.reference_of(f, system)
+    np.testing.assert_allclose(ref[:, 0], f.t, atol=1e-9)
 
 
-def test_system_of_a_run_is_read_from_its_params_file(tmp_path):
-    cfg = load_config(default_config(), {'system': {'cone_half_angle': 0.25, 'uav_size': 0.18}})
-    write_params_file(tmp_path / 'params' / 'simulator.yaml', '/simulator', cfg.node_params('plant'))
-    system, source = flight.system_for_bag(tmp_path / 'bag')
-    assert source.endswith('simulator.yaml')
+def test_system_and_path_are_read_from_the_stored_scenario(tmp_path):
+    cfg = load_config(default_config(), {'system': {'cone_half_angle': 0.25, 'uav_size': 0.18},
+                                         'run': {'duration': 4.0}})
+    sc = json.loads(json.dumps(cfg.resolved()))        # as the recorder stores it
+    assert len(sc['system']['attachment_points']) == 3 * cfg.system.n, 'flattened rows'
+    system = scene.system_of(sc)
     assert system.cone_half_angle == 0.25 and system.uav_size == 0.18
     np.testing.assert_array_equal(system.attachment_points, cfg.system.attachment_points)
     np.testing.assert_array_equal(system.payload_inertia, cfg.system.payload_inertia)
+    path = scene.planned_path(sc)
+    traj = cfg['trajectory']
+    assert path.shape == (int(round(4.0 / scene.PATH_DT)) + 1, 3)
+    for t in (0.0, 1.3, 4.0):
+        np.testing.assert_allclose(path[int(round(t / scene.PATH_DT))], traj.at(t).x, atol=1e-12)
+    sc['system']['uav_size'] = -1.0
+    with pytest.raises(ConfigError, match='uav_size'):
+        scene.system_of(sc)
 
 
 def test_animation_writes_the_requested_frames(bags, tmp_path, capsys):

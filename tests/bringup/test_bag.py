@@ -343,3 +343,50 @@ def test_synthetic_run_writes_every_graph_topic(tmp_path):
     counts = write_synthetic_run(tmp_path / 'syn', steps=20)
     assert bag.bag_counts(tmp_path / 'syn') == counts
     assert len(counts) == 3 + 3 * 3 and set(counts.values()) == {20}
+
+
+def test_bag_with_marker_arrays_loads(tmp_path):
+    """Sequences inside sequences (a MarkerArray's markers, each with its own points) load as
+    object arrays, and a run's bag that also holds the 3D scene still gives its Flight."""
+    from test_markers import SYSTEM, make_step
+
+    from cbf_transport_bringup import markers as mk
+    from cbf_transport_bringup.flight import flight_from_bag
+    from cbf_transport_bringup.marker_cdr import marker_array_bytes
+    from cbf_transport_common import topics as T
+
+    path = tmp_path / 'run'
+    write_synthetic_run(path, steps=10)
+    ref = np.c_[np.linspace(0, 5, 9), np.zeros(9), np.zeros(9)]
+    frames = [mk.flight_markers(make_step(seed=k), SYSTEM, reference_path=ref[:k + 2],
+                                style=mk.MarkerStyle(d_show=0.0 if k % 2 else 10.0)) for k in range(3)]
+    with_markers = tmp_path / 'markers'
+    with bag.BagWriter(with_markers, flush_interval=3600) as w:
+        w.add_topic(T.VIZ_MARKERS, 'visualization_msgs/msg/MarkerArray')
+        w.add_topic(T.TEAM_STATE, 'cbf_transport_msgs/msg/TeamState')
+        for k, f in enumerate(frames):
+            w.write(T.VIZ_MARKERS, marker_array_bytes(f), k + 1)
+    run = bag.load_run(with_markers)
+    m = run[T.VIZ_MARKERS]
+    assert m.count == 3
+    assert [len(ns) for ns in m['markers.ns']] == [len(f) for f in frames]
+    for k, f in enumerate(frames):
+        ref_k = next(j for j, x in enumerate(f) if x.ns == 'reference')
+        np.testing.assert_array_equal(m['markers.points.x'][k][ref_k], ref[:k + 2, 0])
+        assert list(m['markers.ns'][k]) == [x.ns for x in f]
+    # the graph's bag with the scene in it: the Flight reads past the markers
+    store = bag.make_typestore()
+    merged = tmp_path / 'merged'
+    src = bag.load_run(path)
+    with bag.BagWriter(merged, flush_interval=3600, custom_data=src.custom_data) as w:
+        from rosbags.highlevel import AnyReader
+        with AnyReader([path], default_typestore=store) as reader:
+            for c in reader.connections:
+                w.add_topic(c.topic, c.msgtype)
+            w.add_topic(T.VIZ_MARKERS, 'visualization_msgs/msg/MarkerArray')
+            for c, ts, raw in reader.messages():
+                w.write(c.topic, raw, ts)
+        for k, f in enumerate(frames):
+            w.write(T.VIZ_MARKERS, marker_array_bytes(f), k + 5)
+    assert bag.load_run(merged)[T.VIZ_MARKERS].count == 3
+    assert flight_from_bag(merged).steps == flight_from_bag(path).steps

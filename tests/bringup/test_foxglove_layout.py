@@ -1,5 +1,6 @@
 """docs/foxglove_layout.json: well formed, and every topic and field it reads is in the bags
-(a run's bag with the graph's topics, and the marker bag cbf_markers makes from it)."""
+(a run's bag with the graph's topics, and the marker bag cbf_markers makes from it; the bag of
+a run with the visualiser: tests/ros/test_visualizer.py)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import pytest
 from test_markers import SYSTEM
 
 from cbf_transport_bringup import bag, marker_bag
-from cbf_transport_bringup.flight import load_flight
+from cbf_transport_bringup import scene
 from cbf_transport_common import topics as T
 
 LAYOUT = Path(__file__).resolve().parents[2] / 'docs' / 'foxglove_layout.json'
@@ -29,18 +30,18 @@ def layout():
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp('layout')
     S.write_synthetic_run(root / 'run' / 'bag', steps=STEPS)
-    f = load_flight(root / 'run' / 'bag')
+    f, _, _ = scene.load_view(root / 'run' / 'bag')
     n = marker_bag.write_marker_bag(f, SYSTEM, root / 'markers', rate=10.0)
-    return bag.load_run(root / 'run' / 'bag'), read_markers(root / 'markers'), f, n
+    return bag.load_run(root / 'run' / 'bag'), read_markers(root / 'markers'), f, n, root / 'markers'
 
 
 def read_markers(path):
-    """(log time, MarkerArray) of a marker bag, decoded by rosbags (not by rclpy, which wrote it;
-    ``bag.load_run`` does not flatten sequences inside sequences)."""
+    """(log time, MarkerArray) of a marker bag, decoded by rosbags' own reader."""
     from rosbags.highlevel import AnyReader  # noqa: PLC0415
     with AnyReader([path], default_typestore=bag.make_typestore()) as reader:
-        assert [c.topic for c in reader.connections] == [marker_bag.MARKERS_TOPIC]
-        return [(ts, reader.deserialize(raw, c.msgtype)) for c, ts, raw in reader.messages()]
+        assert sorted(c.topic for c in reader.connections) == sorted(T.viz_topics())
+        conns = [c for c in reader.connections if c.topic == T.VIZ_MARKERS]
+        return [(ts, reader.deserialize(raw, c.msgtype)) for c, ts, raw in reader.messages(conns)]
 
 
 def _panel_ids(node):
@@ -86,9 +87,10 @@ def test_layout_is_well_formed(layout):
 
 
 def test_every_path_exists_in_the_recorded_bags(layout, runs):
-    run, markers, _, _ = runs
+    run = runs[0]
     have = {t: run[t] for t in run.msgtypes}
-    have[marker_bag.MARKERS_TOPIC] = {}
+    viz = bag.load_run(runs[4])
+    have.update({t: viz[t] for t in viz.msgtypes})
     assert set(run.msgtypes) == set(T.graph_topics(3)), 'the synthetic bag has the graph\'s topics'
     for path in referenced_paths(layout):
         topic, fields = split_path(path)
@@ -100,17 +102,18 @@ def test_every_path_exists_in_the_recorded_bags(layout, runs):
 
 
 def test_marker_bag_holds_the_scene_on_the_run_time_line(runs):
-    _, markers, f, n = runs
+    _, markers, f, n, _ = runs
     keep = marker_bag.decimated_steps(f.t, 10.0)
     assert len(markers) == n == len(keep) == int(np.ceil(STEPS * S.DT * 10.0 - 1e-9))
     np.testing.assert_array_equal([ts for ts, _ in markers], f.log_time_ns[keep])
     for (_, msg), k in zip(markers, keep):
         stamps = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msg.markers}
-        assert stamps == {int(f.stamp_ns[k])}
+        assert stamps == {scene.stamp_ns_of(f, k)}
         assert {m.header.frame_id for m in msg.markers} == {'world'}
         assert len({(m.ns, m.id) for m in msg.markers}) == len(msg.markers)
         box = next(m for m in msg.markers if m.ns == 'payload')
         p = box.pose.position
-        np.testing.assert_array_equal([p.x, p.y, p.z], f.payload_position[k])
-    flown = [next(m for m in msg.markers if m.ns == 'flown') for _, msg in markers]
-    assert len(flown[-1].points) > len(flown[1].points) >= 2, 'the path flown grows'
+        np.testing.assert_array_equal([p.x, p.y, p.z], f.x[k])
+    flown = [next(m for m in msg.markers if m.ns == 'flown') for _, msg in markers[1:]]
+    assert len(flown[-1].points) > len(flown[0].points) >= 2, 'the path flown grows'
+    np.testing.assert_array_equal([[p.x, p.y, p.z] for p in flown[-1].points], f.x[keep])

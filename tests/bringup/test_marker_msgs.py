@@ -52,3 +52,34 @@ def test_message_fields_are_the_markers_constants():
     assert mk.DELETE == MarkerMsg.DELETE and mk.ADD == MarkerMsg.ADD
     assert {m.header.frame_id for m in msg.markers} == {'world'}
     assert msg.markers[0].lifetime.nanosec == 250_000_000
+
+
+# --- marker_cdr: the wire bytes without message objects --------------------------------------
+
+def test_marker_cdr_bytes_equal_rclpy_serialize():
+    from cbf_transport_bringup import marker_cdr
+    ms = scene()
+    rng = np.random.default_rng(3)
+    ms[0].colors = rng.uniform(0, 1, (5, 4))               # a per-point colour sequence too
+    ms[1].text = 'h\u00e9llo'                                # UTF-8 text
+    ms[2].stamp_ns = 12 * 10**9 + 345
+    w = marker_cdr.encode(ms)
+    ours, theirs = bytes(w.buf), serialize_message(marker_msgs.to_marker_array(ms))
+    assert len(ours) == len(theirs)
+    pad = np.zeros(len(ours), bool)
+    for off, n in w.padding:
+        pad[off:off + n] = True
+    a, b = np.frombuffer(ours, np.uint8), np.frombuffer(theirs, np.uint8)
+    assert np.array_equal(a[~pad], b[~pad]), 'every byte but the padding (rclpy leaves it unset)'
+    assert not a[pad].any()
+    back = marker_msgs.from_marker_array(deserialize_message(ours, MarkerArray))
+    assert len(back) == len(ms)
+    for x, y in zip(back, ms):
+        y.color = np.float32(y.color).astype(float)
+        y.colors = np.float32(y.colors).astype(float)
+        assert_same(x, y)
+
+
+def test_marker_cdr_of_an_empty_array():
+    from cbf_transport_bringup import marker_cdr
+    assert marker_cdr.marker_array_bytes([]) == serialize_message(MarkerArray())

@@ -173,10 +173,14 @@ def test_bad_inputs_are_named():
 
 
 def test_core_modules_import_no_rclpy():
+    """The 3D views run where only the bag is (no ROS graph): none of their modules imports rclpy
+    or the visualization_msgs classes."""
     import subprocess
     import sys
     code = ('import sys; import cbf_transport_bringup.markers, cbf_transport_bringup.flight, '
-            'cbf_transport_bringup.animate; '
+            'cbf_transport_bringup.animate, cbf_transport_bringup.scene, '
+            'cbf_transport_bringup.live_scene, cbf_transport_bringup.marker_cdr, '
+            'cbf_transport_bringup.marker_bag, cbf_transport_bringup.foxglove_live; '
             'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "visualization_msgs")]; '
             'assert not bad, bad')
     res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)

@@ -32,7 +32,8 @@ from cbf_transport_common.validation import ConfigError
 
 from . import bag as bagmod
 from . import markers as mk
-from .flight import FlightArrays, load_flight, system_for_bag
+from . import scene
+from .flight import Flight
 
 FORMATS = ('.gif', '.mp4', '.png')
 LW_PER_M = 100.0          # line width [pt] per metre of a LINE marker's scale.x
@@ -138,10 +139,13 @@ def _decimate(points: np.ndarray, most: int = PATH_POINTS) -> np.ndarray:
     return points[idx]
 
 
-def frame_markers(f: FlightArrays, k: int, system: SystemParams, style: mk.MarkerStyle):
-    """The scene of step ``k`` of a run, with its reference path and the path flown up to k."""
-    return mk.flight_markers(f.step(k), system, reference_path=_decimate(f.reference_position),
-                             flown_path=_decimate(f.payload_position[:k + 1]), style=style)
+def frame_markers(f: Flight, k: int, system: SystemParams, style: mk.MarkerStyle,
+                  reference: np.ndarray | None = None):
+    """The scene of row ``k`` of a run, with its reference path (default
+    ``scene.reference_of``) and the path flown up to k."""
+    ref = scene.reference_of(f, system) if reference is None else reference
+    return mk.flight_markers(scene.step_of(f, k), system, reference_path=_decimate(ref),
+                             flown_path=_decimate(f.x[:k + 1]), style=style)
 
 
 def frame_times(start: float, end: float, fps: float, speed: float) -> np.ndarray:
@@ -154,7 +158,7 @@ def frame_times(start: float, end: float, fps: float, speed: float) -> np.ndarra
 class Animation:
     """The figure of one or two runs; :meth:`render` draws the frame at a plant time."""
 
-    def __init__(self, flights: list[FlightArrays], systems: list[SystemParams], *, width: int,
+    def __init__(self, flights: list[Flight], systems: list[SystemParams], *, width: int,
                  view: str = 'follow', style: mk.MarkerStyle | None = None, half_width: float = 1.25):
         import matplotlib  # noqa: PLC0415
         matplotlib.use('Agg')
@@ -180,17 +184,18 @@ class Animation:
                 axis.pane.set_edgecolor((0.8, 0.8, 0.8, 1))
                 axis._axinfo['grid']['color'] = (0.88, 0.88, 0.88, 1)
         self.suptitle = self.fig.suptitle('', fontsize=10)
+        self.references = [_decimate(scene.reference_of(f, s)) for f, s in zip(flights, systems)]
         if view == 'full':
-            pts = np.concatenate([np.concatenate([f.payload_position, f.uav_positions.reshape(-1, 3),
-                                                  f.reference_position]) for f in flights])
+            pts = np.concatenate([np.concatenate([f.x, f.uav_position.reshape(-1, 3), ref])
+                                  for f, ref in zip(flights, self.references)])
             pts = pts[np.all(np.isfinite(pts), axis=1)]
             self._full = (pts.min(axis=0) - 0.3, pts.max(axis=0) + 0.3)
 
-    def _limits(self, ax, f: FlightArrays, k: int) -> None:
+    def _limits(self, ax, f: Flight, k: int) -> None:
         if self.view == 'full':
             lo, hi = self._full
         else:
-            c = f.payload_position[k]
+            c = f.x[k]
             w = self.half_width
             lo, hi = c + np.array([-w, -w, -0.4]), c + np.array([w, w, 1.5])
         ax.set_xlim(lo[0], hi[0])
@@ -199,12 +204,13 @@ class Animation:
         ax.set_box_aspect(tuple(hi - lo), zoom=1.2)
 
     def render(self, t: float) -> None:
-        for ax, rend, f, system in zip(self.axes, self.renderers, self.flights, self.systems):
-            k = f.index_at(t)
-            rend.draw(frame_markers(f, k, system, self.style))
+        for ax, rend, f, system, ref in zip(self.axes, self.renderers, self.flights, self.systems,
+                                            self.references):
+            k = scene.index_at(f, t)
+            rend.draw(frame_markers(f, k, system, self.style, ref))
             self._limits(ax, f, k)
-            d, pair = f.min_separation(k)
-            h = f.barrier[k]
+            d, pair = scene.min_separation(f, k)
+            h = f.h[k]
             hmin = float(np.nanmin(h)) if np.any(np.isfinite(h)) else float('nan')
             dtxt = f'min D {d:.2f} m ({pair[0]}-{pair[1]})' if pair else 'min D -'
             ax.set_title(f'{f.label}\n{dtxt}, min h {hmin:+.4f}', fontsize=8, pad=0)
@@ -295,7 +301,7 @@ def check_output(out: Path) -> str:
     return suffix
 
 
-def animate(flights: list[FlightArrays], systems: list[SystemParams], out: Path, *,
+def animate(flights: list[Flight], systems: list[SystemParams], out: Path, *,
             start: float = 0.0, end: float | None = None, fps: float = 10.0, speed: float = 1.0,
             width: int = 640, view: str = 'follow', style: mk.MarkerStyle | None = None,
             progress: bool = True) -> int:
@@ -345,8 +351,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('bags', nargs='+', type=Path, help='one bag, or two to show side by side')
     ap.add_argument('--out', type=Path, required=True, help='FILE.gif, FILE.mp4 or FILE.png')
     ap.add_argument('--labels', nargs='+', help='titles of the runs (default: with/without CBF)')
-    ap.add_argument('--config', type=Path, help='scenario file of the runs (default: the run\'s '
-                                                'params/simulator.yaml, else config/paper.yaml)')
+    ap.add_argument('--config', type=Path, help='scenario file of the runs (default: the '
+                                                'scenario stored in each bag)')
     ap.add_argument('--start', type=float, default=0.0, help='plant time of the first frame [s]')
     ap.add_argument('--end', type=float, help='plant time of the end [s] (default: end of the run)')
     ap.add_argument('--length', type=float, help='plant seconds to show (instead of --end)')
@@ -371,13 +377,10 @@ def main(argv: list[str] | None = None) -> int:
         style = mk.MarkerStyle(d_show=a.d_show)
         flights, systems = [], []
         for i, b in enumerate(a.bags):
-            flights.append(load_flight(b, a.labels[i] if a.labels else None))
-            system, source = system_for_bag(b, a.config)
-            print(f'[animate] {b}: {flights[-1].steps} steps, {flights[-1].n} UAVs; system from '
-                  f'{source}', file=sys.stderr)
-            if system.n != flights[-1].n:
-                raise AnimateError(f'{b} has {flights[-1].n} UAVs but {source} has {system.n}; '
-                                   f'give the scenario file of the run with --config')
+            f, system, source = scene.load_view(b, a.config, a.labels[i] if a.labels else None)
+            print(f'[animate] {b}: {f.steps} steps, {f.n} UAVs; system from {source}',
+                  file=sys.stderr)
+            flights.append(f)
             systems.append(system)
         end = a.start + a.length if a.length is not None else a.end
         count = animate(flights, systems, a.out, start=a.start, end=end, fps=a.fps, speed=a.speed,

@@ -685,6 +685,9 @@ def _field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls) if not f.name.startswith('__'))
 
 
+_EMPTY = np.empty(0)
+
+
 def _flatten(v: Any, prefix: str, out: dict[str, Any]) -> None:
     if _is_msg(v):
         for name in _field_names(type(v)):
@@ -696,8 +699,11 @@ def _flatten(v: Any, prefix: str, out: dict[str, Any]) -> None:
                 d: dict[str, Any] = {}
                 _flatten(item, '', d)
                 rows.append(d)
-            for k in rows[0]:
-                out[f'{prefix}.{k}'] = np.asarray([r[k] for r in rows])
+            keys: dict[str, None] = {}
+            for r in rows:        # a sequence inside an element may be empty in some elements
+                keys.update(dict.fromkeys(r))
+            for k in keys:
+                out[f'{prefix}.{k}'] = _stack([r.get(k, _EMPTY) for r in rows])
         else:
             out[prefix] = np.asarray(v)
     else:
@@ -705,12 +711,16 @@ def _flatten(v: Any, prefix: str, out: dict[str, Any]) -> None:
 
 
 def _stack(values: list[Any]) -> np.ndarray:
-    if values and isinstance(values[0], np.ndarray):
-        shapes = {np.shape(x) for x in values}
-        if len(shapes) == 1:
-            return np.stack(values)
-        arr = np.empty(len(values), dtype=object)
-        arr[:] = values
+    """One value per message (or per element of a sequence of messages) as an array: (M, ...)
+    when every value has one shape, else an object array of M arrays (sequences whose length
+    varies, e.g. the points of each marker of a MarkerArray)."""
+    if any(isinstance(x, np.ndarray) for x in values):
+        arrs = [np.asarray(x) for x in values]
+        if len({a.shape for a in arrs}) == 1:
+            return np.stack(arrs)
+        arr = np.empty(len(arrs), dtype=object)
+        for k, a in enumerate(arrs):
+            arr[k] = a
         return arr
     return np.asarray(values)
 
@@ -722,7 +732,7 @@ def _topic_arrays(topic: str, msgtype: str, rows: list[dict[str, Any]],
         keys.update(dict.fromkeys(r))
     fields: dict[str, np.ndarray] = {}
     for k in keys:
-        fields[k] = _stack([r.get(k, np.empty(0)) for r in rows])
+        fields[k] = _stack([r.get(k, _EMPTY) for r in rows])
     fields['log_time_ns'] = np.asarray(log_times, dtype=np.int64)
     for stamp in ('header.stamp', 'clock'):
         if f'{stamp}.sec' in fields:

@@ -15,6 +15,8 @@ section         reader                                nodes that get it as ROS p
 ``controller``  ``ControllerParams``                  allocator, UAV nodes
 ``launch``      :class:`LaunchParams` (here)          launcher
 ``faults``      :class:`FaultParams` (here)           launcher (kills); ``graph.*`` of every node
+``visualizer``  ``live_scene.VisualizerParams``       visualizer (with system, trajectory,
+                                                      controller; started by ``launch.visualizer``)
 =============== ===================================== =========================================
 """
 
@@ -44,6 +46,7 @@ class RunParams:
     discovery_timeout: float = 30.0  # wall time allowed for the graph to connect [s]
     window_start: float = 5.0       # metrics (RMS, max) are taken after this plant time [s]
     telemetry_decimation: int = 1   # telemetry every this many control steps (see GraphParams)
+    viz_rate: float = 30.0          # /viz/team_state for the live 3D view [Hz of plant time]; 0 = off
 
     @classmethod
     def from_section(cls, sec: Section) -> 'RunParams':
@@ -62,7 +65,10 @@ class RunParams:
                                    what='metrics window starts at this plant time, in s'),
             telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
                                          hi=1_000_000, what='control steps between two telemetry '
-                                         'messages (safety and allocator status); 1 = every step'))
+                                         'messages (safety and allocator status); 1 = every step'),
+            viz_rate=sec.float('viz_rate', d.viz_rate, lo=0.0, hi=10_000.0,
+                               what='Hz of plant time of the team state sent to the live 3D view '
+                                    '(only while something subscribes); 0 = off'))
         sec.finish()
         return out
 
@@ -89,6 +95,7 @@ class LaunchParams:
     allocator: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'allocator_node'))
     uav: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'uav_node'))
     shutdown_timeout: float = 10.0   # wall seconds a node gets to exit after SIGINT
+    visualizer: bool = False         # start visualizer_node (3D markers on /viz/markers)
 
     @classmethod
     def from_section(cls, sec: Section) -> 'LaunchParams':
@@ -109,7 +116,9 @@ class LaunchParams:
 
         out = cls(spec('plant', d.plant), spec('allocator', d.allocator), spec('uav', d.uav),
                   sec.float('shutdown_timeout', d.shutdown_timeout, lo=0.0, lo_open=True,
-                            what='seconds a node gets to exit after SIGINT'))
+                            what='seconds a node gets to exit after SIGINT'),
+                  sec.bool('visualizer', d.visualizer, what='start visualizer_node: the 3D scene '
+                           'on /viz/markers, recorded with the run (cbf_launch --viz)'))
         sec.finish()
         return out
 
@@ -172,6 +181,8 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
     from cbf_transport_sim.disturbances import disturbances_from_section
     from cbf_transport_sim.initial import InitialConditions
     from cbf_transport_sim.plant import PlantParams
+
+    from .live_scene import VisualizerParams
     return {
         'run': RunParams.from_section,
         'initial': InitialConditions.from_section,
@@ -181,6 +192,7 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
         'trajectory': lambda s: trajectory_from_section(s, objects['system'], objects['controller']),
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
+        'visualizer': VisualizerParams.from_section,
     }
 
 
@@ -188,6 +200,7 @@ NODE_SECTIONS = {
     'plant': ('system', 'initial', 'disturbances', 'simulator'),
     'allocator': ('system', 'trajectory', 'controller'),
     'uav': ('system', 'controller'),
+    'visualizer': ('system', 'trajectory', 'controller', 'visualizer'),
 }
 
 
@@ -225,7 +238,8 @@ class ScenarioConfig:
         g = {'duration': float(self.run.duration), 'record': bool(self.run.record),
              'discovery_timeout': float(self.run.discovery_timeout),
              'lockstep': plant.mode == 'lockstep',
-             'telemetry_decimation': int(self.run.telemetry_decimation)}
+             'telemetry_decimation': int(self.run.telemetry_decimation),
+             'viz_rate': float(self.run.viz_rate)}
         g.update(self.objects['faults'].graph())
         g.update(extra)
         sec = Section(g, self.path, 'graph')
@@ -308,6 +322,9 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
         raise ConfigError(f'{where}: faults.link_delay / faults.link_drop emulate a real-time link; '
                           'with simulator.mode: lockstep they would only stall the steps: set '
                           'simulator.mode: realtime (or --realtime), or remove them')
+    if objects['launch'].visualizer and objects['run'].viz_rate <= 0:
+        raise ConfigError(f'{where}: launch.visualizer needs run.viz_rate > 0 (the plant sends the '
+                          'visualiser nothing with 0): set run.viz_rate, e.g. 30, or drop the visualiser')
     holds, lhs, rhs = objects['system'].cone_condition()
     cfg = ScenarioConfig(where, data, objects, params)
     cfg.warnings = [] if holds else [

@@ -13,7 +13,9 @@ From a bag: the payload, cables, UAVs, tensions and the CBF flag come from ``/te
 reference and the split status from ``/allocator/status``; the QP's status, time and relaxation
 from ``/uav<i>/safety_status``. ``h`` and ``D`` are computed from the team state with the cone
 angle and UAV size of the scenario the recorder stored in the bag's metadata
-(``cbf_transport.scenario``).
+(``cbf_transport.scenario``). ``cable_length``, ``D_kind`` and ``log_time_ns`` (the bag time of
+each row's team state) come from a bag only (None for an in-process run). A bag's ``/viz/*``
+topics (the 3D scene) are not read.
 """
 
 from __future__ import annotations
@@ -67,6 +69,9 @@ class Flight:
     label: str = ''
     source: str = ''              # bag path or config path
     extra: dict = field(default_factory=dict)
+    cable_length: np.ndarray | None = None   # (K, N) l_i [m] (a bag)
+    D_kind: np.ndarray | None = None         # (K, P) separation.UAV_UAV / CABLE_UAV, -1 = pair gone
+    log_time_ns: np.ndarray | None = None    # (K,) bag time of the row's team state [ns] (a bag)
 
     @property
     def steps(self) -> int:
@@ -89,19 +94,22 @@ class Flight:
 
 
 def separation_rows(uav_position: np.ndarray, q: np.ndarray, length: np.ndarray, present: np.ndarray,
-                    uav_size: float, uav_thickness: float) -> tuple[list, np.ndarray]:
-    """D (K, P) of every pair from the UAV positions and cables (anchor ``x_i - l_i q_i``);
-    ``present`` (K, N) False for a UAV that left the team (released): its pairs are NaN."""
+                    uav_size: float, uav_thickness: float) -> tuple[list, np.ndarray, np.ndarray]:
+    """D (K, P) of every pair from the UAV positions and cables (anchor ``x_i - l_i q_i``) and
+    its kind (K, P) (``separation.UAV_UAV`` or ``CABLE_UAV``); ``present`` (K, N) False for a UAV
+    that left the team (released): its pairs are NaN, kind -1."""
     K, N = uav_position.shape[:2]
     pairs = [(i + 1, j + 1) for i in range(N) for j in range(i + 1, N)]
     col = {p: c for c, p in enumerate(pairs)}
     D = np.full((K, len(pairs)), np.nan)
+    kind = np.full((K, len(pairs)), -1, dtype=int)
     anchors = uav_position - length[..., None] * q
     for k in range(K):
         keep = np.flatnonzero(present[k])
-        for a, b, d, _ in separations(uav_position[k, keep], anchors[k, keep], uav_size, uav_thickness):
-            D[k, col[tuple(sorted((int(keep[a - 1]) + 1, int(keep[b - 1]) + 1)))]] = d
-    return pairs, D
+        for a, b, d, kd in separations(uav_position[k, keep], anchors[k, keep], uav_size, uav_thickness):
+            c = col[tuple(sorted((int(keep[a - 1]) + 1, int(keep[b - 1]) + 1)))]
+            D[k, c], kind[k, c] = d, kd
+    return pairs, D, kind
 
 
 def scenario_of(run: bagmod.Run) -> dict | None:
@@ -129,7 +137,9 @@ def _by_stamp(stamps: np.ndarray, data: bagmod.TopicData | None, cols) -> dict:
 
 def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = None) -> Flight:
     """Read a bag of the graph into a :class:`Flight` (raises ``bag.BagError`` naming the fix)."""
-    run = bagmod.load_run(path)
+    names = bagmod.bag_counts(path) if Path(path).is_dir() else None
+    run = bagmod.load_run(path, topics=None if names is None else
+                          [t for t in names if not t.startswith('/viz/')])
     team = run.get(T.TEAM_STATE)
     if team is None or not team.count:
         raise bagmod.BagError(f'bag {run.path} has no {T.TEAM_STATE} messages: it is not a '
@@ -160,7 +170,7 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
     status = team['uavs.status'][rows].astype(int)
     length = team['uavs.cable_length'][rows].astype(float)
     upos = v3(team, 'uavs.position')
-    pairs, D = separation_rows(upos, q, length, status != 2, float(system['uav_size']),
+    pairs, D, D_kind = separation_rows(upos, q, length, status != 2, float(system['uav_size']),
                                float(system['uav_thickness']))
     K = len(stamps)
     thrust, mu_d = np.full((K, n, 3), np.nan), np.full((K, n, 3), np.nan)
@@ -213,7 +223,8 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
         source=str(run.path),
         extra={'status': status, 'counts': dict(run.counts), 'clean_close': run.clean_close,
                'problems': list(run.problems), 'scenario': sc,
-               'wall_s': _wall(run), 'plant_status': _last_status(run)})
+               'wall_s': _wall(run), 'plant_status': _last_status(run)},
+        cable_length=length, D_kind=D_kind, log_time_ns=team['log_time_ns'].astype(np.int64)[rows])
 
 
 def _wall(run: bagmod.Run) -> float:

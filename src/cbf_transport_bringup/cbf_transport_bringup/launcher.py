@@ -3,8 +3,10 @@
 Each node is its own OS process with its own parameter file (written from the checked config
 into the output folder): the recorder first, then one UAV node per vehicle (namespace
 ``/uav<i>``), the allocator, and last the plant (the simulator, or another node honouring
-docs/bridge_contract.md named in ``launch.plant``). The plant starts stepping only once every
-subscriber is matched, so no message of a lockstep run is lost to discovery.
+docs/bridge_contract.md named in ``launch.plant``); with ``launch.visualizer`` (``--viz``) the
+visualiser right after the recorder (its ``/viz/*`` topics are recorded). The plant starts
+stepping only once every subscriber is matched, so no message of a lockstep run is lost to
+discovery.
 
 While running, node logs are streamed with a ``[node]`` prefix (``--quiet``: warnings and errors
 only) and a progress line shows plant time / end time and the real-time factor. The run ends
@@ -186,13 +188,21 @@ class Launcher:
             # /clock deliveries to 4+ controllers per step would cost a fifth of the step
             return args + ['--params-file', str(file), '-p', 'use_sim_time:=false']
 
+        viz = ln.visualizer
         if cfg.run.record:
-            f = write_params_file(params / 'recorder.yaml', '/recorder', {
-                'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
-                'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n,
-                'scenario': json.dumps(cfg.resolved())})
+            rec = {'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
+                   'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n,
+                   'scenario': json.dumps(cfg.resolved())}
+            if viz:
+                rec['extra_topics'] = [f'{t}:{m}' for t, m in topics.viz_topics().items()]
+            f = write_params_file(params / 'recorder.yaml', '/recorder', rec)
             self.nodes.append(ManagedNode('recorder', [find_executable('cbf_transport_bringup', 'recorder_node'),
                                                        *ros_args('recorder', '', f)], out / 'logs' / 'recorder.log'))
+        if viz:      # before the plant, so it is subscribed by the first frames
+            f = write_params_file(params / 'visualizer.yaml', '/visualizer',
+                                  cfg.node_params('visualizer', counts_dir=counts))
+            self.nodes.append(ManagedNode('visualizer', [find_executable('cbf_transport_bringup', 'visualizer_node'),
+                                                         *ros_args('visualizer', '', f)], out / 'logs' / 'visualizer.log'))
         exe = program(ln.uav)
         for i in range(1, n + 1):
             p = cfg.node_params('uav', counts_dir=counts)
@@ -277,6 +287,8 @@ class Launcher:
                     return EXIT_FAILED
         names = {('simulator', '/'), ('allocator', '/')} | {
             ('uav_controller', f'/uav{i}') for i in range(1, self.cfg.system.n + 1)}
+        if self.cfg.launch.visualizer:
+            names.add(('visualizer', '/'))
         if not self._wait(ex, lambda: names <= set(node.get_node_names_and_namespaces()) or self._dead(),
                           self.cfg.run.discovery_timeout, 'every node to appear'):
             return EXIT_FAILED
@@ -384,7 +396,7 @@ class Launcher:
         after the controllers so its last publication (the "finished" status the launcher
         reacts to) is complete before it is told to stop."""
         timeout = self.cfg.launch.shutdown_timeout
-        rank = {'simulator': 1, 'recorder': 2}
+        rank = {'simulator': 1, 'visualizer': 2, 'recorder': 3}
         order = sorted(self.nodes, key=lambda nd: rank.get(nd.name, 0))
         for nd in order:
             nd.expected_exit = True
@@ -463,6 +475,8 @@ def build_overrides(a) -> dict:
         ov.setdefault('trajectory', {})['start'] = a.start
     if a.duration is not None:
         ov.setdefault('run', {})['duration'] = a.duration
+    if getattr(a, 'viz', False):
+        ov.setdefault('launch', {})['visualizer'] = True
     if getattr(a, 'no_record', False):
         ov.setdefault('run', {})['record'] = False
     if a.realtime:
@@ -512,6 +526,8 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=Path, help='output folder (default: out/run-<time>)')
     ap.add_argument('--no-record', action='store_true', help='run without the recorder')
     ap.add_argument('--quiet', action='store_true', help='stream only warnings and errors of the nodes')
+    ap.add_argument('--viz', action='store_true', help='start the visualiser: the 3D scene on '
+                                                      '/viz/markers, recorded with the run')
     ap.add_argument('--kill-at', action='append', default=[], metavar='NODE:T',
                     help='SIGKILL NODE (uav2, allocator, ...) at plant time T s (repeatable; adds '
                          'to faults.kill)')

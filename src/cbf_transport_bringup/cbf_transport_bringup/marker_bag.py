@@ -1,11 +1,12 @@
-"""``cbf_markers BAG --out DIR [--rate 30]``: the 3D scene of a recorded run as a bag of
-``visualization_msgs/MarkerArray`` on ``/viz/markers``, to open in Foxglove (or RViz) next to
-the run's own bag with ``docs/foxglove_layout.json``.
+"""``cbf_markers BAG --out DIR [--rate 30] [--config FILE] [--d-show 0.4]``: the 3D scene of a
+run recorded without the visualiser, as a bag of ``/viz/markers`` (``visualization_msgs/
+MarkerArray``) and ``/viz/separations``, to open in Foxglove (or RViz) next to the run's own bag
+with ``docs/foxglove_layout.json``.
 
-One MarkerArray (``markers.flight_markers`` of that step, with the reference path and the path
-flown so far) every ``1 / rate`` s of plant time, stamped with the step's plant time; its bag
-time is the bag time of that step's ``/payload/state``, so both bags share one time line. Uses
-the message classes and ``rclpy.serialization`` only (no node, no ROS graph).
+The frames are what the live visualiser sends (``live_scene.LiveScene``: the same markers, the
+static parts every second), one every ``1 / rate`` s of plant time, stamped with the step's
+plant time; their bag time is the bag time of that step's ``/team/state``, so both bags share
+one time line. No rclpy: the bytes come from ``marker_cdr`` and ``conversions``.
 """
 
 from __future__ import annotations
@@ -16,17 +17,19 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from rclpy.serialization import serialize_message
 
+from cbf_transport_common import conversions as cv
+from cbf_transport_common import topics as T
 from cbf_transport_common.validation import ConfigError
 
 from . import bag as bagmod
 from . import markers as mk
-from .animate import frame_markers
-from .flight import FlightArrays, load_flight, system_for_bag
-from .marker_msgs import MSG_TYPE, to_marker_array
+from . import scene
+from .flight import Flight
+from .live_scene import LiveScene
+from .marker_cdr import marker_array_bytes
 
-MARKERS_TOPIC = '/viz/markers'
+MARKERS_TOPIC = T.VIZ_MARKERS
 DEFAULT_RATE = 30.0
 
 
@@ -39,16 +42,22 @@ def decimated_steps(t: np.ndarray, rate: float) -> np.ndarray:
     return np.flatnonzero(np.r_[True, np.diff(slots) > 0])
 
 
-def write_marker_bag(flight: FlightArrays, system, out: Path | str, *, rate: float = DEFAULT_RATE,
+def write_marker_bag(flight: Flight, system, out: Path | str, *, rate: float = DEFAULT_RATE,
                      style: mk.MarkerStyle | None = None) -> int:
-    """Write the marker bag of one run; returns the number of MarkerArray messages."""
+    """Write the marker bag of one run (a Flight of a bag); returns the number of frames."""
+    if flight.log_time_ns is None:
+        raise ValueError('write_marker_bag needs the Flight of a bag (flight_from_bag): it lays '
+                         'the frames on the bag\'s time line')
     steps = decimated_steps(flight.t, rate)
-    style = style or mk.MarkerStyle()
+    live = LiveScene(system, scene.reference_of(flight, system), style or mk.MarkerStyle())
     with bagmod.BagWriter(out, flush_interval=3600) as w:
-        w.add_topic(MARKERS_TOPIC, MSG_TYPE)
+        for topic, msgtype in T.viz_topics().items():
+            w.add_topic(topic, msgtype)
         for k in steps:
-            msg = to_marker_array(frame_markers(flight, int(k), system, style))
-            w.write(MARKERS_TOPIC, serialize_message(msg), int(flight.log_time_ns[k]))
+            step = scene.step_of(flight, int(k))
+            log_ns = int(flight.log_time_ns[k])
+            w.write(T.VIZ_MARKERS, marker_array_bytes(live.frame_step(step)), log_ns)
+            w.write(T.VIZ_SEPARATIONS, cv.encode_separations(step.stamp_ns, step.separations), log_ns)
     return len(steps)
 
 
@@ -56,23 +65,22 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='cbf_markers', description=__doc__.split('\n\n')[0])
     ap.add_argument('bag', type=Path, help='a bag recorded by cbf_launch / cbf_paper')
     ap.add_argument('--out', type=Path, required=True, help='folder of the new bag (must not exist)')
-    ap.add_argument('--rate', type=float, default=DEFAULT_RATE, help='MarkerArrays per plant second')
-    ap.add_argument('--config', type=Path, help="scenario file of the run (default: the run's "
-                                                'params/simulator.yaml, else config/paper.yaml)')
+    ap.add_argument('--rate', type=float, default=DEFAULT_RATE, help='frames per plant second')
+    ap.add_argument('--config', type=Path, help='scenario file of the run (default: the scenario '
+                                                'stored in the bag)')
     ap.add_argument('--d-show', type=float, default=mk.MarkerStyle.d_show,
                     help='show D of pairs closer than this [m]')
     a = ap.parse_args(argv)
     try:
-        flight = load_flight(a.bag)
-        system, source = system_for_bag(a.bag, a.config)
+        flight, system, source = scene.load_view(a.bag, a.config)
         count = write_marker_bag(flight, system, a.out, rate=a.rate,
                                  style=mk.MarkerStyle(d_show=a.d_show))
     except (bagmod.BagError, ConfigError, ValueError) as err:
         print(f'cbf_markers: error: {err}', file=sys.stderr)
         return 1
-    print(f'[markers] {a.out}: {count} MarkerArrays on {MARKERS_TOPIC} from {a.bag} '
-          f'(system from {source}); open both bags in Foxglove with docs/foxglove_layout.json',
-          file=sys.stderr)
+    print(f'[markers] {a.out}: {count} frames on {T.VIZ_MARKERS} and {T.VIZ_SEPARATIONS} from '
+          f'{a.bag} (system from {source}); open both bags in Foxglove with '
+          'docs/foxglove_layout.json', file=sys.stderr)
     return 0
 
 

@@ -213,12 +213,15 @@ def cone_triangles(half_angle: float, slant: float, segments: int) -> np.ndarray
     return tri.reshape(-1, 3)
 
 
-def _path_marker(ns: str, points, width: float, color, stamp_ns: int, lifetime: float) -> Marker:
+def path_marker(ns: str, points, width: float, color, stamp_ns: int, lifetime: float,
+                marker_id: int = 0) -> Marker:
+    """A LINE_STRIP through the finite rows of ``points`` (M, 3) [m; world], or its DELETE when
+    fewer than two are left."""
     pts = np.asarray(points if points is not None else np.zeros((0, 3)), dtype=float).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     if len(pts) < 2:
-        return _deleted(ns, 0, LINE_STRIP, stamp_ns)
-    return Marker(ns, 0, LINE_STRIP, scale=np.array([width, width, width]),
+        return _deleted(ns, marker_id, LINE_STRIP, stamp_ns)
+    return Marker(ns, marker_id, LINE_STRIP, scale=np.array([width, width, width]),
                   color=np.array(color, dtype=float), points=pts, stamp_ns=stamp_ns, lifetime=lifetime)
 
 
@@ -235,7 +238,8 @@ def separation_segment(i: int, j: int, kind: int, uav_positions: np.ndarray,
 
 
 def flight_markers(step: FlightStep, system: SystemParams, *, reference_path=None,
-                   flown_path=None, style: MarkerStyle | None = None) -> list[Marker]:
+                   flown_path=None, style: MarkerStyle | None = None,
+                   paths: bool = True) -> list[Marker]:
     """The scene of one step (see the module docstring for namespaces, ids and types).
 
     Args:
@@ -244,6 +248,8 @@ def flight_markers(step: FlightStep, system: SystemParams, *, reference_path=Non
         reference_path: points (M, 3) of x_L^d [m; world] to draw, or None.
         flown_path: points (M, 3) of x_L flown so far [m; world], or None.
         style: what to show and how (:class:`MarkerStyle`).
+        paths: False leaves the ``reference`` and ``flown`` markers out (a live stream sends
+            them on its own schedule, ``live_scene.LiveScene``).
     """
     style = style or MarkerStyle()
     n = step.n
@@ -312,7 +318,8 @@ def flight_markers(step: FlightStep, system: SystemParams, *, reference_path=Non
                               text=f'D{min(i, j)}{max(i, j)} = {d:.2f} m', stamp_ns=ns_t,
                               lifetime=life))
 
-    out.append(_path_marker('reference', reference_path, style.path_width, style.reference_color,
-                            ns_t, life))
-    out.append(_path_marker('flown', flown_path, style.path_width, style.flown_color, ns_t, life))
+    if paths:
+        out.append(path_marker('reference', reference_path, style.path_width, style.reference_color,
+                               ns_t, life))
+        out.append(path_marker('flown', flown_path, style.path_width, style.flown_color, ns_t, life))
     return out

@@ -57,6 +57,9 @@ class GraphParams:
         link_seed: seed of the drop RNG (runs with the same seed drop the same messages).
         telemetry_decimation: telemetry (safety status, allocator status, separations, /clock)
             goes out every this many control steps, and only while something subscribes.
+        viz_rate: the plant publishes ``/viz/team_state`` (a copy of the team state for the
+            live 3D view) every ``round(control_rate / viz_rate)`` steps, only while something
+            subscribes [Hz of plant time]; 0 = never.
         uav_loss: what the plant does with a lost UAV: ``hold`` = its thrust is zero and its
             mass stays on its cable (hangs from the payload); ``drop`` = its cable is released
             from the payload (the others go on as a smaller team); ``hover`` = its autopilot
@@ -75,6 +78,7 @@ class GraphParams:
     link_seed: int = 0
     uav_loss: str = 'hold'
     telemetry_decimation: int = 1
+    viz_rate: float = 30.0
 
     @classmethod
     def from_section(cls, sec: Section) -> 'GraphParams':
@@ -92,6 +96,9 @@ class GraphParams:
             telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
                                          hi=1_000_000, what='control steps between two telemetry '
                                          'messages (sent only while something subscribes)'),
+            viz_rate=sec.float('viz_rate', d.viz_rate, lo=0.0, hi=10_000.0,
+                               what='Hz of plant time of /viz/team_state (the live 3D view), sent '
+                                    'only while something subscribes; 0 = off'),
             **read_fault_settings(sec, d),
         )
         sec.finish()

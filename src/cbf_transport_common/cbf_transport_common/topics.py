@@ -34,11 +34,19 @@ TELEMETRY = QosSpec(reliable=True, transient_local=False, depth=1000)
 # reliable and deep so the recorder gets every tick too.
 CLOCK = QosSpec(reliable=True, transient_local=False, depth=1000)
 
+# The live 3D view: the plant's decimated copy of the team state, best effort depth 1 (a slow
+# viewer drops frames, it never holds the plant back); the visualiser's markers and separations
+# reliable and deep like telemetry, so a recording of them is complete.
+VIZ = QosSpec(reliable=False, transient_local=False, depth=1)
+
 CLOCK_TOPIC = '/clock'
 TEAM_STATE = '/team/state'
 SEPARATIONS = '/separations'
 PLANT_STATUS = '/plant/status'
 ALLOCATOR_STATUS = '/allocator/status'
+VIZ_TEAM_STATE = '/viz/team_state'
+VIZ_MARKERS = '/viz/markers'
+VIZ_SEPARATIONS = '/viz/separations'
 
 
 def uav_namespace(i: int) -> str:
@@ -79,7 +87,14 @@ def telemetry_topics(n: int) -> dict[str, str]:
 
 def live_topics() -> dict[str, str]:
     """For live tools only (derived from the team state; not recorded by default)."""
-    return {CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock', SEPARATIONS: 'cbf_transport_msgs/msg/Separations'}
+    return {CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock', SEPARATIONS: 'cbf_transport_msgs/msg/Separations',
+            VIZ_TEAM_STATE: 'cbf_transport_msgs/msg/TeamState'}
+
+
+def viz_topics() -> dict[str, str]:
+    """What the visualiser node publishes (recorded when it runs with the recorder)."""
+    return {VIZ_MARKERS: 'visualization_msgs/msg/MarkerArray',
+            VIZ_SEPARATIONS: 'cbf_transport_msgs/msg/Separations'}
 
 
 def graph_topics(n: int) -> dict[str, str]:

@@ -10,7 +10,9 @@ Every control step it publishes one ``/team/state`` (payload, every cable and UA
 applied of each UAV's last command: its stamp, disturbance estimate and CBF flag); it takes
 ``/uav<i>/thrust_command``. Both as wire bytes (``conversions.py``). Telemetry, only while
 something subscribes and every ``graph.telemetry_decimation`` steps: ``/clock`` and
-``/separations``. ``/plant/status`` every ``simulator.status_period`` of plant time and at once
+``/separations``. ``/viz/team_state`` (the same bytes as ``/team/state``, for the live 3D view;
+best effort, not counted: nothing records it) every ``round(control_rate / graph.viz_rate)``
+steps, only while something subscribes. ``/plant/status`` every ``simulator.status_period`` of plant time and at once
 on a change (its ``state``: WAITING, RUNNING, FINISHED, ALL_LOST, FAILED, STOPPED).
 
 * ``lockstep`` (default): step k+1 is integrated once a thrust stamped t_k has arrived from
@@ -82,6 +84,10 @@ class PlantNode(Node):
         self.pub_sep = self.pubs.create(Separations, topics.SEPARATIONS, qos(topics.TELEMETRY))
         self.pub_status = self.pubs.create(PlantStatus, topics.PLANT_STATUS, qos(topics.STATUS))
         self.clock_listened, self.sep_listened = Listened(self.pub_clock), Listened(self.pub_sep)
+        self.pub_viz = self.create_publisher(TeamStateMsg, topics.VIZ_TEAM_STATE, qos(topics.VIZ))
+        self.viz_listened = Listened(self.pub_viz)
+        rate = self.graph.viz_rate
+        self.viz_every = max(1, round(self.params.control_rate / rate)) if rate > 0 else 0
         self.subs = [self.create_subscription(ThrustCommand, topics.thrust_command(i),
                                               lambda m, i=i: self._on_thrust(i, m),
                                               qos(topics.LOCKSTEP), raw=True)
@@ -315,7 +321,10 @@ class PlantNode(Node):
         team = self.team_state()
         stamp = team.stamp_ns
         self.times.mark('state_tx', stamp)
-        self.pub_team.publish(cv.encode_team_state(team))
+        data = cv.encode_team_state(team)
+        self.pub_team.publish(data)
+        if self.viz_every and self.plant.steps % self.viz_every == 0 and self.viz_listened():
+            self.pub_viz.publish(data)
         if self.plant.steps % self.graph.telemetry_decimation == 0:
             if self.clock_listened():
                 self.pub_clock.publish(ClockMsg(clock=cv.time_from_ns(stamp)))
