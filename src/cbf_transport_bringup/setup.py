@@ -28,6 +28,7 @@ setup(
             'cbf_collision_study = cbf_transport_bringup.collision_study:main',
             'cbf_smoke = cbf_transport_bringup.smoke:main',
             'cbf_bench = cbf_transport_bringup.bench:main',
+            'cbf_viz_bench = cbf_transport_bringup.viz_bench:main',
             'recorder_node = cbf_transport_bringup.recorder_node:main',
             'visualizer_node = cbf_transport_bringup.visualizer_node:main',
         ],

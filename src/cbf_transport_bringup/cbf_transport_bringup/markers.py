@@ -20,7 +20,8 @@ ns             id    type             what
                                       (kind 0) or cable point p to UAV (kind 1)
 ``separation_label`` k TEXT_VIEW_FACING ``D<i><j> = ... m`` at the middle of that line
 ``reference``  0     LINE_STRIP       the reference path x_L^d
-``flown``      0     LINE_STRIP       the path flown by x_L
+``flown``      0     LINE_STRIP       the path flown by x_L (the live stream, ``live_scene``:
+                                      id c = chunk c of it)
 ============== ===== ================ ===============================================================
 
 ``i`` is the 1-based UAV index; the pair id is ``k = (a - 1) * N + (b - 1)`` for the pair
