@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -202,16 +203,20 @@ def _deleted(ns: str, i: int, typ: int, stamp_ns: int) -> Marker:
     return Marker(ns, i, typ, action=DELETE, stamp_ns=stamp_ns)
 
 
+@lru_cache(maxsize=64)
 def cone_triangles(half_angle: float, slant: float, segments: int) -> np.ndarray:
     """(3 * segments, 3) triangle-list vertices of a cone with its apex at the origin around +e3:
-    (apex, rim_k, rim_k+1) per segment, the rim at distance ``slant`` from the apex."""
+    (apex, rim_k, rim_k+1) per segment, the rim at distance ``slant`` from the apex. The same
+    cone is drawn every frame: the array is cached and read-only."""
     phi = np.linspace(0.0, 2.0 * math.pi, segments + 1)
     rim = slant * np.stack([math.sin(half_angle) * np.cos(phi), math.sin(half_angle) * np.sin(phi),
                             np.full_like(phi, math.cos(half_angle))], axis=-1)
     tri = np.zeros((segments, 3, 3))
     tri[:, 1] = rim[:-1]
     tri[:, 2] = rim[1:]
-    return tri.reshape(-1, 3)
+    out = tri.reshape(-1, 3)
+    out.flags.writeable = False
+    return out
 
 
 def path_marker(ns: str, points, width: float, color, stamp_ns: int, lifetime: float,
@@ -288,7 +293,7 @@ def flight_markers(step: FlightStep, system: SystemParams, *, reference_path=Non
                           points=np.stack([a[k], x[k]]), stamp_ns=ns_t, lifetime=life))
         out.append(Marker('cone', i, TRIANGLE_LIST, position=a[k].copy(),
                           color=_rgba(style.cone_color, style.cone_alpha),
-                          points=cone_triangles(th, float(system.cable_length[k]), style.cone_segments),
+                          points=cone_triangles(th, float(system.cable_length[k]), int(style.cone_segments)),
                           stamp_ns=ns_t, lifetime=life))
         out.append(Marker('uav', i, CYLINDER, position=x[k].copy(), scale=np.array([s, s, w]),
                           color=np.array(style.uav_color, dtype=float), stamp_ns=ns_t, lifetime=life))

@@ -10,7 +10,9 @@ factor and the CPU per control step of every node (all threads of the process, b
 first and last step). It prints, per variant, the median and the spread (min..max) over the
 repeats, and the differences with the visualiser minus without: the real-time factor and the
 plant's CPU per step are the control loop's cost; the visualiser's own CPU is what it takes from
-the other processes of a small machine.
+the other processes of a small machine. Graph alone, nobody watches the scene, so the
+visualiser only keeps the path flown (its idle cost); with ``--record`` the recorder subscribes
+to ``/viz/*`` and every frame is built, published and recorded (its working cost).
 
 It also times, in this process, one frame of the visualiser (decode the team state, build the
 scene with ``live_scene.LiveScene``, write the MarkerArray bytes with ``marker_cdr``) and, for
@@ -20,6 +22,7 @@ comparison, the same scene built as rclpy message objects and serialised.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import tempfile
@@ -40,10 +43,12 @@ def run_once(config, out: Path, rate: float, duration: float, viz: bool, record:
     cfg = load_config(config, {'run': {'duration': duration, 'record': record},
                                'simulator': {'control_rate': float(rate), 'mode': 'lockstep'},
                                'launch': {'visualizer': viz}})
-    code = launcher.Launcher(cfg, out, quiet=True, progress_interval=1e9).run()
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / 'launcher.log', 'w') as log, contextlib.redirect_stdout(log):
+        code = launcher.Launcher(cfg, out, quiet=True, progress_interval=1e9).run()
     if code != 0:
-        raise RuntimeError(f'run {"with" if viz else "without"} the visualiser failed (exit {code}); '
-                           f'logs in {out}/logs')
+        raise RuntimeError(f'run {"with" if viz else "without"} the visualiser failed (exit {code}): '
+                           + (out / 'launcher.log').read_text()[-2000:])
     p = pace(load_timing(out / 'counts'))
     cpu = {k.replace('__uav_controller', ''): v for k, v in p['cpu_us'].items()}
     frames = 0
