@@ -131,7 +131,10 @@ def test_visualizer_params_name_a_bad_value(key, value, words):
 def test_launch_visualizer_needs_a_viz_rate():
     cfg = load_config(default_config(), {'launch': {'visualizer': True}})
     assert cfg.launch.visualizer and cfg.run.viz_rate == 30.0
-    assert cfg.node_params('visualizer')['graph']['viz_rate'] == 30.0
+    graph = cfg.node_params('visualizer')['graph']
+    assert graph['viz_rate'] == 30.0 and graph['visualizer'] is True
+    assert cfg.node_params('plant')['graph']['visualizer'] is True, 'the plant waits for it'
+    assert load_config(default_config()).node_params('plant')['graph']['visualizer'] is False
     assert 'trajectory' in cfg.node_params('visualizer')
     with pytest.raises(ConfigError, match='viz_rate'):
         load_config(default_config(), {'launch': {'visualizer': True}, 'run': {'viz_rate': 0}})

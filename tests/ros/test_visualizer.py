@@ -77,7 +77,9 @@ def test_each_frame_shows_the_team_state_of_its_stamp(viz_run):
             top = [mk[f'markers.points.{a}'][k][c][1] for a in 'xyz']
             np.testing.assert_array_equal(top, team.vec('uavs.position')[r, i - 1])
     assert all(s % (every * dt_ns) == 0 for s in stamps), 'every round(control_rate / viz_rate) steps'
-    assert stamps == sorted(stamps) and len(stamps) >= 0.5 * DURATION * 1e9 / (every * dt_ns)
+    assert stamps == sorted(stamps) and stamps[0] == 0, 'the plant waited for the visualiser'
+    # best effort, depth 1: a frame may be dropped only if the visualiser stalls a whole period
+    assert len(stamps) >= 0.9 * (team.count - 1) // every + 1
 
 
 def test_separations_equal_the_flights(viz_run):

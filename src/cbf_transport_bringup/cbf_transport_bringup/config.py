@@ -239,7 +239,8 @@ class ScenarioConfig:
              'discovery_timeout': float(self.run.discovery_timeout),
              'lockstep': plant.mode == 'lockstep',
              'telemetry_decimation': int(self.run.telemetry_decimation),
-             'viz_rate': float(self.run.viz_rate)}
+             'viz_rate': float(self.run.viz_rate),
+             'visualizer': bool(self.objects['launch'].visualizer)}
         g.update(self.objects['faults'].graph())
         g.update(extra)
         sec = Section(g, self.path, 'graph')

@@ -7,9 +7,10 @@ wire bytes from ``marker_cdr``) and ``/viz/separations`` (D of every pair, the p
 the scene's D labels). The reference path is the ``trajectory`` section built exactly as the
 allocator builds it, sampled once over ``graph.duration``.
 
-It works only while it is watched: with ``graph.record`` it publishes once the recorder is
-subscribed to both topics (so the bag holds everything it published), else only while something
-subscribes or a Foxglove client is connected (``visualizer.foxglove_port``: a WebSocket server
+It works only while it is watched: with ``graph.record`` it subscribes to the team states only
+once the recorder is subscribed to both its topics (and with ``graph.visualizer`` the plant waits
+for that subscription: the bag holds the scene from t = 0, and everything it published), else it
+publishes only while something subscribes or a Foxglove client is connected (``visualizer.foxglove_port``: a WebSocket server
 on 127.0.0.1, ``foxglove_live``). Unwatched, it only keeps the path flown.
 
 Parameters: the ``system``, ``trajectory``, ``controller``, ``graph`` and ``visualizer``
@@ -18,6 +19,7 @@ Parameters: the ``system``, ``trajectory``, ``controller``, ``graph`` and ``visu
 
 from __future__ import annotations
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
@@ -64,12 +66,25 @@ class VisualizerNode(Node):
             self.fox = FoxgloveLive(p.foxglove_port)
             self.get_logger().info(f'Foxglove: open ws://127.0.0.1:{self.fox.port} (Open connection '
                                    '-> Foxglove WebSocket) with docs/foxglove_layout.json')
-        self.sub = self.create_subscription(TeamStateMsg, topics.VIZ_TEAM_STATE, self._on_team,
-                                            qos(topics.VIZ), raw=True)
+        self.sub = None
+        if self.graph.record:        # subscribe once the recorder takes what it will publish
+            self.gate = self.create_timer(0.02, self._subscribe_when_recorded,
+                                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._subscribe()
         self.get_logger().info(
             f'scene of {self.system.n} UAVs from {topics.VIZ_TEAM_STATE} (plant sends '
             f'{self.graph.viz_rate:g} Hz of plant time) to {topics.VIZ_MARKERS} and '
             f'{topics.VIZ_SEPARATIONS}' + (' (recorded)' if self.graph.record else ''))
+
+    def _subscribe(self) -> None:
+        self.sub = self.create_subscription(TeamStateMsg, topics.VIZ_TEAM_STATE, self._on_team,
+                                            qos(topics.VIZ), raw=True)
+
+    def _subscribe_when_recorded(self) -> None:
+        if self._recording():
+            self.gate.cancel()
+            self._subscribe()
 
     def _recording(self) -> bool:
         """With a recorder in the graph: whether it is subscribed to both outputs (latched)."""

@@ -57,6 +57,8 @@ class GraphParams:
         link_seed: seed of the drop RNG (runs with the same seed drop the same messages).
         telemetry_decimation: telemetry (safety status, allocator status, separations, /clock)
             goes out every this many control steps, and only while something subscribes.
+        visualizer: a visualiser is part of the graph: the plant waits for its subscription to
+            ``/viz/team_state`` before the first step (so a recorded scene starts at t = 0).
         viz_rate: the plant publishes ``/viz/team_state`` (a copy of the team state for the
             live 3D view) every ``round(control_rate / viz_rate)`` steps, only while something
             subscribes [Hz of plant time]; 0 = never.
@@ -79,6 +81,7 @@ class GraphParams:
     uav_loss: str = 'hold'
     telemetry_decimation: int = 1
     viz_rate: float = 30.0
+    visualizer: bool = False
 
     @classmethod
     def from_section(cls, sec: Section) -> 'GraphParams':
@@ -99,6 +102,8 @@ class GraphParams:
             viz_rate=sec.float('viz_rate', d.viz_rate, lo=0.0, hi=10_000.0,
                                what='Hz of plant time of /viz/team_state (the live 3D view), sent '
                                     'only while something subscribes; 0 = off'),
+            visualizer=sec.bool('visualizer', d.visualizer, what='a visualiser is part of the '
+                                'graph: the plant waits for it before the first step'),
             **read_fault_settings(sec, d),
         )
         sec.finish()

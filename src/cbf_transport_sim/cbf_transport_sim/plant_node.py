@@ -12,7 +12,8 @@ applied of each UAV's last command: its stamp, disturbance estimate and CBF flag
 something subscribes and every ``graph.telemetry_decimation`` steps: ``/clock`` and
 ``/separations``. ``/viz/team_state`` (the same bytes as ``/team/state``, for the live 3D view;
 best effort, not counted: nothing records it) every ``round(control_rate / graph.viz_rate)``
-steps, only while something subscribes. ``/plant/status`` every ``simulator.status_period`` of plant time and at once
+steps, only while something subscribes (with ``graph.visualizer`` the first step waits for that
+subscriber). ``/plant/status`` every ``simulator.status_period`` of plant time and at once
 on a change (its ``state``: WAITING, RUNNING, FINISHED, ALL_LOST, FAILED, STOPPED).
 
 * ``lockstep`` (default): step k+1 is integrated once a thrust stamped t_k has arrived from
@@ -125,7 +126,9 @@ class PlantNode(Node):
         rec = self.graph.record
         return (self.pub_team.get_subscription_count() >= expected_subscribers('team_state', self.n, rec)
                 and all(s.get_publisher_count() >= 1 for s in self.subs)
-                and (not rec or self.pub_status.get_subscription_count() >= 1))
+                and (not rec or self.pub_status.get_subscription_count() >= 1)
+                and (not (self.graph.visualizer and self.viz_every)
+                     or self.pub_viz.get_subscription_count() >= 1))
 
     def _gate(self):
         if self._ready():
