@@ -15,6 +15,8 @@ section         reader                                nodes that get it as ROS p
 ``controller``  ``ControllerParams``                  allocator, UAV nodes
 ``launch``      :class:`LaunchParams` (here)          launcher
 ``faults``      :class:`FaultParams` (here)           launcher (kills); ``graph.*`` of every node
+``visualizer``  ``live_scene.VisualizerParams``       visualizer (with system, trajectory,
+                                                      controller; started by ``launch.visualizer``)
 =============== ===================================== =========================================
 """
 
@@ -43,6 +45,7 @@ class RunParams:
     discovery_timeout: float = 30.0  # wall time allowed for the graph to connect [s]
     window_start: float = 5.0       # metrics (RMS, max) are taken after this plant time [s]
     telemetry_decimation: int = 1   # telemetry every this many control steps (see GraphParams)
+    viz_rate: float = 30.0          # /viz/team_state for the live 3D view [Hz of plant time]; 0 = off
 
     @classmethod
     def from_section(cls, sec: Section) -> 'RunParams':
@@ -61,7 +64,10 @@ class RunParams:
                                    what='metrics window starts at this plant time, in s'),
             telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
                                          hi=1_000_000, what='control steps between two telemetry '
-                                         'messages (safety and allocator status); 1 = every step'))
+                                         'messages (safety and allocator status); 1 = every step'),
+            viz_rate=sec.float('viz_rate', d.viz_rate, lo=0.0, hi=10_000.0,
+                               what='Hz of plant time of the team state sent to the live 3D view '
+                                    '(only while something subscribes); 0 = off'))
         sec.finish()
         return out
 
@@ -103,6 +109,7 @@ class LaunchParams:
     preflight: str = 'auto'
     preflight_margin: float = 1.25
     preflight_duration: float = 2.0
+    visualizer: bool = False         # start visualizer_node (3D markers on /viz/markers)
 
     @classmethod
     def from_section(cls, sec: Section) -> 'LaunchParams':
@@ -131,7 +138,9 @@ class LaunchParams:
                   sec.float('preflight_margin', d.preflight_margin, lo=1.0, hi=10.0,
                             what='lockstep pace needed, as a multiple of the real-time rate'),
                   sec.float('preflight_duration', d.preflight_duration, lo=0.1, hi=60.0,
-                            what='plant seconds of the lockstep measurement'))
+                            what='plant seconds of the lockstep measurement'),
+                  sec.bool('visualizer', d.visualizer, what='start visualizer_node: the 3D scene '
+                           'on /viz/markers, recorded with the run (cbf_launch --viz)'))
         sec.finish()
         return out
 
@@ -194,6 +203,8 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
     from cbf_transport_sim.disturbances import disturbances_from_section
     from cbf_transport_sim.initial import InitialConditions
     from cbf_transport_sim.plant import PlantParams
+
+    from .live_scene import VisualizerParams
     return {
         'run': RunParams.from_section,
         'initial': InitialConditions.from_section,
@@ -203,6 +214,7 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
         'trajectory': lambda s: trajectory_from_section(s, objects['system'], objects['controller']),
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
+        'visualizer': VisualizerParams.from_section,
     }
 
 
@@ -210,6 +222,7 @@ NODE_SECTIONS = {
     'plant': ('system', 'initial', 'disturbances', 'simulator'),
     'allocator': ('system', 'trajectory', 'controller'),
     'uav': ('system', 'controller'),
+    'visualizer': ('system', 'trajectory', 'controller', 'visualizer'),
 }
 
 
@@ -247,7 +260,9 @@ class ScenarioConfig:
         g = {'duration': float(self.run.duration), 'record': bool(self.run.record),
              'discovery_timeout': float(self.run.discovery_timeout),
              'lockstep': plant.mode == 'lockstep',
-             'telemetry_decimation': int(self.run.telemetry_decimation)}
+             'telemetry_decimation': int(self.run.telemetry_decimation),
+             'viz_rate': float(self.run.viz_rate),
+             'visualizer': bool(self.objects['launch'].visualizer)}
         g.update(self.objects['faults'].graph())
         g.update(extra)
         sec = Section(g, self.path, 'graph')
@@ -337,6 +352,9 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
         raise ConfigError(f'{where}: faults.link_delay / faults.link_drop emulate a real-time link; '
                           'with simulator.mode: lockstep they would only stall the steps: set '
                           'simulator.mode: realtime (or --realtime), or remove them')
+    if objects['launch'].visualizer and objects['run'].viz_rate <= 0:
+        raise ConfigError(f'{where}: launch.visualizer needs run.viz_rate > 0 (the plant sends the '
+                          'visualiser nothing with 0): set run.viz_rate, e.g. 30, or drop the visualiser')
     holds, lhs, rhs = objects['system'].cone_condition()
     cfg = ScenarioConfig(where, data, objects, params)
     cfg.warnings = [] if holds else [
