@@ -26,6 +26,7 @@ setup(
             'cbf_collision_study = cbf_transport_bringup.collision_study:main',
             'cbf_smoke = cbf_transport_bringup.smoke:main',
             'cbf_bench = cbf_transport_bringup.bench:main',
+            'cbf_send_path = cbf_transport_bringup.path_client:main',
             'recorder_node = cbf_transport_bringup.recorder_node:main',
         ],
     },

@@ -29,6 +29,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Separations.msg"
   "msg/PlantStatus.msg"
   "msg/AllocatorStatus.msg"
+  "msg/PathSegment.msg"
+  "msg/PathSegments.msg"
+  "msg/PathStatus.msg"
   DEPENDENCIES std_msgs geometry_msgs builtin_interfaces
 )
 

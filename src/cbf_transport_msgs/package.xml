@@ -3,7 +3,7 @@
 <package format="3">
   <name>cbf_transport_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the cbf_transport node graph: plant state, allocator commands, UAV thrusts and safety status.</description>
+  <description>Messages of the cbf_transport node graph: plant state, allocator commands, UAV thrusts, safety status, and the live reference (paths and answers).</description>
   <maintainer email="maintainers@cbf-transport.example.org">cbf_transport maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -13,6 +13,7 @@ import pytest
 from cbf_transport_bringup import analysis, bag
 from cbf_transport_bringup.flight import flight_from_bag
 from cbf_transport_bringup.metrics import flight_metrics
+from cbf_transport_common import topics as T
 
 
 @pytest.fixture(scope='module')
@@ -90,7 +91,9 @@ def test_cli_two_bags_side_by_side(bags, tmp_path, capsys):
     assert without['qp_solves'] == 0
     assert without['position_rms'] == pytest.approx(S.POS_ERR, abs=1e-12)
     assert doc['runs'][0]['clean_close'] is True and doc['runs'][0]['bag_problems'] == []
-    assert set(doc['runs'][0]['message_counts'].values()) == {S.STEPS}
+    counts = doc['runs'][0]['message_counts']
+    assert {counts.pop(t) for t in T.reference_topics()} == {0}       # no live path was sent
+    assert set(counts.values()) == {S.STEPS}
     names = {'position.png', 'attitude.png', 'tracking_error.png', 'separation_23.png',
              'separations.png', 'barrier.png', 'cable_angles.png', 'tensions.png'}
     assert {p.name for p in out.glob('*.png')} == names

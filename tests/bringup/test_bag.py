@@ -17,6 +17,7 @@ import pytest
 from bagsynth import clean_env, fill, write_synthetic_run
 
 from cbf_transport_bringup import bag
+from cbf_transport_common import topics as T
 
 ROOT = Path(__file__).resolve().parents[2]
 VENV_PYTHON = ROOT / 'ros2_ws' / '.venv' / 'bin' / 'python'
@@ -342,4 +343,7 @@ def test_empty_bag_lists_its_topics(tmp_path):
 def test_synthetic_run_writes_every_graph_topic(tmp_path):
     counts = write_synthetic_run(tmp_path / 'syn', steps=20)
     assert bag.bag_counts(tmp_path / 'syn') == counts
-    assert len(counts) == 3 + 3 * 3 and set(counts.values()) == {20}
+    per_step = {**T.control_topics(3), **T.telemetry_topics(3)}
+    assert len(per_step) == 3 + 3 * 3 and {t: counts[t] for t in per_step} == dict.fromkeys(per_step, 20)
+    assert set(counts) == set(T.graph_topics(3))
+    assert all(counts[t] == 0 for t in T.reference_topics())      # no live path was sent

@@ -697,7 +697,12 @@ def _flatten(v: Any, prefix: str, out: dict[str, Any]) -> None:
                 _flatten(item, '', d)
                 rows.append(d)
             for k in rows[0]:
-                out[f'{prefix}.{k}'] = np.asarray([r[k] for r in rows])
+                try:
+                    out[f'{prefix}.{k}'] = np.asarray([r[k] for r in rows])
+                except ValueError:                  # arrays of different lengths per element
+                    col = np.empty(len(rows), dtype=object)
+                    col[:] = [r[k] for r in rows]
+                    out[f'{prefix}.{k}'] = col
         else:
             out[prefix] = np.asarray(v)
     else:

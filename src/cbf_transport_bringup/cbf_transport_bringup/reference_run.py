@@ -85,6 +85,7 @@ class ReferenceResult(Flight):
     variant: str = ''
     start: str = ''
     wall_time: float = 0.0
+    path_answers: list = field(default_factory=list)   # answers to the live paths (``run(live=...)``)
 
     def metrics(self, window_start: float = 5.0) -> dict:
         """:func:`metrics.flight_metrics` plus the run's own: divergence, refused commands, the
@@ -119,8 +120,12 @@ def _first(t: np.ndarray, flags: np.ndarray) -> float:
     return float(t[k[0]]) if k.size else math.nan
 
 
-def run(cfg, duration: float | None = None, progress: bool = False) -> ReferenceResult:
-    """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process."""
+def run(cfg, duration: float | None = None, progress: bool = False, live=()) -> ReferenceResult:
+    """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process.
+
+    ``live``: ``(t, request)`` pairs, live paths (``states.PathRequest``) handed to the allocator
+    (``Allocator.replace_reference``) right before the first step at or after plant time t [s],
+    as the allocator node does between two steps; the answers are in ``path_answers``."""
     system = cfg['system']
     ctrl = cfg['controller']
     plant_params = cfg['simulator']
@@ -142,9 +147,13 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
     rejected = 0
     feedback = [UavFeedback(i + 1, False, 0, np.zeros(3), False) for i in range(n)]
     diverged, reason = False, ''
+    pending = sorted(live, key=lambda p: p[0])
+    answers = []
     wall0 = time.perf_counter()
     for k in range(steps):
         payload, cables = plant.observe()
+        while pending and pending[0][0] <= payload.t:
+            answers.append(alloc.replace_reference(pending.pop(0)[1]))
         Q = np.array([c.direction for c in cables])
         W = np.array([c.angular_velocity for c in cables])
         if not (np.all(np.isfinite(payload.position)) and np.all(np.isfinite(Q)) and np.all(np.isfinite(W))):
@@ -246,7 +255,7 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         diverged=diverged, reason=reason, rejected=rejected,
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
         label=f'{ctrl.variant} CBF {"on" if ctrl.cbf.enabled else "off"}', source=str(cfg.path),
-        wall_time=wall)
+        wall_time=wall, path_answers=answers)
 
 
 # -- printing ------------------------------------------------------------------------------------

@@ -20,7 +20,7 @@ import cbf_transport_msgs.msg as M
 from cbf_transport_common.domain import reserve_domain_id
 
 TYPES = ['TeamState', 'AllocatorCommand', 'ThrustCommand', 'SafetyStatus',
-         'Separations', 'PlantStatus', 'AllocatorStatus']
+         'Separations', 'PlantStatus', 'AllocatorStatus', 'PathSegments', 'PathStatus']
 IN = '/smoke/in/'
 OUT = '/smoke/out/'
 
@@ -39,6 +39,8 @@ def fill(msg, rng: random.Random):
             setattr(msg, name, f'smoke-{rng.randrange(10**6)}')
         elif typ.startswith('sequence<uint32'):
             setattr(msg, name, [rng.randrange(1, 9) for _ in range(3)])
+        elif typ.startswith('sequence<double'):
+            setattr(msg, name, [rng.uniform(-100, 100) for _ in range(rng.randrange(1, 9))])
         elif typ.startswith('sequence<'):
             inner = typ[len('sequence<'):-1].split('/')
             cls = getattr(__import__(f'{inner[0]}.msg', fromlist=[inner[-1]]), inner[-1])

@@ -10,7 +10,9 @@ float64 goes through unchanged: a state survives a round trip bit for bit (the p
 attitude travels as its quaternion).
 
 No rclpy. ``PlantStatus`` is built as a message object (``plant_status_msg``): it carries free
-text and is sent only every ``status_period``.
+text and is sent only every ``status_period``. So are the live reference's ``PathSegments`` (sent
+only when a client sends a path; its coefficient arrays differ in length from segment to segment)
+and ``PathStatus`` (free text, one per request): ``path_request_of`` / ``path_status_msg``.
 """
 
 from __future__ import annotations
@@ -20,8 +22,9 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 
-from cbf_transport_msgs.msg import (AllocatorCommand, AllocatorStatus, PlantStatus, SafetyStatus,
-                                    Separations, TeamState, ThrustCommand)
+from cbf_transport_msgs.msg import (AllocatorCommand, AllocatorStatus, PathSegment, PathSegments,
+                                    PathStatus, PlantStatus, SafetyStatus, Separations, TeamState,
+                                    ThrustCommand)
 
 from . import states
 from .cdr import Codec
@@ -199,6 +202,52 @@ def plant_status_msg(stamp_ns: int, **fields) -> PlantStatus:
     for k, val in fields.items():
         setattr(m, k, val)
     return m
+
+
+# -- the live reference (message objects: rare, variable shape) -----------------------------------
+def path_request_of(m: PathSegments) -> states.PathRequest:
+    """A ``PathSegments`` message -> :class:`states.PathRequest` (values as sent; the allocator
+    checks them, ``live_reference.py``)."""
+    segs = [states.PathSegment(float(s.duration), np.array(s.x, dtype=float), np.array(s.y, dtype=float),
+                               np.array(s.z, dtype=float), np.array(s.yaw, dtype=float)) for s in m.segments]
+    return states.PathRequest(int(m.id), ns_from_time(m.start_time), float(m.transition), bool(m.relative),
+                              segs, m.header.frame_id)
+
+
+def path_segments_msg(r: states.PathRequest, stamp_ns: int = 0) -> PathSegments:
+    """:class:`states.PathRequest` -> a ``PathSegments`` message (``stamp_ns``: when sent)."""
+    m = PathSegments()
+    m.header.stamp = time_from_ns(stamp_ns)
+    m.header.frame_id = r.frame_id
+    m.id = int(r.id)
+    m.start_time = time_from_ns(int(r.start_ns))
+    m.transition = float(r.transition)
+    m.relative = bool(r.relative)
+    m.segments = [PathSegment(duration=float(s.duration), x=[float(c) for c in s.x], y=[float(c) for c in s.y],
+                              z=[float(c) for c in s.z], yaw=[float(c) for c in s.yaw]) for s in r.segments]
+    return m
+
+
+def path_status_msg(a: states.PathAnswer) -> PathStatus:
+    """:class:`states.PathAnswer` -> a ``PathStatus`` message."""
+    m = PathStatus()
+    m.header.stamp = time_from_ns(max(int(a.stamp_ns), 0))
+    m.header.frame_id = WORLD
+    m.id, m.accepted, m.reason = int(a.id), bool(a.accepted), str(a.reason)
+    m.switch_time = time_from_ns(int(a.switch_ns))
+    m.transition = float(a.transition)
+    m.path_start_time = time_from_ns(int(a.path_start_ns))
+    m.path_end_time = time_from_ns(int(a.path_end_ns))
+    m.time_scale = float(a.time_scale)
+    return m
+
+
+def path_answer_of(m: PathStatus) -> states.PathAnswer:
+    """A ``PathStatus`` message -> :class:`states.PathAnswer`."""
+    return states.PathAnswer(stamp_ns_of(m), int(m.id), bool(m.accepted), str(m.reason),
+                             ns_from_time(m.switch_time), float(m.transition),
+                             ns_from_time(m.path_start_time), ns_from_time(m.path_end_time),
+                             float(m.time_scale))
 
 
 def finite(*vectors) -> bool:

@@ -159,3 +159,42 @@ class SafetyStatus:
     QP_ERROR_FALLBACK = 3
     QP_DISABLED = 4
     QP_SAFE_HOLD = 5
+
+
+@dataclass
+class PathSegment:
+    """One polynomial segment of a live path (``cbf_transport_msgs/PathSegment``): coefficients in
+    increasing powers of the seconds since the segment's start."""
+
+    duration: float         # [s]
+    x: np.ndarray           # [m; world]
+    y: np.ndarray
+    z: np.ndarray
+    yaw: np.ndarray         # [rad]
+
+
+@dataclass
+class PathRequest:
+    """A live path for the allocator (``cbf_transport_msgs/PathSegments``)."""
+
+    id: int
+    start_ns: int                 # plant time of the switch [ns]; 0 = as soon as possible
+    transition: float             # [s]; 0 = the shortest feasible
+    relative: bool                # x, y, z are offsets from x(switch) + v(switch) transition / 2
+    segments: list[PathSegment]
+    frame_id: str = 'world'
+
+
+@dataclass
+class PathAnswer:
+    """The allocator's answer to a :class:`PathRequest` (``cbf_transport_msgs/PathStatus``)."""
+
+    stamp_ns: int                 # plant time of the allocator's last step when it decided [ns]
+    id: int
+    accepted: bool
+    reason: str = ''
+    switch_ns: int = 0            # steps stamped >= this follow the transition [ns]
+    transition: float = 0.0       # [s]
+    path_start_ns: int = 0        # the path's time 0 [ns]
+    path_end_ns: int = 0          # its end [ns]
+    time_scale: float = 1.0

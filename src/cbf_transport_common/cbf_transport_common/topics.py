@@ -39,6 +39,12 @@ TEAM_STATE = '/team/state'
 SEPARATIONS = '/separations'
 PLANT_STATUS = '/plant/status'
 ALLOCATOR_STATUS = '/allocator/status'
+# The live reference: a client sends a path, the allocator answers (one answer per request).
+PATH = '/allocator/path'
+PATH_STATUS = '/allocator/path_status'
+# A path is sent rarely: reliable, volatile (a path sent before the allocator listened is not
+# replayed to it later; the client waits for the allocator's subscription).
+PATH_QOS = QosSpec(reliable=True, transient_local=False, depth=10)
 
 
 def uav_namespace(i: int) -> str:
@@ -77,11 +83,17 @@ def telemetry_topics(n: int) -> dict[str, str]:
     return topics
 
 
+def reference_topics() -> dict[str, str]:
+    """The live reference: paths sent by clients and the allocator's answers (only on a request)."""
+    return {PATH: 'cbf_transport_msgs/msg/PathSegments', PATH_STATUS: 'cbf_transport_msgs/msg/PathStatus'}
+
+
 def live_topics() -> dict[str, str]:
     """For live tools only (derived from the team state; not recorded by default)."""
     return {CLOCK_TOPIC: 'rosgraph_msgs/msg/Clock', SEPARATIONS: 'cbf_transport_msgs/msg/Separations'}
 
 
 def graph_topics(n: int) -> dict[str, str]:
-    """What the recorder records by default: the control topics and the telemetry."""
-    return {**control_topics(n), **telemetry_topics(n)}
+    """What the recorder records by default: the control topics, the telemetry and the live
+    reference's paths and answers."""
+    return {**control_topics(n), **telemetry_topics(n), **reference_topics()}

@@ -4,7 +4,8 @@ One step (docs/architecture.md, step 2), from the team state of t_k: the payload
 and what the plant applied of each UAV's last command (``feedback``: its disturbance estimate and
 CBF-active flag; in lockstep the commands of t_{k-1}):
 
-1. reference ``at(t_k)``; the UAVs' estimates ``Delta-bar_xi`` from ``feedback[i].
+1. reference ``at(t_k)`` (the trajectory, and the live paths accepted so far:
+   :meth:`Allocator.replace_reference`, ``live_reference.py``); the UAVs' estimates ``Delta-bar_xi`` from ``feedback[i].
    disturbance_estimate`` (zeros before a UAV's first command), their parallel parts
    ``Delta-bar_xi^par = q_i q_i^T Delta-bar_xi``;
 2. F^d, M^d (eqs. 12-13, ``payload_controller.py``);
@@ -46,12 +47,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cbf_transport_common.geometry import hat, rotation_to_quaternion
-from cbf_transport_common.states import ACTIVE, AllocatorCommand, TeamState
+from cbf_transport_common.states import ACTIVE, AllocatorCommand, PathAnswer, PathRequest, TeamState
 from cbf_transport_common.system import SystemParams
 
 from .allocation import (SPLIT_CONSTRAINED, SPLIT_CONSTRAINED_ACTIVE, SPLIT_DEGRADED,
                          SPLIT_FALLBACK, SPLIT_MIN_NORM, ConstrainedSplit, MinNormSplit)
+from .live_reference import as_switcher
 from .params import ControllerParams, cone_half_angle_for_split
+from .path_feasibility import FeasibilityLimits
 from .payload_controller import PayloadController
 
 
@@ -95,7 +98,8 @@ class Allocator:
     def __init__(self, system: SystemParams, params: ControllerParams, trajectory):
         self.sys = system
         self.p = params
-        self.traj = trajectory
+        self.traj = as_switcher(trajectory, FeasibilityLimits.from_params(system, params))
+        self.last_stamp_ns: int | None = None    # the last step computed
         self.n = system.n
         self.rho = np.array(system.attachment_points, dtype=float)
         self.m_L = float(system.payload_mass)
@@ -136,9 +140,16 @@ class Allocator:
                 self.split = MinNormSplit(rho)
         return len(active) >= 3
 
+    def replace_reference(self, request: PathRequest) -> PathAnswer:
+        """A live path (``live_reference.ReferenceSwitcher.submit``), decided at the last step
+        computed: accepted (the reference switches at the answer's ``switch_ns``) or rejected
+        with the reason (the reference is unchanged)."""
+        return self.traj.submit(request, self.last_stamp_ns)
+
     def step(self, team: TeamState) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
         payload, cables = team.payload, team.cables
         stamp = payload.stamp_ns
+        self.last_stamp_ns = stamp
         ref = self.traj.at(payload.t)
         n = self.n
         lost = {c.uav_index for c in cables if c.status != ACTIVE}

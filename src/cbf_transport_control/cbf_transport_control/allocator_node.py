@@ -7,6 +7,12 @@ of each UAV's last command -- its disturbance estimate and CBF flag); publishes
 (``conversions.py``). Each team state is one step, computed in its callback; before the first
 command the node waits until every UAV (and the recorder, when there is one) has subscribed.
 
+Live reference (``live_reference.py``): a path sent on ``/allocator/path`` (``PathSegments``) is
+decided between two steps, at the last step computed (``Allocator.replace_reference``), and
+answered on ``/allocator/path_status`` (``PathStatus``: accepted with the switch time, or
+rejected with the reason; reliable, transient local). The subscription takes a message only
+when a client sends one: nothing more per step.
+
 Faults (``graph`` section):
 
 * A UAV the plant marks lost in the team state (``status`` STOPPED or RELEASED) is dropped from
@@ -33,7 +39,7 @@ from cbf_transport_common.graph import GraphParams, expected_subscribers
 from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos, spin_node
 from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.system import SystemParams
-from cbf_transport_msgs.msg import AllocatorCommand, AllocatorStatus, TeamState
+from cbf_transport_msgs.msg import AllocatorCommand, AllocatorStatus, PathSegments, PathStatus, TeamState
 
 from .allocator import Allocator
 from .params import ControllerParams
@@ -58,6 +64,8 @@ class AllocatorNode(Node):
         self.pub_status = self.pubs.create(AllocatorStatus, topics.ALLOCATOR_STATUS, qos(topics.TELEMETRY))
         self.status_listened = Listened(self.pub_status)
         self.create_subscription(TeamState, topics.TEAM_STATE, self._on_team, qos(topics.LOCKSTEP), raw=True)
+        self.pub_path_status = self.pubs.create(PathStatus, topics.PATH_STATUS, qos(topics.STATUS))
+        self.create_subscription(PathSegments, topics.PATH, self._on_path, qos(topics.PATH_QOS))
         self.times = StepTimes()
         self.connected = False
         self.started_wait = time.monotonic()
@@ -91,6 +99,16 @@ class AllocatorNode(Node):
             self.waiting = data
             return
         self._step(data)
+
+    def _on_path(self, msg: PathSegments):
+        answer = self.core.replace_reference(cv.path_request_of(msg))
+        self.pub_path_status.publish(cv.path_status_msg(answer))
+        if answer.accepted:
+            self.get_logger().info(
+                f'path {answer.id} accepted: switch at t = {answer.switch_ns * 1e-9:.3f} s, on the path from '
+                f't = {answer.path_start_ns * 1e-9:.3f} to {answer.path_end_ns * 1e-9:.3f} s; {answer.reason}')
+        else:
+            self.get_logger().warning(f'path {answer.id} rejected: {answer.reason}')
 
     def _retry(self):
         if self.waiting is not None and self._ready_to_publish():

@@ -50,7 +50,7 @@ from cbf_transport_common.system import SystemParams
 
 from .allocation import wrench_matrix
 from .params import ControllerParams, cone_half_angle_for_split
-from .reference import TimeScaled
+from .reference import TimeScaled, samples_of
 
 FEASIBILITY_MODES = ('refuse', 'time_scale', 'warn')
 SAMPLE_PERIOD = 0.01          # [s] between the checked samples
@@ -148,12 +148,8 @@ class _Samples:
     """The reference sampled once: accelerations, yaw and its rates (what the limits use)."""
 
     def __init__(self, traj, ts: np.ndarray):
-        refs = [traj.at(float(t)) for t in ts]
         self.t = ts
-        self.a = np.array([r.a for r in refs])
-        self.yaw = np.array([r.yaw for r in refs])
-        self.rate = np.array([r.yaw_rate for r in refs])
-        self.acc = np.array([r.yaw_acc for r in refs])
+        self.a, self.yaw, self.rate, self.acc = samples_of(traj, ts)
 
 
 def _evaluate(s: _Samples, L: FeasibilityLimits, lam: float):

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .reference import Reference, yaw_reference
+from .reference import Reference, samples_of, yaw_reference
 
 SNAP = 4      # minimise the 4th derivative: degree 2 SNAP - 1 = 7 per segment
 
@@ -161,6 +161,20 @@ class PiecewisePolynomial:
         powers = tau ** np.arange(n_c, dtype=float)
         return np.tensordot(powers, self._dc[m, :order + 1], axes=([0], [1]))
 
+    def derivatives_at(self, ts, order: int) -> np.ndarray:
+        """(K, order + 1, D): :meth:`derivatives` at every time of ``ts`` (K,), vectorised."""
+        ts = np.asarray(ts, dtype=float)
+        M, n_c, D = self.coeffs.shape
+        m = np.clip(np.searchsorted(self.times, ts, side='right') - 1, 0, M - 1)
+        tau = (ts - self.times[m]) / self.h[m]
+        powers = tau[:, None] ** np.arange(n_c, dtype=float)
+        out = np.einsum('kc,kncd->knd', powers, self._dc[m, :order + 1])
+        before, after = ts < self._t[0], ts > self._t[-1]
+        out[before | after] = 0.0
+        out[before, 0] = self._start
+        out[after, 0] = self._end
+        return out
+
 
 class PolynomialPath:
     """A payload path from piecewise polynomials: position (3 coordinates) and yaw.
@@ -189,6 +203,11 @@ class PolynomialPath:
     def at(self, t: float) -> Reference:
         d = self.poly.derivatives(t, 3)
         return yaw_reference(t, d[0, :3], d[1, :3], d[2, :3], d[3, :3], d[0, 3], d[1, 3], d[2, 3])
+
+    def samples(self, ts):
+        """Accelerations (K, 3), yaw, yaw rate, yaw acceleration (K,) at ``ts`` (``reference.samples_of``)."""
+        d = self.poly.derivatives_at(ts, 2)
+        return d[:, 2, :3], d[:, 0, 3], d[:, 1, 3], d[:, 2, 3]
 
     def where(self, t: float) -> str:
         """'between rows a and b (t = .. to .. s)' (or knots, without row labels) for time t."""
@@ -246,6 +265,25 @@ class Spliced:
         p = self._pos_poly.derivatives(t, 3)
         y = self._yaw_poly.derivatives(t, 2)
         return yaw_reference(t, p[0], p[1], p[2], p[3], y[0, 0], y[1, 0], y[2, 0])
+
+    def samples(self, ts):
+        """As ``reference.samples_of``: the current path, the transition and the new path, each
+        sampled vectorised where it can be."""
+        ts = np.asarray(ts, dtype=float)
+        K = len(ts)
+        a, yaw, rate, acc = np.zeros((K, 3)), np.zeros(K), np.zeros(K), np.zeros(K)
+        t1 = self.t_switch + self.duration
+        before, after = ts < self.t_switch, ts >= t1
+        mid = ~(before | after)
+        for sel, src in ((before, self.current), (after, self.new)):
+            if sel.any():
+                a[sel], yaw[sel], rate[sel], acc[sel] = samples_of(src, ts[sel])
+        yaw[after] += self.yaw_offset
+        if mid.any():
+            p = self._pos_poly.derivatives_at(ts[mid], 2)
+            y = self._yaw_poly.derivatives_at(ts[mid], 2)
+            a[mid], yaw[mid], rate[mid], acc[mid] = p[:, 2], y[:, 0, 0], y[:, 1, 0], y[:, 2, 0]
+        return a, yaw, rate, acc
 
 
 def splice(current, new, t_switch: float, duration: float = 2.0) -> Spliced:

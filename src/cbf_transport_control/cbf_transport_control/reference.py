@@ -131,6 +131,18 @@ def blend_yaw(t: float, blend_time: float, initial_yaw: float, path_yaw: tuple[f
     return yaw, rate, acc
 
 
+def samples_of(traj, ts) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What the feasibility check uses of ``traj`` at the times ``ts`` (K,): accelerations (K, 3)
+    [m/s^2; world], yaw, yaw rate and yaw acceleration (K,) [rad, rad/s, rad/s^2]. Vectorised when
+    the trajectory has ``samples(ts)`` (the polynomial paths), else one ``at(t)`` per time."""
+    ts = np.asarray(ts, dtype=float)
+    if hasattr(traj, 'samples'):
+        return traj.samples(ts)
+    refs = [traj.at(float(t)) for t in ts]
+    return (np.array([r.a for r in refs]).reshape(len(ts), 3), np.array([r.yaw for r in refs]),
+            np.array([r.yaw_rate for r in refs]), np.array([r.yaw_acc for r in refs]))
+
+
 class TimeScaled:
     """Any trajectory flown ``factor`` times slower: ``x_s(t) = x(t / k)`` (k = ``factor`` >= 1
     slows it), so velocities scale by 1/k, accelerations by 1/k^2, jerk by 1/k^3, the yaw rate
@@ -149,3 +161,9 @@ class TimeScaled:
         k2 = k * k
         return Reference(t, r.x, r.v / k, r.a / k2, r.j / (k2 * k), r.R, r.Omega / k,
                          r.Omega_dot / k2, r.yaw, r.yaw_rate / k, r.yaw_acc / k2)
+
+    def samples(self, ts):
+        """As :func:`samples_of`, on the slower clock."""
+        k = self.factor
+        a, yaw, rate, acc = samples_of(self.base, np.asarray(ts, dtype=float) / k)
+        return a / (k * k), yaw, rate / k, acc / (k * k)

@@ -27,6 +27,7 @@ holds). The desired attitude is a pure yaw ``R^d = rot_z(psi)``.
 Every path is checked when it is read (``path_feasibility.py``): a path the cables or the thrust
 limits cannot give is refused, naming the first time and the limit, or, with ``feasibility:
 time_scale``, flown slower just enough (the note is the returned object's ``feasibility_note``).
+The same ``feasibility`` applies to the paths sent during a run (``live_reference.py``).
 Times before 0 are treated as 0 (the reference holds its initial value).
 """
 
@@ -181,6 +182,7 @@ def trajectory_from_section(sec: Section, system=None, controller=None):
             f' or set {sec.key("feasibility")}: time_scale to fly it slower automatically')
         raise ConfigError(f'{where}: the path is too aggressive for the team: {exc}; {fix}{hint}') from None
     out.feasibility_note = None if note is None else f'{sec.where}: {sec.path}: {note}'
+    out.feasibility_mode = mode          # also what the allocator does with live paths (live_reference.py)
     return out
 
 
