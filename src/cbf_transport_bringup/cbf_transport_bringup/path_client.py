@@ -93,8 +93,10 @@ class PathClient:
         self.plant_t = cv.stamp_ns_of(m) * 1e-9
 
     def allocator_listening(self) -> bool:
-        """The allocator (not only the recorder) subscribes to the path topic."""
-        return any(i.node_name == 'allocator' for i in self.node.get_subscriptions_info_by_topic(topics.PATH))
+        """The allocator (not only the recorder) subscribes to the path topic, and this client's
+        publisher is matched with every subscription seen."""
+        subs = self.node.get_subscriptions_info_by_topic(topics.PATH)
+        return any(i.node_name == 'allocator' for i in subs) and self.pub.get_subscription_count() >= len(subs)
 
     def send(self, request: PathRequest) -> None:
         self.answers.pop(int(request.id), None)          # an older answer to the same id is stale

@@ -150,10 +150,12 @@ def _build(durations: np.ndarray, coeffs: list[list[np.ndarray]], t0: float = 0.
     return PolynomialPath(times, C)
 
 
-def _segment_of(durations: np.ndarray, t: float) -> str:
+def _on_path(v, durations: np.ndarray) -> str:
+    """A violation of the path on its own clock, said in path time with its segment."""
     ends = np.cumsum(durations)
-    m = int(min(np.searchsorted(ends, t, side='right'), len(ends) - 1))
-    return f'segment {m + 1} (path time {ends[m] - durations[m]:g} to {ends[m]:g} s)'
+    m = int(min(np.searchsorted(ends, v.t, side='right'), len(ends) - 1))
+    where = f'at path time {v.t:.2f} s (segment {m + 1}, {ends[m] - durations[m]:.4g} to {ends[m]:.4g} s)'
+    return str(v).replace(f'at t = {v.t:.2f} s', where, 1)
 
 
 class ReferenceSwitcher:
@@ -220,22 +222,20 @@ class ReferenceSwitcher:
         scale = 1.0
         report = check(path0, self.limits, 0.0, path0.horizon)
         if not report.ok:
-            where = _segment_of(durations, report.first.t)
+            what = _on_path(report.first, durations)
             k = required_scale(path0, self.limits, 0.0, path0.horizon)
             if self.mode == 'refuse' or not math.isfinite(k):
                 fix = (f'it would need to be flown {k:.3g} times slower (longer segment durations)'
                        if math.isfinite(k) else f'slowing it (up to {MAX_SCALE:g} times) does not help')
-                raise PathRejected(f'the path is too aggressive for the team: {report.first} ({where}, path '
-                                   f'time); {fix}; the current path is kept')
+                raise PathRejected(f'the path is too aggressive for the team: {what}; {fix}; the current path '
+                                   'is kept')
             if self.mode == 'time_scale':
                 scale = k
                 while not check(_build(durations, coeffs, scale=scale), self.limits, 0.0, path0.horizon * scale).ok:
                     scale = math.ceil(scale * 1010.0) / 1000.0
-                notes.append(f'the path was too aggressive ({report.first}, {where}); it is flown '
-                             f'{scale:.3g} times slower')
+                notes.append(f'the path was too aggressive ({what}); it is flown {scale:.3g} times slower')
             else:
-                notes.append(f'the path is beyond the limits ({report.first}, {where}); flown as sent '
-                             '(feasibility: warn)')
+                notes.append(f'the path is beyond the limits ({what}); flown as sent (feasibility: warn)')
         t_s = stamp_to_seconds(switch_ns)
         here = self.reference.at(t_s)
         candidates = (req.transition,) if req.transition > 0.0 else self.transitions
