@@ -63,9 +63,9 @@ class AllocatorNode(Node):
                         for i in range(1, n + 1)]
         self.pub_status = self.pubs.create(AllocatorStatus, topics.ALLOCATOR_STATUS, qos(topics.TELEMETRY))
         self.status_listened = Listened(self.pub_status)
-        self.create_subscription(TeamState, topics.TEAM_STATE, self._on_team, qos(topics.LOCKSTEP), raw=True)
+        self.pubs.subscribe(TeamState, topics.TEAM_STATE, self._on_team, qos(topics.LOCKSTEP), raw=True)
         self.pub_path_status = self.pubs.create(PathStatus, topics.PATH_STATUS, qos(topics.STATUS))
-        self.create_subscription(PathSegments, topics.PATH, self._on_path, qos(topics.PATH_QOS))
+        self.pubs.subscribe(PathSegments, topics.PATH, self._on_path, qos(topics.PATH_QOS))
         self.times = StepTimes()
         self.connected = False
         self.started_wait = time.monotonic()
@@ -189,7 +189,7 @@ class AllocatorNode(Node):
             self.get_logger().info(f'emulated link: {self.link_dropped} commands dropped, '
                                    f'{self.link_delayed} delayed, {len(self.link_queue)} still queued')
         self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
 
 
 def main(args=None):

@@ -1,6 +1,6 @@
 """UAV i's controller: cable tension and direction control with the conic-CBF safety filter.
 
-One step, in order (eq. numbers of the paper, corrected as in paper-notes):
+One step, in order (eq. numbers of the paper, corrected as in docs/paper/notes.md):
 
 1. ``a_i = x_L'' + g e3 + R_L hat(Omega_L)^2 rho_i - R_L hat(rho_i) Omega_L'`` (eq. 10 corrected),
    with the allocator's *predicted* ``x_L''``, ``Omega_L'`` (explicit; see ``allocator.py``).
@@ -175,10 +175,6 @@ class UavController:
         self.u_safe = u_safe
         self.keep_last = False              # store intermediate values in self.last (tests)
         self.last: dict = {}
-
-    def reset_estimate(self, value=(0.0, 0.0, 0.0)) -> None:
-        self.D = tuple(float(x) for x in value)
-        self._est_last_ns = None
 
     # ------------------------------------------------------------------------------------
     def step(self, payload: PayloadState, cable: CableState, cmd: AllocatorCommand
