@@ -71,14 +71,16 @@ def test_live_switch_follows_the_new_path_and_a_rejection_changes_nothing(ros, t
     here = line.at(t_s)
     expected = [path.at(t - t_p).x + here.x + 0.5 * ok.transition * here.v for t in f.t[after]]
     np.testing.assert_allclose(f.x_ref[after], expected, atol=1e-9)
-    # continuous at the switch: no step in position or velocity, as everywhere else on the run
+    # continuous at the switch and where the transition meets the path: no step in position or
+    # velocity, as everywhere else on the run
     dt = np.diff(f.t)
-    ks = int(np.argmax(f.t >= t_s))
-    around = slice(ks - 5, ks + 5)
     dv = np.linalg.norm(np.diff(f.v_ref, axis=0), axis=1)
     dx = np.linalg.norm(np.diff(f.x_ref, axis=0) - f.v_ref[:-1] * dt[:, None], axis=1)
-    assert np.all(dv[around] <= A_BOUND * dt[around]), dv[around]
-    assert np.all(dx[around] <= 0.5 * A_BOUND * dt[around] ** 2), dx[around]
+    ks, kp = int(np.argmax(f.t >= t_s)), int(np.argmax(f.t >= t_p))
+    for k in (ks, kp):
+        around = slice(k - 5, k + 5)
+        assert np.all(dv[around] <= A_BOUND * dt[around]), dv[around]
+        assert np.all(dx[around] <= 0.5 * A_BOUND * dt[around] ** 2), dx[around]
     assert np.linalg.norm(f.v_ref[ks]) > 0.25                     # the switch left a moving reference
     assert np.min(f.h) >= 0.0                                      # every cable inside its cone
     on_path = f.t >= t_p + 0.5
