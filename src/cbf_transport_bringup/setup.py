@@ -29,6 +29,7 @@ setup(
             'cbf_smoke = cbf_transport_bringup.smoke:main',
             'cbf_bench = cbf_transport_bringup.bench:main',
             'cbf_viz_bench = cbf_transport_bringup.viz_bench:main',
+            'cbf_send_path = cbf_transport_bringup.path_client:main',
             'recorder_node = cbf_transport_bringup.recorder_node:main',
             'visualizer_node = cbf_transport_bringup.visualizer_node:main',
         ],
