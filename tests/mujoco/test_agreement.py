@@ -16,7 +16,6 @@ disturbances of section 5.1 on, at 200 Hz. The MuJoCo plant runs at its defaults
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from cbf_transport_common.system import SystemParams

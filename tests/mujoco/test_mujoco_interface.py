@@ -4,7 +4,8 @@
   use exists on ``MujocoPlant`` (the only ones missing are the rigid model's internals);
 - observe(): x_i = a_i + length q_i, |q_i| = 1, omega_i . q_i = 0 and the perpendicular part of
   v_i - v_ai equal to length * omega_i x q_i (1e-12); the decoded R_L equals MuJoCo's own body
-  rotation (1e-12); stamps, indices; tension = the tension the plant reports;
+  rotation (1e-12); stamps, indices; tension = the tension the plant reports = the force of the
+  cable's tendon-limit row in MuJoCo's constraint forces (``efc_force``);
 - set_state / state round trip (1e-12);
 - time: stamp_ns advances by exactly the period;
 - determinism: two plants fed the same thrusts are bitwise equal, and observing a plant (observe,
@@ -30,8 +31,7 @@ from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.dynamics import PayloadCableModel
 from cbf_transport_sim.plant import Plant, PlantDiverged, initial_state_hanging
 
-from mj_cases import PERIOD_NS, system, taut_thrust
-from test_slack_contact import swinging
+from mj_cases import PERIOD_NS, swinging, system, taut_thrust
 
 #: Plant's public names that the MuJoCo plant does not have: the rigid model's internals
 RIGID_ONLY = {'model', 'integrator', 'constraint_errors'}
@@ -76,6 +76,11 @@ def test_observe_is_consistent():
                                    c.length * np.cross(c.angular_velocity, c.direction), atol=1e-12)
         assert c.tension == mj.tensions()[i] > 0.0
     np.testing.assert_allclose([c.uav_position for c in cables], mj.uav_positions(), atol=0)
+    d = mj.mj_data
+    rows = [r for r in range(d.nefc) if d.efc_type[r] == mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON]
+    by_cable = {int(np.flatnonzero(mj.layout.cable == d.efc_id[r])[0]): float(d.efc_force[r]) for r in rows}
+    assert sorted(by_cable) == [0, 1, 2]
+    assert [by_cable[i] for i in range(3)] == [c.tension for c in cables]
 
 
 def test_state_round_trip():

@@ -28,16 +28,15 @@ import math
 import numpy as np
 import pytest
 
-from cbf_transport_common.geometry import expm_so3
 from cbf_transport_common.separation import separations
-from cbf_transport_mujoco.plant import CABLE_UAV, UAV_PAYLOAD, UAV_UAV, MujocoPlant
+from cbf_transport_mujoco.plant import MujocoPlant
+from cbf_transport_mujoco.summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV
 from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 
-from mj_cases import PERIOD_NS, system
+from mj_cases import PERIOD_NS, swinging, system
 
-E3 = np.array([0.0, 0.0, 1.0])
 
 
 def hover_pair(n=3):
@@ -136,15 +135,6 @@ def test_a_cable_through_a_uav_is_reported():
     assert [(c.first, c.second) for c in hits] == [(2, 3)]
     assert hits[0].depth == pytest.approx(0.5 * sysp.uav_thickness, abs=2e-3)
     assert mj.report().cable_uav_distance[1, 2] < 0.0
-
-
-def swinging(n=3) -> PlantState:
-    tilts = ([0.15, 0.05, 0.0], [-0.1, 0.12, 0.0], [0.05, -0.2, 0.0])[:n]
-    q = np.array([expm_so3(np.array(a)) @ E3 for a in tilts])
-    om = np.array([[0.4, -0.3, 0.2], [-0.2, 0.5, 0.1], [0.3, 0.3, -0.4]])[:n]
-    om -= q * np.sum(q * om, axis=1)[:, None]
-    return PlantState(np.array([0.1, -0.2, 0.3]), np.array([0.5, 0.2, -0.1]),
-                      expm_so3(np.array([0.1, -0.05, 0.3])), np.array([0.3, -0.2, 0.5]), q, om)
 
 
 def test_energy_is_conserved_in_a_free_taut_swing():

@@ -27,6 +27,8 @@ What the model holds (names 1-based, as the messages count UAVs):
   is nothing else in the world (no floor). A tendon has no collision geometry in MuJoCo, so a
   cable passes through UAVs: the cable-UAV proximity is computed geometrically by the plant
   (``proximity.py``) and reported, not resolved.
+* Sensors ``tension<i>`` (``tendonlimitfrc``): the force of cable i's limit constraint [N],
+  i.e. its tension (0 when slack).
 
 The soft-constraint settings (``solref``/``solimp`` of the cable limits and of the contacts)
 and the solver settings come from :class:`MujocoParams`; see its docstring for what each one does.
@@ -118,7 +120,7 @@ class MujocoParams:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise bad(name, 'must be a number >= 0')
         if not 0.0 < self.cable_impedance < 1.0:
-            raise bad('cable_impedance', 'must be in (0, 1), e.g. 0.9999')
+            raise bad('cable_impedance', 'must be in (0, 1), e.g. 0.99')
         imp = tuple(self.contact_impedance)
         if len(imp) != 3 or not (0.0 < imp[0] <= imp[1] < 1.0 and imp[2] > 0.0):
             raise bad('contact_impedance', 'must be [dmin, dmax, width] with 0 < dmin <= dmax < 1, width > 0')
@@ -151,7 +153,7 @@ class MujocoParams:
             cable_dampratio=sec.float('cable_dampratio', d.cable_dampratio, lo=0.0, lo_open=True,
                                       what='cable limit damping ratio, 1 = critical'),
             cable_impedance=sec.float('cable_impedance', d.cable_impedance, lo=0.0, hi=1.0, lo_open=True,
-                                      hi_open=True, what='cable limit impedance d in (0, 1), e.g. 0.9999'),
+                                      hi_open=True, what='cable limit impedance d in (0, 1), e.g. 0.99'),
             cable_margin=sec.float('cable_margin', d.cable_margin, lo=0.0, what='cable limit margin in m'),
             contact_timeconst=sec.float('contact_timeconst', d.contact_timeconst, lo=0.0,
                                         what='contact time constant in s; 0 = twice the step'),
@@ -249,7 +251,10 @@ def build_mjcf(system: SystemParams, timestep: float, params: MujocoParams | Non
             f'      <site site="uav{k}"/>',
             '    </spatial>',
         ]
-    lines += ['  </tendon>', '</mujoco>', '']
+    lines.append('  </tendon>')
+    lines.append('  <sensor>')
+    lines += [f'    <tendonlimitfrc name="tension{i + 1}" tendon="cable{i + 1}"/>' for i in range(n)]
+    lines += ['  </sensor>', '</mujoco>', '']
     return '\n'.join(lines)
 
 
@@ -265,6 +270,8 @@ class Layout:
             velocity 3, then the body-frame angular velocity 3).
         uav_qpos, uav_dof: (N,) address of UAV i's x slide in ``qpos`` / ``qvel`` (x, y, z follow).
         uav_origin: (N, 3) rest positions (:func:`uav_origins`) [m; world].
+        anchor_site, uav_site: (N,) ids of the sites ``anchor<i>`` and ``uav<i>``.
+        tension_adr: address of ``tension1`` in ``sensordata`` (the N tensions follow in order).
     """
 
     payload_body: int
@@ -277,6 +284,9 @@ class Layout:
     uav_qpos: np.ndarray
     uav_dof: np.ndarray
     uav_origin: np.ndarray
+    anchor_site: np.ndarray
+    uav_site: np.ndarray
+    tension_adr: int
 
     @classmethod
     def of(cls, model, system: SystemParams) -> 'Layout':
@@ -308,4 +318,17 @@ class Layout:
             uav_qpos=np.array([int(model.jnt_qposadr[j]) for j in xj]),
             uav_dof=np.array([int(model.jnt_dofadr[j]) for j in xj]),
             uav_origin=uav_origins(system),
+            anchor_site=np.array([ident(obj.mjOBJ_SITE, f'anchor{i + 1}') for i in range(n)]),
+            uav_site=np.array([ident(obj.mjOBJ_SITE, f'uav{i + 1}') for i in range(n)]),
+            tension_adr=_consecutive_sensors(model, [ident(obj.mjOBJ_SENSOR, f'tension{i + 1}') for i in range(n)]),
         )
+
+
+def _consecutive_sensors(model, ids: list[int]) -> int:
+    """The ``sensordata`` address of the first of the scalar sensors ``ids``, checked to follow
+    one another."""
+    adr = [int(model.sensor_adr[i]) for i in ids]
+    if any(int(model.sensor_dim[i]) != 1 for i in ids) or adr != list(range(adr[0], adr[0] + len(adr))):
+        raise ValueError(f'Layout: the tension sensors must be scalars stored one after the other, got '
+                         f'addresses {adr}; build the model with build_mjcf')
+    return adr[0]

@@ -18,9 +18,10 @@ force's integral over the step exact to second order):
 
 What it reports:
 
-* ``tension`` of cable i: the force of its tendon-limit constraint (``efc_force`` of the row of
-  type ``mjCNSTR_LIMIT_TENDON``) [N], >= 0; a cable without a row (shorter than its limit) or
-  with zero force is **slack**: tension 0, ``slack[i]`` true -- never a negative number.
+* ``tension`` of cable i: the force of its tendon-limit constraint (``efc_force`` of its
+  ``mjCNSTR_LIMIT_TENDON`` row, read through the model's ``tendonlimitfrc`` sensor) [N], >= 0;
+  a cable without a row (shorter than its limit) or with zero force is **slack**: tension 0,
+  ``slack[i]`` true -- never a negative number.
 * the cable state as the project's messages define it: ``q_i`` the unit vector from the
   attachment point to the UAV's centre, ``omega_i = q_i x (v_i - v_ai) / |x_i - a_i|``, and
   ``length`` the actual distance ``|x_i - a_i|`` (= l_i when taut, less when slack), so that
@@ -41,7 +42,6 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -54,62 +54,13 @@ from cbf_transport_sim.plant import PlantDiverged, PlantParams
 
 from .model import Layout, MujocoParams, build_mjcf
 from .proximity import cable_uav_distances, cable_uav_penetrations
+from .summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV, Contact, StepReport
 
-UAV_UAV = 'uav-uav'
-UAV_PAYLOAD = 'uav-payload'
-CABLE_UAV = 'cable-uav'
-_LIMIT_TENDON = int(mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON)
 _LOG = logging.getLogger('cbf_transport_mujoco')
 # MuJoCo's own warnings (e.g. "Nan, Inf or huge value in QACC") go to this logger instead of a
 # MUJOCO_LOG.TXT in the working directory, unless the process installed its own handler
 if mujoco.get_mju_user_warning() is None:
     mujoco.set_mju_user_warning(lambda msg: _LOG.warning('MuJoCo: %s', msg))
-_BAD_WARNINGS = tuple(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-                                       mujoco.mjtWarning.mjWARN_BADQVEL))
-
-
-@dataclass(frozen=True)
-class Contact:
-    """One touching pair in a control period.
-
-    ``kind`` is :data:`UAV_UAV` (``first`` < ``second``, both 1-based UAV indices),
-    :data:`UAV_PAYLOAD` (``first`` the UAV, ``second`` = 0, the payload) or :data:`CABLE_UAV`
-    (``first`` the cable's UAV, ``second`` the UAV it passes through). ``depth`` is the deepest
-    penetration seen [m] (>= 0).
-    """
-
-    kind: str
-    first: int
-    second: int
-    depth: float
-
-
-@dataclass(frozen=True)
-class StepReport:
-    """What the plant knows after a control period beyond the project's messages.
-
-    Attributes:
-        stamp_ns: plant time [ns].
-        tension: (N,) cable tensions at the current state [N] (>= 0; 0 = slack).
-        slack: (N,) bool, the cable is slack at the current state (released cables: True).
-        length: (N,) distance from attachment point to UAV centre [m].
-        stretch: (N,) ``length - l_i`` [m]: > 0 is the soft limit's stretch of a taut cable.
-        min_tension: smallest tension of an attached cable in the period [N] (+inf before the first step).
-        slack_in_period: some attached cable was slack at the end of some MuJoCo step of the period.
-        contacts: every :class:`Contact` of the period.
-        cable_uav_distance: (N, N) signed distance of cable i to UAV j at the current state [m]
-            (``proximity.cable_uav_distances``; the diagonal and released UAVs are +inf).
-    """
-
-    stamp_ns: int
-    tension: np.ndarray
-    slack: np.ndarray
-    length: np.ndarray
-    stretch: np.ndarray
-    min_tension: float
-    slack_in_period: bool
-    contacts: tuple
-    cable_uav_distance: np.ndarray
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -162,12 +113,11 @@ class MujocoPlant:
         self._J = np.asarray(system.payload_inertia, dtype=float).reshape(3, 3)
         self._uq = (lay.uav_qpos[:, None] + np.arange(3)).reshape(-1)     # qpos of x_1 .. x_N
         self._ud = (lay.uav_dof[:, None] + np.arange(3)).reshape(-1)      # qvel of v_1 .. v_N
-        self._cable_of_tendon = np.full(self.mj_model.ntendon, -1)
-        self._cable_of_tendon[lay.cable] = np.arange(n)
-        self._cable_list = self._cable_of_tendon.tolist()
+        self._ts = slice(lay.tension_adr, lay.tension_adr + n)          # the tension sensors
         self._uav_of_geom = {int(g): i + 1 for i, g in enumerate(lay.uav_geom)}
         self._attached = np.ones(n, dtype=bool)
         self._all_attached = True
+        self._live = [True] * n          # the same as plain Python, for the inner loop
         # -hat(rho_i): R (Omega x rho_i) = R (-hat(rho_i) Omega)
         r = self._rho
         z = np.zeros(n)
@@ -184,7 +134,6 @@ class MujocoPlant:
         self.max_penetration = 0.0
         self.last_contacts: tuple = ()
         self._tension = np.zeros(n)
-        self._warnings = self._warning_counts()
         # views into MuJoCo's input buffers (the UAV bodies are consecutive, see Layout)
         ub = int(lay.uav_body[0])
         self._xf_uav = self.mj_data.xfrc_applied[ub:ub + n, 0:3]
@@ -282,22 +231,11 @@ class MujocoPlant:
         would reset the simulation on its own; the plant refuses to go on instead).
         """
         u = self._check_thrust(u)
-        m, d = self.mj_model, self.mj_data
         t0 = self.t
         h, steps = self.h, self.substeps
         f_uav, f_payload, moment = self._forces(u, [t0 + (j + 0.5) * h for j in range(steps)])
-        t_min = math.inf
-        slack = False
         depth: dict = {}
-        for j in range(steps):
-            self._xf_uav[:] = f_uav[j]
-            self._xf_payload[:] = f_payload[j]
-            self._qf_moment[:] = moment[j]
-            mujoco.mj_step(m, d)
-            tension = self._read_tensions()
-            t_min = min(t_min, float((tension if self._all_attached else tension[self._attached]).min()))
-            if d.ncon:
-                self._collect_contacts(depth)
+        t_min = self._integrate(f_uav, f_payload, moment, depth)
         self._check_finite(t0 + steps * h, t0, u)
         slack = t_min <= 0.0
         self.stamp_ns += self.control_period_ns
@@ -317,6 +255,21 @@ class MujocoPlant:
         if self.last_contacts:
             self.contact_steps += 1
             self.max_penetration = max(self.max_penetration, max(c.depth for c in self.last_contacts))
+
+    def _integrate(self, f_uav: np.ndarray, f_payload: np.ndarray, moment: np.ndarray, depth: dict) -> float:
+        """One MuJoCo step per row of the forces (see :meth:`_forces`); returns the smallest
+        tension seen at the end of a step and adds the contacts seen to ``depth``."""
+        m, d = self.mj_model, self.mj_data
+        t_min = math.inf
+        for j in range(len(f_uav)):
+            self._xf_uav[:] = f_uav[j]
+            self._xf_payload[:] = f_payload[j]
+            self._qf_moment[:] = moment[j]
+            mujoco.mj_step(m, d)
+            t_min = min(t_min, self._min_tension())
+            if d.ncon:
+                self._collect_contacts(depth)
+        return t_min
 
     def _forces(self, u: np.ndarray, times: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Applied forces at ``times``: UAV forces ``u + Delta_xi`` (T, N, 3) [N; world], the
@@ -349,22 +302,22 @@ class MujocoPlant:
         if depth is not None:
             self._collect_contacts(depth)
             live = np.flatnonzero(self._attached)
-            for i, j, dep in cable_uav_penetrations(self.attachment_points_world()[live], self.uav_positions()[live],
+            d, lay = self.mj_data, self.layout          # positions of the evaluation just made
+            for i, j, dep in cable_uav_penetrations(d.site_xpos[lay.anchor_site[live]],
+                                                    d.site_xpos[lay.uav_site[live]],
                                                     self.system.uav_size, self.system.uav_thickness):
                 key = (CABLE_UAV, int(live[i]) + 1, int(live[j]) + 1)
                 depth[key] = max(depth.get(key, 0.0), dep)
 
+    def _min_tension(self) -> float:
+        """The smallest tension of an attached cable in the last evaluation [N] (0: one is slack)."""
+        values = self.mj_data.sensordata[self._ts].tolist()
+        return max(0.0, min(v for v, live in zip(values, self._live) if live))
+
     def _read_tensions(self) -> np.ndarray:
-        """Tension of every cable from the tendon-limit rows of the last evaluation [N] (>= 0)."""
-        d = self.mj_data
-        out = [0.0] * self.n
-        k = d.nefc
-        if k:                  # a handful of rows: plain Python is cheaper than numpy here
-            cable = self._cable_list
-            for typ, ident, f in zip(d.efc_type[:k].tolist(), d.efc_id[:k].tolist(), d.efc_force[:k].tolist()):
-                if typ == _LIMIT_TENDON and f > 0.0:
-                    out[cable[ident]] = f
-        out = np.array(out)
+        """Tension of every cable in the last evaluation [N] (>= 0; released cables 0): the
+        ``tension<i>`` sensors, i.e. the force of each tendon limit's constraint row."""
+        out = np.maximum(self.mj_data.sensordata[self._ts], 0.0)
         if not self._all_attached:
             out[~self._attached] = 0.0
         return out
@@ -378,17 +331,12 @@ class MujocoPlant:
             key = (UAV_UAV, min(a, b), max(a, b)) if a and b else (UAV_PAYLOAD, a or b, 0)
             depth[key] = max(depth.get(key, 0.0), max(0.0, -float(d.contact.dist[c])))
 
-    def _warning_counts(self) -> tuple:
-        return tuple(int(self.mj_data.warning[w].number) for w in _BAD_WARNINGS)
-
     def _check_finite(self, t_expected: float, t0: float, u: np.ndarray) -> None:
-        """Raise ``PlantDiverged`` if MuJoCo warned of a bad state, reset itself (its clock went
-        back) or the state is not finite."""
+        """Raise ``PlantDiverged`` if MuJoCo reset itself (it does on a NaN, inf or huge position,
+        velocity or acceleration, after a warning: its clock then went back to 0) or the state is
+        not finite."""
         d = self.mj_data
-        counts = self._warning_counts()
-        if counts != self._warnings or abs(d.time - t_expected) > 0.5 * self.h \
-                or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            self._warnings = counts
+        if abs(d.time - t_expected) > 0.5 * self.h or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             raise PlantDiverged(f'MuJoCo state became bad in the step from t = {t0:.9f} s (thrust {u.tolist()}); '
                                 f'the step h = {self.h} s is too large for the constraint settings or the '
                                 f'input absurd')
@@ -412,6 +360,7 @@ class MujocoPlant:
         lay = self.layout
         self._attached[i] = False
         self._all_attached = False
+        self._live[i] = False
         self.mj_model.tendon_limited[lay.cable[i]] = 0
         self.mj_model.geom_contype[lay.uav_geom[i]] = 0
         self.mj_model.geom_conaffinity[lay.uav_geom[i]] = 0

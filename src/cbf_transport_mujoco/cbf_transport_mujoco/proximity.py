@@ -19,8 +19,6 @@ cable and ``GRID`` = 33). Pure numpy, no MuJoCo.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 GRID = 33
@@ -96,13 +94,13 @@ def cable_uav_penetrations(attachment_points: np.ndarray, uav_positions: np.ndar
     a, x = _check(attachment_points, uav_positions)
     n = a.shape[0]
     r, hh = 0.5 * float(uav_size), 0.5 * float(uav_thickness)
-    seg = x - a                                                       # cable i
+    seg = x - a                                                       # cable i, (N, 3)
     rel = x[None, :, :] - a[:, None, :]                               # UAV j from a_i, (N, N, 3)
-    ss = np.maximum(np.einsum('ij,ij->i', seg, seg), 1e-300)
-    tau = np.clip(np.einsum('ijk,ik->ij', rel, seg) / ss[:, None], 0.0, 1.0)
-    gap = np.linalg.norm(rel - tau[..., None] * seg[:, None, :], axis=2)
-    near = gap < math.hypot(r, hh)
-    near[np.arange(n), np.arange(n)] = False
+    ss = np.maximum((seg * seg).sum(axis=1), 1e-300)
+    tau = np.clip((rel * seg[:, None, :]).sum(axis=2) / ss[:, None], 0.0, 1.0)
+    off = rel - tau[..., None] * seg[:, None, :]                      # UAV j from cable i's nearest point
+    near = (off * off).sum(axis=2) < r * r + hh * hh
+    near.flat[::n + 1] = False
     if not near.any():
         return []
     ci, uj = np.nonzero(near)

@@ -1,0 +1,56 @@
+"""What the MuJoCo plant reports about a control period beyond the project's messages:
+contacts and the per-step summary (``MujocoPlant.last_contacts``, ``MujocoPlant.report()``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+UAV_UAV = 'uav-uav'
+UAV_PAYLOAD = 'uav-payload'
+CABLE_UAV = 'cable-uav'
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One touching pair in a control period.
+
+    ``kind`` is :data:`UAV_UAV` (``first`` < ``second``, both 1-based UAV indices),
+    :data:`UAV_PAYLOAD` (``first`` the UAV, ``second`` = 0, the payload) or :data:`CABLE_UAV`
+    (``first`` the cable's UAV, ``second`` the UAV it passes through). ``depth`` is the deepest
+    penetration seen [m] (>= 0).
+    """
+
+    kind: str
+    first: int
+    second: int
+    depth: float
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """What the plant knows after a control period beyond the project's messages.
+
+    Attributes:
+        stamp_ns: plant time [ns].
+        tension: (N,) cable tensions at the current state [N] (>= 0; 0 = slack).
+        slack: (N,) bool, the cable is slack at the current state (released cables: True).
+        length: (N,) distance from attachment point to UAV centre [m].
+        stretch: (N,) ``length - l_i`` [m]: > 0 is the soft limit's stretch of a taut cable.
+        min_tension: smallest tension of an attached cable in the period [N] (+inf before the first step).
+        slack_in_period: some attached cable was slack at the end of some MuJoCo step of the period.
+        contacts: every :class:`Contact` of the period.
+        cable_uav_distance: (N, N) signed distance of cable i to UAV j at the current state [m]
+            (``proximity.cable_uav_distances``; the diagonal and released UAVs are +inf).
+    """
+
+    stamp_ns: int
+    tension: np.ndarray
+    slack: np.ndarray
+    length: np.ndarray
+    stretch: np.ndarray
+    min_tension: float
+    slack_in_period: bool
+    contacts: tuple
+    cable_uav_distance: np.ndarray
