@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 from cbf_transport_bringup import reference_run
+from cbf_transport_bringup.launcher import default_config
 from cbf_transport_mujoco.model import MujocoParams
 from cbf_transport_mujoco.plant import MujocoPlant
 from cbf_transport_sim.disturbances import PaperDisturbances
@@ -126,8 +127,7 @@ def test_a_blow_up_raises_plant_diverged(tmp_path, monkeypatch, caplog):
 
 
 def test_the_reference_run_runs_on_it(monkeypatch):
-    cfg = reference_run.load(reference_run.default_config() if hasattr(reference_run, 'default_config')
-                             else _paper_config(), reference_run.overrides_for(duration=2.0))
+    cfg = reference_run.load(default_config(), reference_run.overrides_for(duration=2.0))
     rigid = reference_run.run(cfg)
     monkeypatch.setattr(reference_run, 'Plant', MujocoPlant)
     soft = reference_run.run(cfg)
@@ -136,8 +136,3 @@ def test_the_reference_run_runs_on_it(monkeypatch):
     assert np.max(np.abs(soft.x - rigid.x)) < 1e-4
     assert np.max(np.abs(soft.q - rigid.q)) < 1e-4
     assert not np.any(soft.slack)
-
-
-def _paper_config():
-    from cbf_transport_bringup.launcher import default_config
-    return default_config()

@@ -1,11 +1,12 @@
 """What the MuJoCo plant models beyond the project's plant: slack cables, touching UAVs, and
 what it conserves.
 
-- Slack: UAV 1 of the hovering team is pushed down (10 N) for 0.1 s: it falls faster than
-  the payload, its cable goes slack (tension exactly 0, the slack flag, the period counted, the
-  cable shorter than l_1); then it climbs back and the cable is taut again (tension > 0, length
-  l_1 to 1e-5 m). The project's plant, fed the same thrust, reports a negative tension instead.
-- UAV-UAV contact: UAVs 2 and 3 pushed towards each other touch: a ``uav-uav`` contact (2, 3)
+- Slack (``scenarios.slack_and_catch``): UAV 1 of the hovering team is pushed down (10 N) for
+  0.1 s: it falls faster than the payload, its cable goes slack (tension exactly 0, the slack
+  flag, the periods counted, the cable shorter than l_1 by more than 0.1 mm, the other cables
+  taut); then it climbs back and the cable is taut again (tension > 0, length l_1 to 1e-5 m).
+  The project's plant, fed the same thrust, reports a negative tension instead.
+- UAV-UAV contact (``scenarios.squeeze``): UAVs 2 and 3 pushed towards each other (3 N each) touch: a ``uav-uav`` contact (2, 3)
   is reported with a penetration below 1 cm, and their centres never come closer than the
   diameter minus that depth (no pass-through), while the project's point-mass UAVs pass
   through each other (separation D < 0).
@@ -23,13 +24,12 @@ what it conserves.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
 
-from cbf_transport_common.separation import separations
 from cbf_transport_mujoco.plant import MujocoPlant
+from cbf_transport_mujoco.scenarios import slack_and_catch, squeeze
 from cbf_transport_mujoco.summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV
 from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
@@ -50,54 +50,34 @@ def hover_pair(n=3):
 
 
 def test_a_cable_goes_slack_and_taut_again():
-    sysp, hover, mj, ref = hover_pair()
-    for _ in range(20):                                  # 0.1 s of hover: taut
-        mj.step(hover)
-    assert not mj.last_slack and np.all(mj.tensions() > 0.0) and mj.slack_steps == 0
-    drop = hover.copy()
-    drop[0] = [0.0, 0.0, -10.0]                          # UAV 1 pushed down for 0.1 s
-    slack_seen = []
-    for _ in range(20):
-        mj.step(drop)
-        ref.step(drop)
-        slack_seen.append(bool(mj.slack[0]))
-    assert any(slack_seen)
-    assert mj.tensions()[0] == 0.0 and mj.slack[0]
-    assert mj.cable_lengths()[0] < sysp.cable_length[0] - 1e-4
-    assert mj.last_slack and mj.last_min_tension == 0.0 and mj.slack_steps > 0
-    assert mj.observe()[1][0].tension == 0.0
-    assert ref.min_tension < 0.0, 'the rigid model reports the slack cable as a negative tension'
-    climb = hover.copy()
-    climb[0, 2] += 6.0                                   # UAV 1 climbs back: the cable catches
-    for _ in range(200):
-        mj.step(climb if not mj.tensions()[0] > 0.0 else hover)
-    assert mj.tensions()[0] > 0.0 and not mj.slack[0]
-    assert abs(mj.cable_lengths()[0] - sysp.cable_length[0]) < 1e-5
+    r = slack_and_catch()                       # 0.1 s hover, 0.1 s pushed down, climb, hover
+    sysp = r.mj.system
+    hover, pushed = slice(0, 20), slice(20, 40)
+    assert np.all(r.mj_tension[hover] > 0.0) and not r.mj_slack[hover].any()
+    assert r.mj_slack[pushed, 0].any()
+    k = 20 + int(np.argmax(r.mj_slack[pushed, 0]))
+    assert r.mj_tension[k, 0] == 0.0, 'a slack cable reads exactly 0 N'
+    assert r.ref_tension[k, 0] < 0.0, 'the rigid model reports the slack cable as a negative tension'
+    assert np.min(r.mj_length[pushed, 0]) < sysp.cable_length[0] - 1e-4
+    assert np.all(r.mj_tension >= 0.0)
+    # counted: every period that ends slack, and at most the two periods of the transitions besides
+    # (slack inside the period, taut at its end); cables 2 and 3 stay taut
+    ends_slack = int(np.sum(r.mj_slack[:, 0]))
+    assert 0 < ends_slack <= r.mj.slack_steps <= ends_slack + 2
+    assert not r.mj_slack[:, 1:].any()
+    assert r.mj_tension[-1, 0] > 0.0 and not r.mj_slack[-1, 0], 'taut again'
+    assert abs(r.mj_length[-1, 0] - sysp.cable_length[0]) < 1e-5
 
 
 def test_two_uavs_driven_into_each_other_touch():
-    sysp, hover, mj, ref = hover_pair()
-    push = hover.copy()
-    push[1, 1] -= 3.0                                    # UAV 2 (y = +0.3) towards -y
-    push[2, 1] += 3.0                                    # UAV 3 (y = -0.3) towards +y
-    closest, depth, touched = math.inf, 0.0, False
-    ref_min_d = math.inf
-    for _ in range(200):
-        mj.step(push)
-        ref.step(push)
-        x = mj.uav_positions()
-        closest = min(closest, float(np.hypot(*(x[1, :2] - x[2, :2]))))
-        for c in mj.last_contacts:
-            assert c.kind == UAV_UAV and (c.first, c.second) == (2, 3), c
-            touched = True
-            depth = max(depth, c.depth)
-        d23 = [d for i, j, d, _ in separations(ref.uav_positions(), ref.attachment_points_world(),
-                                               sysp.uav_size, sysp.uav_thickness) if {i, j} == {2, 3}]
-        ref_min_d = min(ref_min_d, d23[0])
-    assert touched and mj.contact_steps > 0
-    assert 0.0 < depth < 0.01 and mj.max_penetration == pytest.approx(depth)
-    assert closest > sysp.uav_size - depth - 1e-9, 'the UAVs passed through each other'
-    assert ref_min_d < -0.05, 'the point-mass UAVs of the project plant pass through each other'
+    r = squeeze()
+    sysp = r.mj.system
+    assert r.mj.contact_steps > 0 and np.any(r.contact_depth > 0.0)
+    assert all((c.kind, c.first, c.second) == (UAV_UAV, 2, 3) for c in r.mj.last_contacts)
+    depth = float(np.max(r.contact_depth))
+    assert 0.0 < depth < 0.01 and r.mj.max_penetration == pytest.approx(depth)
+    assert np.min(r.mj_gap) > sysp.uav_size - depth - 1e-9, 'the UAVs passed through each other'
+    assert np.min(r.ref_d23) < -0.05, 'the point-mass UAVs of the project plant pass through each other'
 
 
 def test_a_falling_uav_lands_on_the_payload():
