@@ -10,12 +10,16 @@ disturbances of section 5.1 on, at 200 Hz. The MuJoCo plant runs at its defaults
 - the precondition holds: the project's plant's cables stay taut (min tension > 1 N) and the
   MuJoCo plant saw no slack cable and no contact;
 - the tension read from the tendon limit's constraint force equals the rigid model's to 0.05 N;
+- a lightly loaded cable is taut, not slack: with 7 N less lift on UAV 1 its rigid tension
+  dips to 0.1-1 N within 2 s; over those 2 s the MuJoCo plant never reports it slack (no false
+  slack from the soft limit), its tension stays within 0.2 N and the motion within 1e-4;
 - the check can fail: a MuJoCo model 1 % heavier, or with one attachment point 5 mm off,
   misses the 1e-4 m tolerance.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from cbf_transport_common.system import SystemParams
@@ -34,6 +38,16 @@ def test_taut_forced_disturbed_motion_agrees(n):
     assert r.q_err < TOL, f'q_i differs by {r.q_err:.3g}'
     assert r.R_err < TOL, f'R_L differs by {r.R_err:.3g}'
     assert r.tension_err < 0.05, f'tension differs by {r.tension_err:.3g} N'
+
+
+def test_a_lightly_loaded_cable_stays_taut():
+    less_lift = np.zeros((3, 3))
+    less_lift[0, 2] = -7.0
+    r = run_pair(3, duration=2.0, extra=less_lift)
+    assert 0.1 < r.min_tension_sim < 1.0, f'the rigid min tension {r.min_tension_sim:.3g} N is not light'
+    assert r.mj.slack_steps == 0 and r.mj.min_tension > 0.0
+    assert r.x_err < TOL and r.q_err < TOL
+    assert r.tension_err < 0.2, f'tension differs by {r.tension_err:.3g} N'
 
 
 def _perturbed(n: int, which: str) -> SystemParams:

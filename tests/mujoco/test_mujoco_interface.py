@@ -117,7 +117,7 @@ def test_bad_thrust_is_refused():
 
 def test_a_blow_up_raises_plant_diverged(tmp_path, monkeypatch, caplog):
     monkeypatch.chdir(tmp_path)
-    mj = make(params=MujocoParams(cable_timeconst=1e-5, cable_impedance=0.9999))
+    mj = make(params=MujocoParams(cable_timeconst=1e-5, cable_impedance=(0.9999, 0.9999, 1e-6)))
     model = PayloadCableModel(mj.system)
     with pytest.raises(PlantDiverged, match='MuJoCo state became bad'):
         for _ in range(200):

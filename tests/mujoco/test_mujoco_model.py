@@ -2,7 +2,8 @@
 
 - the compiled model carries the system's numbers: payload mass and full inertia (a
   non-diagonal J_L too), box size, UAV masses, cylinder radius s/2 and half-height w/2, cable
-  ranges [0, l_i], anchor sites at rho_i, gravity, the step and the solver settings;
+  ranges [0, l_i], anchor sites at rho_i, gravity, the step, the solver settings and the cable
+  limits' solref (2 h, 1), solimp (with the automatic width g (2 h)^2 / 40) and margin;
 - the UAV bodies only translate (3 slide joints each, no rotational DOF);
 - ``MujocoParams``: defaults, errors on bad values in code, ``from_section`` errors naming the
   file, the key and the fix, unknown keys rejected; refsafe is switched off only below 2 h;
@@ -57,7 +58,10 @@ def test_the_model_carries_the_system():
         assert m.body_mass[lay.uav_body[i]] == pytest.approx(s.uav_mass[i], rel=1e-12)
         assert m.geom_type[lay.uav_geom[i]] == mujoco.mjtGeom.mjGEOM_CYLINDER
         np.testing.assert_allclose(m.geom_size[lay.uav_geom[i], :2], [0.125, 0.06], rtol=1e-12)
-        assert m.tendon_limited[lay.cable[i]] == 1
+        assert m.tendon_limited[lay.cable[i]] == 1 and m.tendon_margin[lay.cable[i]] == p.cable_margin
+        np.testing.assert_allclose(m.tendon_solref_lim[lay.cable[i]], [0.001, 1.0], rtol=1e-12)
+        np.testing.assert_allclose(m.tendon_solimp_lim[lay.cable[i]], [0.8, 0.99, 9.8 * 0.001 ** 2 / 40, 0.5, 2.0],
+                                   rtol=1e-12)
         np.testing.assert_allclose(m.tendon_range[lay.cable[i]], [0.0, s.cable_length[i]], rtol=1e-12)
         site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f'anchor{i + 1}')
         np.testing.assert_allclose(m.site_pos[site], s.attachment_points[i], rtol=1e-12)
@@ -69,22 +73,26 @@ def test_the_model_carries_the_system():
 
 def test_params_defaults_and_errors():
     p = MujocoParams()
-    assert (p.integrator, p.solver, p.cable_impedance) == ('RK4', 'Newton', 0.99)
+    assert (p.integrator, p.solver, p.cable_impedance) == ('RK4', 'Newton', (0.8, 0.99, 0.0))
+    assert p.cable_solimp(0.001, 10.0) == pytest.approx((0.8, 0.99, 1e-6), rel=1e-12)
     assert p.cable_solref(0.001) == (0.002, 1.0) and p.refsafe(0.001)
     assert not MujocoParams(cable_timeconst=0.001).refsafe(0.001)
-    for bad in ({'integrator': 'rk4'}, {'iterations': 0}, {'cable_impedance': 1.0}, {'tolerance': 0.0},
+    for bad in ({'integrator': 'rk4'}, {'iterations': 0}, {'cable_impedance': (0.8, 1.0, 1e-6)}, {'tolerance': 0.0},
                 {'contact_impedance': (0.9, 0.8, 0.001)}, {'cable_timeconst': -1.0}, {'cone': 'round'}):
         with pytest.raises(ValueError, match=f'MujocoParams.{next(iter(bad))}'):
             MujocoParams(**bad)
 
 
 def test_params_from_section():
-    p = MujocoParams.from_section(Section({'integrator': 'Euler', 'cable_impedance': 0.95}, 'x.yaml', 'mujoco'))
-    assert p.integrator == 'Euler' and p.cable_impedance == 0.95 and p.solver == 'Newton'
+    p = MujocoParams.from_section(Section({'integrator': 'Euler', 'cable_impedance': [0.9, 0.95, 1e-5]}, 'x.yaml',
+                                          'mujoco'))
+    assert p.integrator == 'Euler' and p.cable_impedance == (0.9, 0.95, 1e-5) and p.solver == 'Newton'
     with pytest.raises(ConfigError, match=r'x\.yaml: mujoco\.integrator: must be one of'):
         MujocoParams.from_section(Section({'integrator': 'RK5'}, 'x.yaml', 'mujoco'))
     with pytest.raises(ConfigError, match=r'x\.yaml: mujoco\.cable_impedance'):
-        MujocoParams.from_section(Section({'cable_impedance': 1.5}, 'x.yaml', 'mujoco'))
+        MujocoParams.from_section(Section({'cable_impedance': 0.99}, 'x.yaml', 'mujoco'))
+    with pytest.raises(ConfigError, match=r'x\.yaml: mujoco\.cable_impedance: must be \[dmin, dmax, width\]'):
+        MujocoParams.from_section(Section({'cable_impedance': [0.99, 0.8, 1e-6]}, 'x.yaml', 'mujoco'))
     with pytest.raises(ConfigError, match=r'x\.yaml: mujoco: unknown key.*cable_stifness'):
         MujocoParams.from_section(Section({'cable_stifness': 1.0}, 'x.yaml', 'mujoco'))
 

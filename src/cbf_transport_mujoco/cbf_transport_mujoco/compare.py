@@ -60,13 +60,14 @@ class PairRun:
 
 
 def run_pair(n: int, duration: float = 3.0, substeps: int = 5, mj_system: SystemParams | None = None,
-             params: MujocoParams | None = None) -> PairRun:
+             params: MujocoParams | None = None, extra: np.ndarray | None = None) -> PairRun:
     """Both plants of :func:`system` ``(n)`` from the hanging start for ``duration`` [s] at 200 Hz
     under :func:`taut_thrust` and the disturbances of section 5.1.
 
     ``substeps`` and ``params`` set the MuJoCo plant's step and settings; ``mj_system`` builds it
     from other physical parameters (a wrong model, to show that the comparison notices). The
-    project's plant always runs at its configured 5 RK4 substeps (1 ms).
+    project's plant always runs at its configured 5 RK4 substeps (1 ms). ``extra`` (N, 3) [N] is
+    added to every thrust (e.g. less lift on one UAV: a lightly loaded cable).
     """
     sysp = system(n)
     model = PayloadCableModel(sysp)
@@ -76,7 +77,7 @@ def run_pair(n: int, duration: float = 3.0, substeps: int = 5, mj_system: System
     mj = MujocoPlant(mj_system or sysp, dist, PERIOD_NS, substeps, start, model.hover_thrust(), params)
     xe = qe = re = te = 0.0
     for _ in range(int(round(duration / (PERIOD_NS * 1e-9)))):
-        u = taut_thrust(model, ref.t)
+        u = taut_thrust(model, ref.t) if extra is None else taut_thrust(model, ref.t) + extra
         ref.step(u)
         mj.step(u)
         pa, ca = ref.observe()

@@ -49,6 +49,14 @@ SOLVERS = ('Newton', 'CG', 'PGS')
 CONES = ('pyramidal', 'elliptic')
 
 
+class ParamError(ValueError):
+    """A bad :class:`MujocoParams` value: ``name`` is the attribute, ``problem`` what is wrong."""
+
+    def __init__(self, name: str, problem: str, value):
+        super().__init__(f'MujocoParams.{name}: {problem}, got {value!r}')
+        self.name, self.problem = name, problem
+
+
 @dataclass(frozen=True)
 class MujocoParams:
     """Settings of the MuJoCo plant (a ``mujoco`` section of a config file).
@@ -70,10 +78,16 @@ class MujocoParams:
             (MuJoCo would otherwise raise it to ``2 h`` silently); this also lets contacts below
             ``2 h`` through.
         cable_dampratio: damping ratio of that reference (``solref[1]``; 1 = critical).
-        cable_impedance: the constraint impedance ``d`` of the cable limits, ``dmin = dmax``
-            (``solimp[0:2]``), in (0, 1): the share of the constraint that is enforced per
-            evaluation; ``1 - d`` is the softness (0.99: 1 % of the unconstrained motion
-            leaks through before the reference dynamics catch it).
+        cable_impedance: ``solimp[0:3]`` of the cable limits: ``dmin``, ``dmax``, ``width`` [m]
+            (``width`` 0 = ``g tc^2 / 40`` with ``tc`` the cable time constant: 1e-6 m at 2 ms,
+            so that the shape of the limit follows its stretch, which scales with ``tc^2``).
+            The impedance ``d`` in (0, 1) is the share of the constraint enforced per evaluation
+            (``1 - d`` is the softness); it rises from ``dmin`` at the limit to ``dmax`` once the
+            cable is stretched by ``width``. A taut cable rests stretched by about
+            ``(1 - d) / d`` times its load over the limit's stiffness: the soft ``dmin`` keeps a
+            lightly loaded cable stretched enough that the inner stages of an RK4 step stay
+            beyond the limit (else the cable leaves the active set for a stage and reads 0 N for
+            a substep: a false slack), the stiff ``dmax`` keeps loaded cables close to rigid.
         cable_margin: the limit's margin [m] (see the module docstring).
         contact_timeconst: ``solref[0]`` of the contacts [s] (0 = ``2 h``).
         contact_dampratio: ``solref[1]`` of the contacts.
@@ -91,7 +105,7 @@ class MujocoParams:
     tolerance: float = 1e-10
     cable_timeconst: float = 0.0
     cable_dampratio: float = 1.0
-    cable_impedance: float = 0.99
+    cable_impedance: tuple = (0.8, 0.99, 0.0)
     cable_margin: float = 1e-9
     contact_timeconst: float = 0.0
     contact_dampratio: float = 1.0
@@ -102,7 +116,7 @@ class MujocoParams:
 
     def __post_init__(self):
         def bad(name, msg):
-            return ValueError(f'MujocoParams.{name}: {msg}, got {getattr(self, name)!r}')
+            return ParamError(name, msg, getattr(self, name))
         if self.integrator not in INTEGRATORS:
             raise bad('integrator', f'must be one of {", ".join(INTEGRATORS)}')
         if self.solver not in SOLVERS:
@@ -119,15 +133,21 @@ class MujocoParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise bad(name, 'must be a number >= 0')
-        if not 0.0 < self.cable_impedance < 1.0:
-            raise bad('cable_impedance', 'must be in (0, 1), e.g. 0.99')
-        imp = tuple(self.contact_impedance)
-        if len(imp) != 3 or not (0.0 < imp[0] <= imp[1] < 1.0 and imp[2] > 0.0):
-            raise bad('contact_impedance', 'must be [dmin, dmax, width] with 0 < dmin <= dmax < 1, width > 0')
+        for name, auto in (('cable_impedance', True), ('contact_impedance', False)):
+            imp = tuple(getattr(self, name))
+            if len(imp) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in imp) \
+                    or not (0.0 < imp[0] <= imp[1] < 1.0 and (imp[2] > 0.0 or (auto and imp[2] == 0.0))):
+                raise bad(name, 'must be [dmin, dmax, width] with 0 < dmin <= dmax < 1, width > 0'
+                          + (' (or 0: automatic)' if auto else ''))
 
     def cable_solref(self, h: float) -> tuple[float, float]:
         """``solref`` of the cable limits at the step ``h`` [s]."""
         return (self.cable_timeconst or 2.0 * h, self.cable_dampratio)
+
+    def cable_solimp(self, h: float, gravity: float) -> tuple[float, float, float]:
+        """``solimp[0:3]`` of the cable limits at the step ``h`` [s] (the automatic width resolved)."""
+        dmin, dmax, width = self.cable_impedance
+        return (dmin, dmax, width or gravity * self.cable_solref(h)[0] ** 2 / 40.0)
 
     def contact_solref(self, h: float) -> tuple[float, float]:
         """``solref`` of the contacts at the step ``h`` [s]."""
@@ -142,7 +162,7 @@ class MujocoParams:
     def from_section(cls, sec: Section) -> 'MujocoParams':
         """Read and check a ``mujoco`` section; errors name the file, the key and the fix."""
         d = cls()
-        out = cls(
+        kw = dict(
             integrator=sec.str('integrator', d.integrator, choices=INTEGRATORS,
                                what="MuJoCo's integrator; RK4 agrees with the project's plant"),
             solver=sec.str('solver', d.solver, choices=SOLVERS, what='constraint solver'),
@@ -152,8 +172,8 @@ class MujocoParams:
                                       what='cable limit time constant in s; 0 = twice the step'),
             cable_dampratio=sec.float('cable_dampratio', d.cable_dampratio, lo=0.0, lo_open=True,
                                       what='cable limit damping ratio, 1 = critical'),
-            cable_impedance=sec.float('cable_impedance', d.cable_impedance, lo=0.0, hi=1.0, lo_open=True,
-                                      hi_open=True, what='cable limit impedance d in (0, 1), e.g. 0.99'),
+            cable_impedance=tuple(sec.array('cable_impedance', list(d.cable_impedance), shape=(3,),
+                                            what='[dmin, dmax, width] of the cable limits, width 0 = automatic').tolist()),
             cable_margin=sec.float('cable_margin', d.cable_margin, lo=0.0, what='cable limit margin in m'),
             contact_timeconst=sec.float('contact_timeconst', d.contact_timeconst, lo=0.0,
                                         what='contact time constant in s; 0 = twice the step'),
@@ -166,6 +186,10 @@ class MujocoParams:
             impratio=sec.float('impratio', d.impratio, lo=0.0, lo_open=True,
                                what='frictional / normal impedance ratio'),
         )
+        try:
+            out = cls(**kw)
+        except ParamError as exc:          # a rule across the numbers of one key (e.g. dmin <= dmax)
+            raise sec.error(exc.name, exc.problem) from None
         sec.finish()
         return out
 
@@ -202,7 +226,7 @@ def build_mjcf(system: SystemParams, timestep: float, params: MujocoParams | Non
     length = np.asarray(system.cable_length, dtype=float).reshape(n)
     origins = uav_origins(system)
     c_ref = _v(p.cable_solref(h))
-    c_imp = f'{_f(p.cable_impedance)} {_f(p.cable_impedance)} 0.001 0.5 2'
+    c_imp = f'{_v(p.cable_solimp(h, system.gravity))} 0.5 2'
     k_ref = _v(p.contact_solref(h))
     k_imp = f'{_v(p.contact_impedance)} 0.5 2'
     friction = f'{_f(p.friction)} 0.005 0.0001'
