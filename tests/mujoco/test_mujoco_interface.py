@@ -6,7 +6,9 @@
   v_i - v_ai equal to length * omega_i x q_i (1e-12); the decoded R_L equals MuJoCo's own body
   rotation (1e-12); stamps, indices; tension = the tension the plant reports = the force of the
   cable's tendon-limit row in MuJoCo's constraint forces (``efc_force``);
-- set_state / state round trip (1e-12);
+- set_state / state round trip (1e-12 for everything but the cable lengths, which the limits'
+  settled stretch makes longer than l_i by less than 1e-5 m); at stamp 0 the tensions equal the
+  rigid model's for that state and thrust (1e-3 N): the plant starts in the limits' equilibrium;
 - time: stamp_ns advances by exactly the period;
 - determinism: two plants fed the same thrusts are bitwise equal, and observing a plant (observe,
   report) does not change its trajectory;
@@ -86,9 +88,16 @@ def test_observe_is_consistent():
 
 def test_state_round_trip():
     s = swinging()
-    st = make(state=s).state
+    mj = make(state=s)
+    st = mj.state
     for name in ('x', 'v', 'R', 'Omega', 'q', 'omega'):
         np.testing.assert_allclose(getattr(st, name), getattr(s, name), atol=1e-12, err_msg=name)
+    stretch = mj.cable_lengths() - mj.system.cable_length
+    assert np.all(stretch > 0.0) and np.all(stretch < 1e-5)
+    rigid = PayloadCableModel(mj.system)
+    want = rigid.tensions(s, rigid.hover_thrust(), *PaperDisturbances(3)(0.0))
+    np.testing.assert_allclose(mj.tensions(), want, atol=1e-3)
+    assert np.all(mj.observe()[1][0].tension == mj.tensions()[0])
 
 
 def test_deterministic_and_observation_free():

@@ -48,7 +48,7 @@ import numpy as np
 
 from cbf_transport_common.states import CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
-from cbf_transport_sim.dynamics import PlantState
+from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
 from cbf_transport_sim.integrator import DisturbanceFn
 from cbf_transport_sim.plant import PlantDiverged, PlantParams
 
@@ -190,7 +190,14 @@ class MujocoPlant:
         return PlantState(x_l, v_l, r, om, q, omega)
 
     def set_state(self, state: PlantState) -> None:
-        """Replace the state (every cable at its length l_i along q_i); time and counters unchanged."""
+        """Replace the state; time and counters unchanged.
+
+        Every cable lies along ``q_i``, at its length ``l_i`` plus the stretch at which its soft
+        limit pulls with the rigid model's tension for this state, the last applied thrust and
+        ``d(t)`` (a few micrometres; :meth:`_settle`): the plant starts in the equilibrium of its
+        limits, so the first tensions and motion are not a transient of the limits filling up. A
+        cable whose rigid tension is <= 0 is left at ``l_i`` (it goes slack).
+        """
         n = self.n
         shapes = {'x': (3,), 'v': (3,), 'R': (3, 3), 'Omega': (3,), 'q': (n, 3), 'omega': (n, 3)}
         vals = {}
@@ -213,14 +220,51 @@ class MujocoPlant:
         d.qpos[pq + 3:pq + 7] = quat / np.linalg.norm(quat)
         d.qvel[pd:pd + 3] = vals['v']
         d.qvel[pd + 3:pd + 6] = vals['Omega']
-        x = vals['x'] + self._rho @ r.T + self._l[:, None] * q
-        v = (vals['v'] + _cross(vals['Omega'], self._rho) @ r.T
-             + self._l[:, None] * _cross(vals['omega'], q))
-        d.qpos[self._uq] = (x - lay.uav_origin).reshape(-1)
-        d.qvel[self._ud] = v.reshape(-1)
+        a = vals['x'] + self._rho @ r.T
+        va = vals['v'] + _cross(vals['Omega'], self._rho) @ r.T
+        d.qpos[self._uq] = (a + self._l[:, None] * q - lay.uav_origin).reshape(-1)
+        d.qvel[self._ud] = (va + self._l[:, None] * _cross(vals['omega'], q)).reshape(-1)
         d.qacc_warmstart[:] = 0.0
         d.time = self.t
+        length = self._l + self._settle(PlantState(vals['x'], vals['v'], r, vals['Omega'], q, vals['omega']), a)
+        d.qvel[self._ud] = (va + length[:, None] * _cross(vals['omega'], q)).reshape(-1)
         self._refresh(self.last_thrust)
+
+    def _settle(self, state: PlantState, anchors: np.ndarray, iterations: int = 40) -> np.ndarray:
+        """Stretch each taut cable of ``state`` (attachment points ``anchors``) along ``q_i`` until
+        its limit's force equals the rigid model's tension (bisection on the stretch, all cables
+        at once, ``iterations`` evaluations; the force grows with the stretch). Sets the UAV
+        positions; returns the stretches (N,) [m]."""
+        rigid = PayloadCableModel(self.system)
+        for i in np.flatnonzero(~self._attached):
+            rigid.release(int(i))
+        d_xl, d_xi, d_rl = self.disturbances(self.t)
+        target = rigid.tensions(state, self.last_thrust, d_xl, d_xi, d_rl)
+        taut = (target > 0.0) & self._attached
+        if not taut.any():
+            return np.zeros(self.n)
+        d, q, lay = self.mj_data, state.q, self.layout
+        self._xf_uav[:], self._xf_payload[:], self._qf_moment[:] = (
+            x[0] for x in self._forces(self.last_thrust, [self.t]))
+
+        def short(stretch):       # the limits pull less than the rigid tension at this stretch
+            d.qpos[self._uq] = (anchors + (self._l + stretch)[:, None] * q - lay.uav_origin).reshape(-1)
+            mujoco.mj_forward(self.mj_model, d)
+            return self._read_tensions() < target
+
+        lo, hi = np.zeros(self.n), np.where(taut, 1e-5, 0.0)  # [m]
+        for _ in range(6):                                    # up to 1 cm for absurd tensions
+            more = taut & short(hi)
+            if not more.any():
+                break
+            lo, hi = np.where(more, hi, lo), np.where(more, 10.0 * hi, hi)
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            low = short(mid)
+            lo, hi = np.where(low, mid, lo), np.where(low, hi, mid)
+        mid = np.where(taut, 0.5 * (lo + hi), 0.0)
+        d.qpos[self._uq] = (anchors + (self._l + mid)[:, None] * q - lay.uav_origin).reshape(-1)
+        return mid
 
     # --- stepping --------------------------------------------------------------------------
     def step(self, u: np.ndarray) -> None:
