@@ -24,8 +24,8 @@ What it reports:
   ``slack[i]`` true -- never a negative number.
 * the cable state as the project's messages define it: ``q_i`` the unit vector from the
   attachment point to the UAV's centre, ``omega_i = q_i x (v_i - v_ai) / |x_i - a_i|``, and
-  ``length`` the actual distance ``|x_i - a_i|`` (= l_i when taut, less when slack), so that
-  ``x_i = a_i + length q_i`` holds exactly.
+  ``length`` the actual distance ``|x_i - a_i|`` (l_i plus the soft limit's stretch of a few
+  micrometres when taut, less when slack), so that ``x_i = a_i + length q_i`` holds exactly.
 * contacts: every pair of geoms that touched at the end of any MuJoCo step of the last control
   period (UAV-UAV, UAV-payload) with its deepest penetration, plus the cable-UAV pairs whose
   straight cable passed through a UAV at the end of the period (``proximity.py``; detected,
@@ -81,7 +81,7 @@ class MujocoPlant:
         disturbances: ``d(t) -> (d_xL, d_xi, d_RL)`` (``cbf_transport_sim.disturbances``).
         control_period_ns: one control period [ns] (integer > 0).
         substeps: MuJoCo steps per control period (>= 1).
-        initial_state: the state at ``stamp_ns = 0`` (a ``PlantState``: every cable at its length).
+        initial_state: the state at ``stamp_ns = 0`` (a ``PlantState``; placed as :meth:`set_state` does).
         initial_thrust: the thrust (N, 3) taken as "last applied" before the first :meth:`step`
             (only for the tension reported at stamp 0); default zeros.
         params: MuJoCo settings (:class:`MujocoParams`; default: its defaults).
