@@ -43,6 +43,7 @@ class RunParams:
     flush_interval: float = 1.0     # the recorder makes the bag durable this often [s of wall time]
     discovery_timeout: float = 30.0  # wall time allowed for the graph to connect [s]
     window_start: float = 5.0       # metrics (RMS, max) are taken after this plant time [s]
+    telemetry_decimation: int = 1   # telemetry every this many control steps (see GraphParams)
 
     @classmethod
     def from_section(cls, sec: Section) -> 'RunParams':
@@ -58,7 +59,10 @@ class RunParams:
             discovery_timeout=sec.float('discovery_timeout', d.discovery_timeout, lo=0.0,
                                         lo_open=True, what='wall seconds to wait for every node'),
             window_start=sec.float('window_start', d.window_start, lo=0.0,
-                                   what='metrics window starts at this plant time, in s'))
+                                   what='metrics window starts at this plant time, in s'),
+            telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
+                                         hi=1_000_000, what='control steps between two telemetry '
+                                         'messages (safety and allocator status); 1 = every step'))
         sec.finish()
         return out
 
@@ -160,7 +164,9 @@ class FaultParams:
                 'link_seed': self.link_seed, 'uav_loss': self.uav_loss}
 
 
-def _readers(n: int) -> dict[str, Callable[[Section], Any]]:
+def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
+    """The reader of every section after ``system``, in reading order (``objects`` holds what
+    was read before: the trajectory is checked against the system and controller limits)."""
     from cbf_transport_control.params import ControllerParams
     from cbf_transport_control.trajectories import trajectory_from_section
     from cbf_transport_sim.disturbances import disturbances_from_section
@@ -171,8 +177,8 @@ def _readers(n: int) -> dict[str, Callable[[Section], Any]]:
         'initial': InitialConditions.from_section,
         'disturbances': lambda s: disturbances_from_section(s, n),
         'simulator': PlantParams.from_section,
-        'trajectory': trajectory_from_section,
         'controller': ControllerParams.from_section,
+        'trajectory': lambda s: trajectory_from_section(s, objects['system'], objects['controller']),
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
     }
@@ -209,11 +215,17 @@ class ScenarioConfig:
     def __getitem__(self, section: str):
         return self.objects[section]
 
+    def resolved(self) -> dict:
+        """Every section as checked, defaults filled in, in the nodes' parameter form (arrays of
+        rows flattened): what the recorder stores in a bag's metadata."""
+        return {name: p.get(name, {}) for name, p in self.params.items()}
+
     def graph_params(self, **extra) -> dict:
         plant = self.objects['simulator']
         g = {'duration': float(self.run.duration), 'record': bool(self.run.record),
              'discovery_timeout': float(self.run.discovery_timeout),
-             'lockstep': plant.mode == 'lockstep'}
+             'lockstep': plant.mode == 'lockstep',
+             'telemetry_decimation': int(self.run.telemetry_decimation)}
         g.update(self.objects['faults'].graph())
         g.update(extra)
         sec = Section(g, self.path, 'graph')
@@ -286,7 +298,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
     params: dict = {}
     sys_sec = top.sub('system')
     objects['system'] = SystemParams.from_section(sys_sec)
-    for name, reader in _readers(objects['system'].n).items():
+    for name, reader in _readers(objects['system'].n, objects).items():
         objects[name] = reader(top.sub(name))
     for name in objects:   # one trace for the whole file: split it by section
         params[name] = trace_to_params([p for p in top.trace if p.key.startswith(name + '.')])
@@ -302,4 +314,7 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
         f'{where}: system.cone_half_angle: eq. (28) does not hold: l tan(theta_c) = {lhs:.4f} m '
         f'>= (B - s)/2 = {rhs:.4f} m, so keeping every cable in the cone no longer guarantees '
         'D > 0 between neighbouring UAVs; reduce cone_half_angle or cable_length']
+    note = getattr(objects['trajectory'], 'feasibility_note', None)
+    if note:
+        cfg.warnings.append(note)
     return cfg
