@@ -3,12 +3,15 @@
 <package format="3">
   <name>cbf_transport_mujoco</name>
   <version>0.1.0</version>
-  <description>A MuJoCo plant with the interface of cbf_transport_sim's Plant: slack cables (tendon length limits) and contacts between UAVs and the payload (pure Python, no node yet).</description>
+  <description>A MuJoCo plant with the interface of cbf_transport_sim's Plant: slack cables (tendon length limits) and contacts between UAVs and the payload; the mujoco_plant node behind the bridge contract.</description>
   <maintainer email="maintainers@cbf-transport.example.org">cbf_transport maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>cbf_transport_common</exec_depend>
   <exec_depend>cbf_transport_sim</exec_depend>
+  <exec_depend>cbf_transport_msgs</exec_depend>
+  <exec_depend>cbf_transport_bringup</exec_depend>
+  <exec_depend>rclpy</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

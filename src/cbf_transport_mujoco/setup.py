@@ -14,6 +14,12 @@ setup(
     zip_safe=True,
     maintainer='cbf_transport maintainers',
     maintainer_email='maintainers@cbf-transport.example.org',
-    description='A MuJoCo plant with the interface of cbf_transport_sim Plant (slack cables, contacts).',
+    description='A MuJoCo plant node behind the bridge contract (slack cables, contacts).',
     license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'mujoco_plant = cbf_transport_mujoco.node:main',
+            'mujoco_compare = cbf_transport_mujoco.compare_graph:main',
+        ],
+    },
 )

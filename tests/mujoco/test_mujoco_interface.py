@@ -22,6 +22,8 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import mujoco
 import numpy as np
 import pytest
@@ -29,6 +31,7 @@ import pytest
 from cbf_transport_bringup import reference_run
 from cbf_transport_bringup.launcher import default_config
 from cbf_transport_mujoco.model import MujocoParams
+from cbf_transport_mujoco.node import make_plant
 from cbf_transport_mujoco.plant import MujocoPlant
 from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.dynamics import PayloadCableModel
@@ -135,11 +138,10 @@ def test_a_blow_up_raises_plant_diverged(tmp_path, monkeypatch, caplog):
     assert any('MuJoCo' in r.getMessage() for r in caplog.records)
 
 
-def test_the_reference_run_runs_on_it(monkeypatch):
+def test_the_reference_run_runs_on_it():
     cfg = reference_run.load(default_config(), reference_run.overrides_for(duration=2.0))
     rigid = reference_run.run(cfg)
-    monkeypatch.setattr(reference_run, 'Plant', MujocoPlant)
-    soft = reference_run.run(cfg)
+    soft = reference_run.run(cfg, make_plant=partial(make_plant, mujoco=cfg['mujoco']))
     assert not rigid.diverged and not soft.diverged
     assert len(soft.t) == len(rigid.t) == 400
     assert np.max(np.abs(soft.x - rigid.x)) < 1e-4

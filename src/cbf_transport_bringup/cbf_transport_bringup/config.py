@@ -11,6 +11,7 @@ section         reader                                nodes that get it as ROS p
 ``initial``     ``InitialConditions``                 simulator
 ``disturbances````disturbances_from_section``         simulator
 ``simulator``   ``PlantParams``                       simulator
+``mujoco``      ``MujocoParams`` (MuJoCo plant)       simulator (only the MuJoCo plant reads it)
 ``trajectory``  ``trajectory_from_section``           allocator
 ``controller``  ``ControllerParams``                  allocator, UAV nodes
 ``launch``      :class:`LaunchParams` (here)          launcher
@@ -177,6 +178,7 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
         'initial': InitialConditions.from_section,
         'disturbances': lambda s: disturbances_from_section(s, n),
         'simulator': PlantParams.from_section,
+        'mujoco': _mujoco_section,
         'controller': ControllerParams.from_section,
         'trajectory': lambda s: trajectory_from_section(s, objects['system'], objects['controller']),
         'launch': LaunchParams.from_section,
@@ -184,8 +186,15 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
     }
 
 
+def _mujoco_section(sec: Section):
+    """The MuJoCo plant's settings (``cbf_transport_mujoco.model.MujocoParams``; imported here,
+    not at the top: the rest of the config does not need that package)."""
+    from cbf_transport_mujoco.model import MujocoParams
+    return MujocoParams.from_section(sec)
+
+
 NODE_SECTIONS = {
-    'plant': ('system', 'initial', 'disturbances', 'simulator'),
+    'plant': ('system', 'initial', 'disturbances', 'simulator', 'mujoco'),
     'allocator': ('system', 'trajectory', 'controller'),
     'uav': ('system', 'controller'),
 }

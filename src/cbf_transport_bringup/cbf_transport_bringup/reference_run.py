@@ -119,15 +119,19 @@ def _first(t: np.ndarray, flags: np.ndarray) -> float:
     return float(t[k[0]]) if k.size else math.nan
 
 
-def run(cfg, duration: float | None = None, progress: bool = False) -> ReferenceResult:
-    """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process."""
+def run(cfg, duration: float | None = None, progress: bool = False, make_plant=None) -> ReferenceResult:
+    """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process.
+
+    ``make_plant(system, simulator_params, disturbances, state0, thrust0)`` builds the plant
+    (default ``Plant.from_params``, the rigid-cable plant); another plant with its interface
+    (the MuJoCo plant) runs the same loop."""
     system = cfg['system']
     ctrl = cfg['controller']
     plant_params = cfg['simulator']
     traj = cfg['trajectory']
     T = float(cfg['run'].duration if duration is None else duration)
-    plant = Plant.from_params(system, plant_params, cfg['disturbances'], cfg['initial'].state(system),
-                              cfg['initial'].thrust(system))
+    plant = (make_plant or Plant.from_params)(system, plant_params, cfg['disturbances'],
+                                              cfg['initial'].state(system), cfg['initial'].thrust(system))
     alloc = Allocator(system, ctrl, traj)
     uavs = [UavController(i + 1, system, ctrl) for i in range(system.n)]
     n = system.n

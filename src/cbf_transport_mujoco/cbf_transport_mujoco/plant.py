@@ -46,12 +46,13 @@ import math
 import mujoco
 import numpy as np
 
-from cbf_transport_common.states import CableState, PayloadState, stamp_to_seconds
+from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
 from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
 from cbf_transport_sim.integrator import DisturbanceFn
 from cbf_transport_sim.plant import PlantDiverged, PlantParams
 
+from .checks import check_counts, checked_state, checked_thrust, cross_rows
 from .model import Layout, MujocoParams, build_mjcf
 from .proximity import cable_uav_distances, cable_uav_penetrations
 from .summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV, Contact, StepReport
@@ -63,18 +64,11 @@ if mujoco.get_mju_user_warning() is None:
     mujoco.set_mju_user_warning(lambda msg: _LOG.warning('MuJoCo: %s', msg))
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (N, 3) arrays (``a`` may be one (3,) vector)."""
-    a = np.broadcast_to(a, b.shape)
-    out = np.empty_like(b)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
 class MujocoPlant:
     """The system in MuJoCo, advanced one control period at a time (see the module docstring).
+
+    ``slack_is_modelled`` (True): a slack cable is a state of this model, not a failure of it
+    (``PlantNode`` words its warning accordingly).
 
     Args:
         system: physical parameters (``cbf_transport_common.system.SystemParams``).
@@ -87,14 +81,12 @@ class MujocoPlant:
         params: MuJoCo settings (:class:`MujocoParams`; default: its defaults).
     """
 
+    slack_is_modelled = True
+
     def __init__(self, system: SystemParams, disturbances: DisturbanceFn, control_period_ns: int,
                  substeps: int, initial_state: PlantState, initial_thrust: np.ndarray | None = None,
                  params: MujocoParams | None = None):
-        if isinstance(control_period_ns, bool) or not isinstance(control_period_ns, (int, np.integer)) \
-                or control_period_ns <= 0:
-            raise ValueError(f'MujocoPlant: control_period_ns must be an integer > 0, got {control_period_ns!r}')
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-            raise ValueError(f'MujocoPlant: substeps must be an integer >= 1, got {substeps!r}')
+        check_counts(control_period_ns, substeps)
         self.system = system
         self.params = MujocoParams() if params is None else params
         self.disturbances = disturbances
@@ -133,6 +125,7 @@ class MujocoPlant:
         self.contact_steps = 0
         self.max_penetration = 0.0
         self.last_contacts: tuple = ()
+        self.first_contact: tuple | None = None    # (stamp_ns at the end of its period, Contact)
         self._tension = np.zeros(n)
         # views into MuJoCo's input buffers (the UAV bodies are consecutive, see Layout)
         ub = int(lay.uav_body[0])
@@ -179,7 +172,7 @@ class MujocoPlant:
         length = np.sqrt(np.einsum('ij,ij->i', d, d))
         inv = (1.0 / length)[:, None]
         q = d * inv
-        omega = _cross(q, v - va) * inv
+        omega = cross_rows(q, v - va) * inv
         return a, va, x, v, length, q, omega
 
     @property
@@ -198,20 +191,8 @@ class MujocoPlant:
         limits, so the first tensions and motion are not a transient of the limits filling up. A
         cable whose rigid tension is <= 0 is left at ``l_i`` (it goes slack).
         """
-        n = self.n
-        shapes = {'x': (3,), 'v': (3,), 'R': (3, 3), 'Omega': (3,), 'q': (n, 3), 'omega': (n, 3)}
-        vals = {}
-        for name, shape in shapes.items():
-            a = np.asarray(getattr(state, name), dtype=float)
-            if a.shape != shape or not np.all(np.isfinite(a)):
-                raise ValueError(f'MujocoPlant: state.{name} must be a finite array of shape {shape}, got {a.shape}')
-            vals[name] = a
-        q = vals['q']
-        if np.any(np.abs(np.linalg.norm(q, axis=1) - 1.0) > 1e-6):
-            raise ValueError('MujocoPlant: every state.q[i] must be a unit vector (to 1e-6)')
-        r = vals['R']
-        if np.max(np.abs(r.T @ r - np.eye(3))) > 1e-6 or np.linalg.det(r) < 0.0:
-            raise ValueError('MujocoPlant: state.R must be a rotation matrix (to 1e-6)')
+        vals = checked_state(state, self.n)
+        q, r = vals['q'], vals['R']
         d, lay = self.mj_data, self.layout
         pq, pd = lay.payload_qpos, lay.payload_dof
         quat = np.zeros(4)
@@ -221,13 +202,13 @@ class MujocoPlant:
         d.qvel[pd:pd + 3] = vals['v']
         d.qvel[pd + 3:pd + 6] = vals['Omega']
         a = vals['x'] + self._rho @ r.T
-        va = vals['v'] + _cross(vals['Omega'], self._rho) @ r.T
+        va = vals['v'] + cross_rows(vals['Omega'], self._rho) @ r.T
         d.qpos[self._uq] = (a + self._l[:, None] * q - lay.uav_origin).reshape(-1)
-        d.qvel[self._ud] = (va + self._l[:, None] * _cross(vals['omega'], q)).reshape(-1)
+        d.qvel[self._ud] = (va + self._l[:, None] * cross_rows(vals['omega'], q)).reshape(-1)
         d.qacc_warmstart[:] = 0.0
         d.time = self.t
         length = self._l + self._settle(PlantState(vals['x'], vals['v'], r, vals['Omega'], q, vals['omega']), a)
-        d.qvel[self._ud] = (va + length[:, None] * _cross(vals['omega'], q)).reshape(-1)
+        d.qvel[self._ud] = (va + length[:, None] * cross_rows(vals['omega'], q)).reshape(-1)
         self._refresh(self.last_thrust)
 
     def _settle(self, state: PlantState, anchors: np.ndarray, iterations: int = 40) -> np.ndarray:
@@ -298,6 +279,8 @@ class MujocoPlant:
         self.last_contacts = tuple(Contact(k[0], k[1], k[2], v) for k, v in sorted(depth.items()))
         if self.last_contacts:
             self.contact_steps += 1
+            if self.first_contact is None:
+                self.first_contact = (self.stamp_ns, max(self.last_contacts, key=lambda c: c.depth))
             self.max_penetration = max(self.max_penetration, max(c.depth for c in self.last_contacts))
 
     def _integrate(self, f_uav: np.ndarray, f_payload: np.ndarray, moment: np.ndarray, depth: dict) -> float:
@@ -435,9 +418,20 @@ class MujocoPlant:
         payload = PayloadState(self.stamp_ns, d.qpos[pq:pq + 3].copy(), d.qvel[pd:pd + 3].copy(),
                                orientation=quat, angular_velocity=d.qvel[pd + 3:pd + 6].copy())
         _, _, xi, vi, length, q, omega = self._cables()
+        att = self._attached
         cables = [CableState(self.stamp_ns, i + 1, q[i].copy(), omega[i].copy(), float(length[i]), xi[i].copy(),
-                             vi[i].copy(), float(self._tension[i])) for i in range(self.n)]
+                             vi[i].copy(), float(self._tension[i]), bool(att[i] and not self._tension[i] > 0.0),
+                             ACTIVE if att[i] else RELEASED) for i in range(self.n)]
         return payload, cables
+
+    def contact_summary(self) -> str:
+        """One line for ``/plant/status``: how many control periods had a contact, the first
+        one (its plant time and pair) and the deepest penetration; '' while there was none."""
+        if self.first_contact is None:
+            return ''
+        stamp, c = self.first_contact
+        return (f'contact in {self.contact_steps} step(s), first at t = {stamp_to_seconds(stamp):.3f} s: {c}; '
+                f'deepest {1e3 * self.max_penetration:.1f} mm')
 
     def uav_positions(self) -> np.ndarray:
         """x_i (N, 3) at the current state [m; world]."""
@@ -481,9 +475,4 @@ class MujocoPlant:
 
     # --- checks ----------------------------------------------------------------------------
     def _check_thrust(self, u) -> np.ndarray:
-        u = np.array(u, dtype=float)
-        if u.shape != (self.n, 3):
-            raise ValueError(f'MujocoPlant.step: thrust must have shape ({self.n}, 3), got {u.shape}')
-        if not np.all(np.isfinite(u)):
-            raise ValueError(f'MujocoPlant.step: thrust must be finite, got {u.tolist()}')
-        return u
+        return checked_thrust(u, self.n)

@@ -27,6 +27,12 @@ class Contact:
     second: int
     depth: float
 
+    def __str__(self) -> str:
+        """E.g. ``UAV 2 - UAV 3 (1.5 mm)``, ``UAV 1 - payload (0.3 mm)``, ``cable 1 through UAV 2 (4.0 mm)``."""
+        what = {UAV_UAV: f'UAV {self.first} - UAV {self.second}', UAV_PAYLOAD: f'UAV {self.first} - payload',
+                CABLE_UAV: f'cable {self.first} through UAV {self.second}'}.get(self.kind, self.kind)
+        return f'{what} ({1e3 * self.depth:.1f} mm)'
+
 
 @dataclass(frozen=True)
 class StepReport:

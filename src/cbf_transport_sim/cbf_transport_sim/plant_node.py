@@ -2,9 +2,14 @@
 
 :class:`PlantNode` serves a plant with the interface of ``plant.Plant`` (``from_params``,
 ``step(u)``, ``observe()``, ``stamp_ns``, ``t``, ``steps``, ``release(i)``, ``released``,
-``last_slack``, ``last_min_tension``, ``slack_steps``, ``min_tension``; optional ``contact_steps``
-and ``last_contacts``): the simulator node is this class with the project's plant; another
-plant (MuJoCo) or a bridge written in Python reuses it unchanged.
+``last_slack``, ``last_min_tension``, ``slack_steps``, ``min_tension``; optional: ``contact_steps``
+(control periods with a contact), ``last_contacts`` (the contacts of the last period, printable),
+``contact_summary()`` (a line for ``/plant/status.message``, '' while there was no contact) and
+``slack_is_modelled`` (True when a slack cable is a state of the model rather than a failure of
+it)): the simulator node is this class with the project's plant; another plant (MuJoCo) or a
+bridge written in Python reuses it unchanged. ``sections`` names further config sections the
+plant reads (``{'mujoco': MujocoParams.from_section}``): each is declared as ROS parameters and
+its params object passed to ``make_plant`` as the keyword of the section's name.
 
 Every control step it publishes one ``/team/state`` (payload, every cable and UAV, and what it
 applied of each UAV's last command: its stamp, disturbance estimate and CBF flag); it takes
@@ -63,7 +68,7 @@ from .plant import PlantDiverged, PlantParams
 class PlantNode(Node):
     """The contract around ``make_plant(system, params, disturbances, state0, thrust0)``."""
 
-    def __init__(self, name: str, make_plant, what: str = 'the rigid-cable model'):
+    def __init__(self, name: str, make_plant, what: str = 'the rigid-cable model', sections: dict | None = None):
         super().__init__(name)
         self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, PlantParams.from_section, 'simulator')
@@ -71,8 +76,9 @@ class PlantNode(Node):
         n = self.n = self.system.n
         dist = declare_config(self, lambda s: disturbances_from_section(s, n), 'disturbances')
         init = declare_config(self, InitialConditions.from_section, 'initial')
+        extra = {sec: declare_config(self, reader, sec) for sec, reader in (sections or {}).items()}
         self.plant = make_plant(self.system, self.params, dist, init.state(self.system),
-                                init.thrust(self.system))
+                                init.thrust(self.system), **extra)
         self.what = what
         self.lockstep = self.params.mode == 'lockstep'
 
@@ -262,8 +268,13 @@ class PlantNode(Node):
             return
         self.applied = applied
         if self.plant.last_slack:
+            verdict = 'modelled' if getattr(self.plant, 'slack_is_modelled', False) else 'does not hold'
             self.get_logger().warn(f'slack cable at t = {self.plant.t:.3f} s (min tension '
-                                   f'{self.plant.last_min_tension:.3f} N): {self.what} does not hold',
+                                   f'{self.plant.last_min_tension:.3f} N): {self.what}: {verdict}',
+                                   throttle_duration_sec=1.0)
+        contacts = getattr(self.plant, 'last_contacts', ())
+        if contacts:
+            self.get_logger().warn(f'contact at t = {self.plant.t:.3f} s: ' + ', '.join(map(str, contacts)),
                                    throttle_duration_sec=1.0)
         self._wait_since = time.monotonic()
         self._publish()
@@ -322,7 +333,7 @@ class PlantNode(Node):
             if self.sep_listened():
                 self.pub_sep.publish(cv.encode_separations(stamp, self.separations(team)))
         key = (tuple(sorted(self.stopped)), self.rejected, self.problem, len(self.rogue),
-               self.plant.slack_steps)
+               self.plant.slack_steps, getattr(self.plant, 'contact_steps', 0))
         every = max(1, round(self.params.status_period * self.params.control_rate))
         if key != self._status_key or self.plant.steps % every == 0:
             self._status_key = key
@@ -338,6 +349,10 @@ class PlantNode(Node):
 
     def _publish_status(self):
         note = self.problem
+        contact = getattr(self.plant, 'contact_summary', None)
+        contact = contact() if contact is not None else ''
+        if contact:
+            note = (note + '; ' if note else '') + contact
         if self.rogue:
             note = (note + '; ' if note else '') + (
                 f'ignored rogue thrust publishers on {len(self.rogue)} topic(s): ' + ', '.join(
