@@ -4,7 +4,7 @@ Both plants run side by side in this process from the hanging start for 3 s unde
 keep every cable taut (``mj_cases.taut_thrust``: hover share plus sinusoids) with the
 disturbances of section 5.1 on, at 200 Hz. The MuJoCo plant runs at its defaults
 (``MujocoParams``: RK4, h = 1 ms, Newton, tolerance 1e-10, cable limits with solref
-(2 h, 1) and impedance 0.99). Checked, for 3 and for 4 UAVs:
+(2 h, 1) and impedance 0.8 at the limit rising to 0.99). Checked, for 3 and for 4 UAVs:
 
 - x_L within 1e-4 m and every q_i within 1e-4 (and R_L within 1e-4) at every control step;
 - the precondition holds: the project's plant's cables stay taut (min tension > 1 N) and the

@@ -6,7 +6,8 @@
   limits' solref (2 h, 1), solimp (with the automatic width g (2 h)^2 / 40) and margin;
 - the UAV bodies only translate (3 slide joints each, no rotational DOF);
 - ``MujocoParams``: defaults, errors on bad values in code, ``from_section`` errors naming the
-  file, the key and the fix, unknown keys rejected; refsafe is switched off only below 2 h;
+  file, the key and the fix, unknown keys rejected; refsafe is switched off only below 2 h; a
+  scenario file's ``mujoco:`` section is checked with the rest and reaches the plant node only;
 - ``proximity``: the signed distance to a cylinder at hand-computed points; the segment
   distances against brute-force dense sampling (random cases) within the stated grid bound;
   ``cable_uav_penetrations`` returns exactly the negative entries of ``cable_uav_distances``.
@@ -20,6 +21,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from cbf_transport_bringup.config import load_config
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
 from cbf_transport_mujoco.model import Layout, MujocoParams, build_mjcf
@@ -95,6 +97,19 @@ def test_params_from_section():
         MujocoParams.from_section(Section({'cable_impedance': [0.99, 0.8, 1e-6]}, 'x.yaml', 'mujoco'))
     with pytest.raises(ConfigError, match=r'x\.yaml: mujoco: unknown key.*cable_stifness'):
         MujocoParams.from_section(Section({'cable_stifness': 1.0}, 'x.yaml', 'mujoco'))
+
+
+def test_the_scenario_file_carries_a_mujoco_section(tmp_path):
+    path = tmp_path / 'scenario.yaml'
+    path.write_text('mujoco:\n  integrator: implicitfast\n  iterations: 50\n')
+    cfg = load_config(path)
+    assert cfg['mujoco'] == MujocoParams(integrator='implicitfast', iterations=50)
+    plant = cfg.node_params('plant')
+    assert plant['mujoco']['integrator'] == 'implicitfast' and plant['mujoco']['iterations'] == 50
+    assert 'mujoco' not in cfg.node_params('allocator') and 'mujoco' not in cfg.node_params('uav')
+    path.write_text('mujoco:\n  solver: Jacobi\n')
+    with pytest.raises(ConfigError, match=r'scenario\.yaml: mujoco\.solver: must be one of'):
+        load_config(path)
 
 
 def test_cylinder_signed_distance_by_hand():

@@ -18,8 +18,9 @@ what it conserves.
 - Energy: a free taut swing (cables tilted, payload spinning) under constant hover thrust and
   no disturbance conserves E - sum u_i . x_i (a constant force has the potential -u . x) to
   1e-3 of the kinetic energy over 3 s.
-- Release: a released cable reads 0 N, its UAV holds its place, the payload goes on with the
-  others; the last cable cannot be released.
+- Release: a released cable reads 0 N, is not slack but RELEASED, and is reported frozen as it
+  was at the release; its UAV holds its place, the payload goes on with the others; the last
+  cable cannot be released.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cbf_transport_common.states import RELEASED
 from cbf_transport_mujoco.plant import MujocoPlant
 from cbf_transport_mujoco.scenarios import slack_and_catch, squeeze
 from cbf_transport_mujoco.summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV
@@ -141,14 +143,20 @@ def test_release_a_cable():
     sysp, hover, mj, _ = hover_pair(4)
     for _ in range(10):
         mj.step(hover)
+    x_l = mj.observe()[0].position
     x2 = mj.uav_positions()[1].copy()
+    before = mj.observe()[1][1]
     mj.release(2)
     assert mj.released == {2}
     for _ in range(40):
         mj.step(hover)
     assert mj.tensions()[1] == 0.0 and np.all(mj.tensions()[[0, 2, 3]] > 0.0)
     np.testing.assert_allclose(mj.uav_positions()[1], x2, atol=1e-12)
-    assert mj.observe()[1][1].tension == 0.0
+    after = mj.observe()[1][1]
+    assert after.tension == 0.0 and not after.slack and after.status == RELEASED
+    # the released cable is reported as it was at the release, omega 0 (the payload moved on)
+    assert np.array_equal(after.direction, before.direction) and after.length == before.length
+    assert not np.any(after.angular_velocity) and np.max(np.abs(mj.observe()[0].position - x_l)) > 1e-4
     mj.release(1)
     mj.release(3)
     with pytest.raises(ValueError, match='at least one cable'):

@@ -29,11 +29,15 @@ What it reports:
 * contacts: every pair of geoms that touched at the end of any MuJoCo step of the last control
   period (UAV-UAV, UAV-payload) with its deepest penetration, plus the cable-UAV pairs whose
   straight cable passed through a UAV at the end of the period (``proximity.py``; detected,
-  not resolved: MuJoCo tendons have no collision geometry).
+  not resolved: MuJoCo tendons have no collision geometry); ``contact_summary()`` words the
+  first one for ``/plant/status``.
+* ``observe()`` sets each cable's ``slack`` flag (tension 0) and ``status`` (RELEASED for a
+  released cable, reported frozen as it was at the release).
 
 Counters for ``/plant/status`` as in the project's plant: ``steps``, ``slack_steps`` (periods in
 which some attached cable was slack at the end of some MuJoCo step), ``min_tension``,
-``last_min_tension`` (>= 0), ``last_slack``; and ``contact_steps``, ``max_penetration``.
+``last_min_tension`` (>= 0), ``last_slack``; and ``contact_steps``, ``max_penetration``,
+``first_contact``.
 
 No rclpy: a node only has to drive this object the way the simulator node drives ``Plant``.
 """
@@ -126,6 +130,7 @@ class MujocoPlant:
         self.max_penetration = 0.0
         self.last_contacts: tuple = ()
         self.first_contact: tuple | None = None    # (stamp_ns at the end of its period, Contact)
+        self._frozen: dict[int, tuple] = {}        # released cable (0-based) -> (q_i, length) at the release
         self._tension = np.zeros(n)
         # views into MuJoCo's input buffers (the UAV bodies are consecutive, see Layout)
         ub = int(lay.uav_body[0])
@@ -377,14 +382,18 @@ class MujocoPlant:
     def release(self, uav: int) -> None:
         """Release UAV ``uav``'s (1-based) cable: its tendon limit is switched off (tension 0 from
         now on), its UAV leaves the contact set, stops and holds its place (its thrust is
-        ignored and replaced by its weight), as the project's plant freezes a released cable.
-        Irreversible; at least one cable must stay attached."""
+        ignored and replaced by its weight). Its cable is reported frozen as it was at the release
+        (``observe``: direction and length of that moment, omega 0), as the project's plant
+        freezes a released cable. Irreversible; at least one cable must stay attached."""
         i = int(uav) - 1
         if not 0 <= i < self.n:
             raise ValueError(f'MujocoPlant.release: UAV index {uav} is not in 1..{self.n}')
         if self._attached[i] and int(np.sum(self._attached)) <= 1:
             raise ValueError('MujocoPlant.release: at least one cable must stay attached')
         lay = self.layout
+        if self._attached[i]:
+            _, _, _, _, length, q, _ = self._cables()
+            self._frozen[i] = (q[i].copy(), float(length[i]))
         self._attached[i] = False
         self._all_attached = False
         self._live[i] = False
@@ -410,7 +419,10 @@ class MujocoPlant:
         As ``Plant.observe``: ``orientation`` is the payload's unit quaternion [x, y, z, w]
         (w >= 0) and ``rotation`` is decoded from it (``PayloadState``); ``tension`` is the
         tension at the current state under the **last applied** thrust and ``d(t)``. The cable
-        fields are those of the module docstring (``length`` the actual distance).
+        fields are those of the module docstring (``length`` the actual distance); ``slack`` is
+        ``tension == 0`` for an attached cable, ``status`` RELEASED for a released one (ACTIVE
+        otherwise: which UAVs are lost is the node's business). A released cable is reported as
+        it was at the release (:meth:`release`); its UAV holds its place.
         """
         d, pq, pd = self.mj_data, self.layout.payload_qpos, self.layout.payload_dof
         w, x, y, z = d.qpos[pq + 3:pq + 7] / np.linalg.norm(d.qpos[pq + 3:pq + 7])
@@ -418,6 +430,8 @@ class MujocoPlant:
         payload = PayloadState(self.stamp_ns, d.qpos[pq:pq + 3].copy(), d.qvel[pd:pd + 3].copy(),
                                orientation=quat, angular_velocity=d.qvel[pd + 3:pd + 6].copy())
         _, _, xi, vi, length, q, omega = self._cables()
+        for i, (q_i, length_i) in self._frozen.items():
+            q[i], omega[i], length[i] = q_i, 0.0, length_i
         att = self._attached
         cables = [CableState(self.stamp_ns, i + 1, q[i].copy(), omega[i].copy(), float(length[i]), xi[i].copy(),
                              vi[i].copy(), float(self._tension[i]), bool(att[i] and not self._tension[i] > 0.0),

@@ -268,9 +268,9 @@ class PlantNode(Node):
             return
         self.applied = applied
         if self.plant.last_slack:
-            verdict = 'modelled' if getattr(self.plant, 'slack_is_modelled', False) else 'does not hold'
+            verdict = 'lets it go slack' if getattr(self.plant, 'slack_is_modelled', False) else 'does not hold'
             self.get_logger().warn(f'slack cable at t = {self.plant.t:.3f} s (min tension '
-                                   f'{self.plant.last_min_tension:.3f} N): {self.what}: {verdict}',
+                                   f'{self.plant.last_min_tension:.3f} N): {self.what} {verdict}',
                                    throttle_duration_sec=1.0)
         contacts = getattr(self.plant, 'last_contacts', ())
         if contacts:
