@@ -151,9 +151,11 @@ def _outcome(r: Result) -> str:
     text = f'{state} at {r.metrics["end_time"] + 0.005:.2f} s'
     if state == 'FAILED':
         text += ' (plant diverged)'
-    err = float(np.nanmax(r.flight.position_error)) if r.flight.steps else math.nan
+    err, after = r.metrics['position_max'], f' after {r.metrics["window_start"]:g} s'
+    if math.isnan(err) and r.flight.steps:           # a run shorter than the window: all of it
+        err, after = float(np.nanmax(r.flight.position_error)), ''
     if err > 1.0:
-        text += f'; error up to {err:.1f} m'
+        text += f'; error up to {err:.1f} m{after}'
     return text
 
 
