@@ -21,7 +21,6 @@ section         reader                                nodes that get it as ROS p
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -29,7 +28,7 @@ from typing import Any, Callable
 import yaml
 
 from cbf_transport_common.graph import GraphParams, read_fault_settings
-from cbf_transport_common.paramfile import merge, trace_to_params
+from cbf_transport_common.paramfile import merge, set_dotted, trace_to_params
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
 
@@ -84,12 +83,27 @@ class LaunchParams:
 
     ``plant`` may name another node honouring docs/bridge_contract.md (a bridge to real
     vehicles); it gets the same parameters as the simulator.
+
+    Real-time runs (``simulator.mode: realtime``):
+
+    * ``priority``: ``auto`` starts the plant, the allocator and the UAV nodes at a raised CPU
+      priority (negative nice values, the plant highest; the recorder lowers its own), as a
+      vehicle's computer favours its control loop, when this machine allows it (otherwise a
+      warning and normal priority); ``off`` never.
+    * ``preflight``: ``auto`` first runs the same graph in lockstep for ``preflight_duration``
+      plant seconds and measures the pace this machine holds; a run whose rate needs more than
+      that pace divided by ``preflight_margin`` is refused, naming the highest rate it can hold
+      (``preflight.py``); ``off`` skips the measurement.
     """
 
     plant: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_sim', 'simulator_node'))
     allocator: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'allocator_node'))
     uav: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'uav_node'))
     shutdown_timeout: float = 10.0   # wall seconds a node gets to exit after SIGINT
+    priority: str = 'auto'
+    preflight: str = 'auto'
+    preflight_margin: float = 1.25
+    preflight_duration: float = 2.0
 
     @classmethod
     def from_section(cls, sec: Section) -> 'LaunchParams':
@@ -110,7 +124,15 @@ class LaunchParams:
 
         out = cls(spec('plant', d.plant), spec('allocator', d.allocator), spec('uav', d.uav),
                   sec.float('shutdown_timeout', d.shutdown_timeout, lo=0.0, lo_open=True,
-                            what='seconds a node gets to exit after SIGINT'))
+                            what='seconds a node gets to exit after SIGINT'),
+                  sec.str('priority', d.priority, choices=('auto', 'off'),
+                          what='real time: raise the control loop\'s CPU priority when the machine allows it'),
+                  sec.str('preflight', d.preflight, choices=('auto', 'off'),
+                          what='real time: measure first whether this machine holds the rate'),
+                  sec.float('preflight_margin', d.preflight_margin, lo=1.0, hi=10.0,
+                            what='lockstep pace needed, as a multiple of the real-time rate'),
+                  sec.float('preflight_duration', d.preflight_duration, lo=0.1, hi=60.0,
+                            what='plant seconds of the lockstep measurement'))
         sec.finish()
         return out
 
@@ -247,16 +269,6 @@ class ScenarioConfig:
                      self.graph_params(**graph_extra))
 
 
-def deep_update(base: dict, overrides: dict) -> dict:
-    out = copy.deepcopy(base)
-    for k, v in (overrides or {}).items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = deep_update(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
-
-
 def parse_set(assignments: list[str]) -> dict:
     """``['controller.cbf.alpha=4', 'run.duration=5']`` -> nested overrides (YAML values)."""
     out: dict = {}
@@ -268,18 +280,20 @@ def parse_set(assignments: list[str]) -> dict:
             value = yaml.safe_load(raw)
         except yaml.YAMLError as exc:
             raise ConfigError(f'--set {a!r}: the value is not valid YAML ({exc})') from None
-        d = out
-        parts = key.strip().split('.')
-        for p in parts[:-1]:
-            d = d.setdefault(p, {})
-        d[parts[-1]] = value
+        set_dotted(out, key.strip(), value)
     return out
 
 
-def load_yaml(path: str | Path) -> dict:
+def load_yaml(path: str | Path, _chain: tuple = ()) -> dict:
+    """The mapping of a scenario file. A file may start from another: ``base: paper.yaml`` (a
+    path relative to the file's folder) loads that one first and merges this file over it,
+    section into section and key into key (``paramfile.merge``), except that a section whose
+    ``type`` differs from the base's replaces it whole (a figure-8 trajectory does not inherit
+    the paper sine's keys)."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f'{path}: no such config file; pass an existing file, e.g. config/paper.yaml')
+        via = f' (the base of {_chain[-1]})' if _chain else ''
+        raise ConfigError(f'{path}{via}: no such config file; pass an existing file, e.g. config/paper.yaml')
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -295,13 +309,28 @@ def load_yaml(path: str | Path) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: the top level must be a mapping of sections '
                           f'(run, system, simulator, ...), got {type(data).__name__}')
-    return data
+    base = data.pop('base', None)
+    if base is None:
+        return data
+    if not isinstance(base, str) or not base.strip():
+        raise ConfigError(f'{path}: base: must name another scenario file (e.g. base: paper.yaml), '
+                          f'got {base!r}')
+    bpath = (path.parent / base).resolve()
+    if bpath in _chain or bpath == path.resolve():
+        raise ConfigError(f'{path}: base: {base} makes a cycle ({" -> ".join(str(c) for c in _chain + (path,))}); '
+                          'a base must not lead back to this file')
+    under = load_yaml(bpath, _chain + (path.resolve(),))
+    for name, sec in data.items():
+        if isinstance(sec, dict) and isinstance(under.get(name), dict) and \
+                'type' in sec and sec['type'] != under[name].get('type'):
+            under[name] = {}
+    return merge(under, data)
 
 
 def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConfig:
     """Read and check a scenario file (plus ``overrides``, applied on top of its contents)."""
     where = str(path)
-    data = deep_update(load_yaml(path), overrides or {})
+    data = merge(load_yaml(path), overrides or {})
     top = Section(data, where, '')
     objects: dict = {}
     params: dict = {}
