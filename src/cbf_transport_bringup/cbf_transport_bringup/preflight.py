@@ -58,7 +58,7 @@ def measure(cfg, out: Path, quiet: bool = True) -> float | None:
     from .config import load_config
     from .launcher import Launcher
     over = {'simulator': {'mode': 'lockstep'}, 'run': {'duration': cfg.launch.preflight_duration},
-            'faults': {'kill': []}, 'launch': {'preflight': 'off'}}
+            'faults': {'kill': [], 'link_delay': 0.0, 'link_drop': 0.0}, 'launch': {'preflight': 'off'}}
     check = load_config(cfg.path, merge(cfg.data, over))     # cfg.data: file + overrides
     launch = Launcher(check, out, quiet=quiet, progress_interval=1e9, realtime_priority=True)
     if launch.run() != 0:
