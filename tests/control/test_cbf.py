@@ -11,7 +11,8 @@ from cbf_transport_common.system import SystemParams
 from cbf_transport_control import cbf
 from cbf_transport_control.params import ControllerParams
 from cbf_transport_control.uav_controller import UavController
-from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
+from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.integrator import RK4Integrator
 
 SYS = SystemParams()

@@ -34,7 +34,7 @@ from cbf_transport_mujoco.model import MujocoParams
 from cbf_transport_mujoco.node import make_plant
 from cbf_transport_mujoco.plant import MujocoPlant
 from cbf_transport_sim.disturbances import PaperDisturbances
-from cbf_transport_sim.dynamics import PayloadCableModel
+from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.plant import Plant, PlantDiverged, initial_state_hanging
 
 from mj_cases import PERIOD_NS, swinging, system, taut_thrust

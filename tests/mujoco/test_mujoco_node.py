@@ -34,7 +34,7 @@ from cbf_transport_msgs.msg import PlantStatus, TeamState, ThrustCommand
 from cbf_transport_mujoco.model import MujocoParams
 from cbf_transport_mujoco.plant import MujocoPlant
 from cbf_transport_sim.disturbances import disturbances_from_section
-from cbf_transport_sim.dynamics import PayloadCableModel
+from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.initial import InitialConditions
 from cbf_transport_sim.plant import PlantParams
 from rosutil import python_child, wait_for

@@ -34,7 +34,8 @@ from cbf_transport_mujoco.plant import MujocoPlant
 from cbf_transport_mujoco.scenarios import slack_and_catch, squeeze
 from cbf_transport_mujoco.summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV
 from cbf_transport_sim.disturbances import ZeroDisturbances
-from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
+from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 
 from mj_cases import PERIOD_NS, swinging, system

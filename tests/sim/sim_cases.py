@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from cbf_transport_common.geometry import expm_so3
-from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
+from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.dynamics import PlantState
 
 
 def swinging_state() -> PlantState:

@@ -18,7 +18,8 @@ import pytest
 from cbf_transport_common.geometry import expm_so3, hat, rot_z
 from cbf_transport_common.system import SystemParams
 from cbf_transport_sim.disturbances import PaperDisturbances
-from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
+from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.plant import initial_state_hanging
 
 from independent_model import MultibodyModel, rot_to_quat

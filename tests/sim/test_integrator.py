@@ -25,7 +25,7 @@ import pytest
 
 from cbf_transport_common.system import SystemParams
 from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances
-from cbf_transport_sim.dynamics import PayloadCableModel
+from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.integrator import RK4Integrator
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 

@@ -10,7 +10,8 @@ import pytest
 from cbf_transport_common.geometry import expm_so3
 from cbf_transport_common.system import SystemParams
 from cbf_transport_sim.disturbances import ZeroDisturbances
-from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
+from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.plant import Plant
 from sim_cases import swinging_state
 

@@ -25,7 +25,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import numpy as np
 
 STUDIES = {
     'speed': ('trajectory', 'speed', 'path speed k (the paper path flown k times faster)',

@@ -33,11 +33,8 @@ import argparse
 import json
 import os
 import signal
-import subprocess
 import sys
-import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from cbf_transport_common import topics
@@ -47,108 +44,11 @@ from cbf_transport_common.validation import ConfigError
 from cbf_transport_msgs.msg import PlantStatus
 
 from .config import ScenarioConfig, load_config, parse_set
+from .launch_report import check_counts, pace_report
+from .processes import (RT_NICE, ManagedNode, _say, describe_exit, find_executable,  # noqa: F401
+                        program, raised_priority_allowed)
 
 EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-def _say(msg: str) -> None:
-    print(f'[launch] {msg}', flush=True)
-
-
-def describe_exit(code: int | None) -> str:
-    if code is None:
-        return 'still running'
-    if code < 0:
-        try:
-            return f'killed by {signal.Signals(-code).name}'
-        except ValueError:
-            return f'killed by signal {-code}'
-    return f'exit status {code}'
-
-
-def program(spec) -> list[str]:
-    """The command line of a ``NodeSpec``: its ``command``, or the workspace executable."""
-    return list(spec.command) if spec.command else [find_executable(spec.package, spec.executable)]
-
-
-def find_executable(package: str, executable: str) -> str:
-    """``lib/<package>/<executable>`` (or ``bin/``) of the sourced workspace, as ``ros2 run``."""
-    try:
-        from ament_index_python.packages import get_package_prefix
-        prefix = get_package_prefix(package)
-    except Exception as exc:  # noqa: BLE001 - ImportError, or ament's PackageNotFoundError (a KeyError)
-        raise ConfigError(f'launch: package {package!r} not found ({exc}); build the workspace '
-                          f'(ros2_ws/setup.sh) or fix launch.*.package') from None
-    for sub in ('lib/' + package, 'bin'):
-        cand = Path(prefix) / sub / executable
-        if cand.is_file() and os.access(cand, os.X_OK):
-            return str(cand)
-    raise ConfigError(f'launch: no executable {executable!r} in package {package!r} '
-                      f'({prefix}/lib/{package}/); fix launch.*.executable')
-
-
-@dataclass
-class ManagedNode:
-    name: str
-    cmd: list[str]
-    log_path: Path
-    proc: subprocess.Popen | None = None
-    thread: threading.Thread | None = None
-    expected_exit: bool = False
-    lines: list[str] = field(default_factory=list)
-
-    def start(self, env: dict, quiet: bool) -> None:
-        self.log = open(self.log_path, 'w')
-        self.proc = subprocess.Popen(self.cmd, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     start_new_session=True, text=True, bufsize=1)
-        self.thread = threading.Thread(target=self._pump, args=(quiet,), daemon=True)
-        self.thread.start()
-
-    def _pump(self, quiet: bool) -> None:
-        for line in self.proc.stdout:
-            self.log.write(line)
-            self.log.flush()
-            self.lines.append(line)
-            del self.lines[:-50]
-            if not quiet or any(w in line for w in ('WARN', 'ERROR', 'FATAL', 'Traceback')):
-                print(f'[{self.name}] {line}', end='', flush=True)
-
-    def alive(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
-
-    def signal(self, sig) -> None:
-        if self.alive():
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                pass
-
-    def wait(self, timeout: float) -> int | None:
-        try:
-            return self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def finish(self) -> None:
-        if self.thread is not None:
-            self.thread.join(timeout=5)
-        if getattr(self, 'log', None):
-            self.log.close()
-
-
-#: Nice values of the control loop in real time (the plant above the controllers; the recorder
-#: lowers its own to +10). Not SCHED_FIFO: with it a DDS or executor thread that polls starves
-#: the others of its process and a lockstep step never completes (seen here).
-RT_NICE = {'simulator': -15, 'allocator': -10, 'uav': -10}
-
-
-def raised_priority_allowed() -> bool:
-    """Whether this process may start children with a negative nice value (CAP_SYS_NICE)."""
-    try:
-        return subprocess.run(['nice', '-n', '-1', 'true'], capture_output=True, timeout=10).returncode == 0
-    except (OSError, subprocess.SubprocessError):
-        return False
 
 
 class Launcher:
@@ -384,23 +284,6 @@ class Launcher:
                      + (f'; {st.message}' if st.message else ''))
                 return EXIT_OK
 
-    def _pace_report(self) -> None:
-        """The run's pace and CPU per node, from the step marks the nodes wrote when they
-        stopped (``steptimes.pace``); printed and written to ``<out>/cpu.json``."""
-        from cbf_transport_common.steptimes import load_timing, pace
-        p = pace(load_timing(self.out / 'counts'))
-        if p['rtf'] is None:
-            return
-        self.rtf, self.cpu = p['rtf'], p
-        (self.out / 'cpu.json').write_text(json.dumps(p, indent=1) + '\n')
-        total = sum(p['cpu_share'].values())
-        def node(k, v):
-            d = f' ({p["takes"][k]:.1f} in, {p["publishes"][k]:.1f} out)' if k in p['takes'] else ''
-            return f'{k.replace("__uav_controller", "")} {v:.0f} us{d}'
-        _say(f'pace: {p["steps"]} steps in {p["wall_s"]:.2f} s of wall time, {p["rtf"]:.2f}x real time; '
-             f'CPU {total:.2f} of {os.cpu_count()} cores; per step (CPU, messages taken, published): '
-             + ', '.join(node(k, v) for k, v in sorted(p['cpu_us'].items())))
-
     def _plant_silent(self, t_start: float) -> bool:
         """No /plant/status for longer than the plant may legitimately be quiet (start-up
         discovery, a lockstep step waiting on a lost UAV): fail instead of waiting forever."""
@@ -455,7 +338,9 @@ class Launcher:
 
     # -- the end --------------------------------------------------------------------------------
     def _report(self, code: int) -> int:
-        self._pace_report()
+        p = pace_report(self.out)
+        if p is not None:
+            self.rtf, self.cpu = p['rtf'], p
         for nd in self.nodes:
             if nd.proc is None:
                 continue
@@ -466,47 +351,12 @@ class Launcher:
         if self.failure:
             _say(f'FAILED: {self.failure}')
         if self.cfg.run.record and (code == EXIT_OK or self.too_few_since is not None):
-            if not self.check_counts():
+            lost = set(self.status.stopped_uavs) if self.status is not None else set()
+            if not check_counts(self.out, self.bag_path, self.killed, lost):
                 code = EXIT_FAILED
         if self.cfg.run.record and (self.bag_path.exists()):
             _say(f'bag: {self.bag_path}')
         return code
-
-    def check_counts(self) -> bool:
-        """Messages per topic in the bag == messages published (shown as a table)."""
-        published: dict[str, int] = {}
-        if self.killed:
-            _say(f'killed by a fault: {", ".join(sorted(self.killed))}; their topics are not checked '
-                 '(their counts died with them)')
-        for f in sorted((self.out / 'counts').glob('*.json')):
-            for topic, n in json.loads(f.read_text()).items():
-                published[topic] = published.get(topic, 0) + n
-        try:
-            from . import bag
-            recorded = json.loads(bag.counts_path(self.bag_path).read_text())['counts']
-        except (OSError, KeyError, ValueError) as exc:
-            _say(f'cannot read the recorder\'s counts ({exc})')
-            return False
-        width = max(map(len, published), default=10)
-        # a UAV the plant declared lost (link cut) published into the void: what it sent after
-        # the cut cannot be in the bag, so its own topics are shown but not held against the run
-        lost = set(self.status.stopped_uavs) if self.status is not None else set()
-        lost_topics = {f'/uav{i}/{t}' for i in lost for t in ('thrust_command', 'safety_status')}
-        bad = []
-        lines = []
-        for topic in sorted(published):
-            p, r = published[topic], recorded.get(topic, 0)
-            note = '' if p == r else ('   (its UAV was lost)' if topic in lost_topics else '   MISMATCH')
-            lines.append(f'  {topic:<{width}}  published {p:>7}  recorded {r:>7}{note}')
-            if p != r and topic not in lost_topics:
-                bad.append(topic)
-        _say('messages per topic:\n' + '\n'.join(lines))
-        if bad:
-            _say(f'the bag misses messages on {", ".join(bad)}')
-        else:
-            _say(f'every one of {sum(published.values())} published messages is in the bag')
-        return not bad
-
 
 def build_overrides(a) -> dict:
     ov = parse_set(a.set)

@@ -17,7 +17,7 @@ import time
 
 import cbf_transport_msgs.msg as M
 
-from cbf_transport_common.domain import reserve_domain_id
+from cbf_transport_common.domain import local_discovery, reserve_domain_id
 
 TYPES = ['TeamState', 'AllocatorCommand', 'ThrustCommand', 'SafetyStatus',
          'Separations', 'PlantStatus', 'AllocatorStatus', 'PathSegments', 'PathStatus']

@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 
 from cbf_transport_sim.disturbances import PaperDisturbances
-from cbf_transport_sim.dynamics import PayloadCableModel
+from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 
 from .compare import PERIOD_NS, run_pair, system, taut_thrust

@@ -52,7 +52,8 @@ import numpy as np
 
 from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
-from cbf_transport_sim.dynamics import PayloadCableModel, PlantState
+from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.integrator import DisturbanceFn
 from cbf_transport_sim.plant import PlantDiverged, PlantParams
 

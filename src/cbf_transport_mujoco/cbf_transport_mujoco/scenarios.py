@@ -21,7 +21,7 @@ import numpy as np
 
 from cbf_transport_common.separation import separations
 from cbf_transport_sim.disturbances import ZeroDisturbances
-from cbf_transport_sim.dynamics import PayloadCableModel
+from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 
 from .compare import PERIOD_NS, system

@@ -35,7 +35,8 @@ from cbf_transport_common.geometry import expm_so3
 from cbf_transport_common.system import SystemParams
 
 from .disturbances import PaperDisturbances
-from .dynamics import PayloadCableModel, PlantState
+from .cable_model import PayloadCableModel
+from .dynamics import PlantState
 from .integrator import RK4Integrator
 from .plant import Plant
 

@@ -31,7 +31,7 @@ class InitialConditions:
         """The thrust (N, 3) holding the initial state still: the UAVs hover with the payload
         hanging from vertical cables (the paper starts from rest). The plant reports the
         tensions of the first step under it, instead of those of a team in free fall."""
-        from .dynamics import PayloadCableModel
+        from .cable_model import PayloadCableModel
         return PayloadCableModel(system).hover_thrust()
 
     @classmethod

@@ -6,7 +6,7 @@ in the embedding space R^3 x R^3 x R^{3x3} x R^3 x (R^3)^N x (R^3)^N::
     x' = v,  v' = x_L'',  R' = R hat(Omega)  (4),  Omega' = Omega_L',
     q_i' = omega_i x q_i  (5),  omega_i' = (3)
 
-(with eqs. (1)-(3) from :class:`~cbf_transport_sim.dynamics.PayloadCableModel`, which are smooth
+(with eqs. (1)-(3) from :class:`~cbf_transport_sim.cable_model.PayloadCableModel`, which are smooth
 off the manifold too), followed after every step by a projection back onto the configuration
 manifold: ``R`` to the nearest rotation (its orthogonal polar factor, by Newton-Schulz steps,
 which for the O(h^5)-close matrices here agree with ``geometry.project_to_so3``'s SVD to
@@ -38,7 +38,8 @@ from typing import Callable
 import numpy as np
 
 from . import dynamics as _dyn
-from .dynamics import PayloadCableModel, PlantState
+from .cable_model import PayloadCableModel
+from .dynamics import PlantState
 
 #: ``d(t) -> (d_xL (3,), d_xi (N, 3), d_RL (3,))``
 DisturbanceFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]

@@ -19,7 +19,8 @@ from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadSta
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import Section
 
-from .dynamics import PayloadCableModel, PlantState
+from .cable_model import PayloadCableModel
+from .dynamics import PlantState
 from .integrator import DisturbanceFn, RK4Integrator, sample_flat
 
 MODES = ('lockstep', 'realtime')
