@@ -25,6 +25,7 @@ setup(
             'cbf_reference = cbf_transport_bringup.reference_run:main',
             'cbf_smoke = cbf_transport_bringup.smoke:main',
             'cbf_bench = cbf_transport_bringup.bench:main',
+            'cbf_sweep = cbf_transport_bringup.sweep:main',
             'recorder_node = cbf_transport_bringup.recorder_node:main',
         ],
     },

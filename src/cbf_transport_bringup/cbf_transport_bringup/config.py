@@ -7,7 +7,9 @@ file before any node starts and every error names the file, the key and the fix)
 section         reader                                nodes that get it as ROS parameters
 =============== ===================================== =========================================
 ``run``         :class:`RunParams` (here)             launcher; ``graph.*`` of every node
-``system``      ``SystemParams``                      simulator, allocator, UAV nodes
+``system``      ``SystemParams``                      simulator; allocator and UAV nodes get it
+                                                      through ``mismatch``
+``mismatch``    ``ModelMismatch``                     allocator, UAV nodes (as their ``system``)
 ``initial``     ``InitialConditions``                 simulator
 ``disturbances````disturbances_from_section``         simulator
 ``simulator``   ``PlantParams``                       simulator
@@ -16,6 +18,10 @@ section         reader                                nodes that get it as ROS p
 ``launch``      :class:`LaunchParams` (here)          launcher
 ``faults``      :class:`FaultParams` (here)           launcher (kills); ``graph.*`` of every node
 =============== ===================================== =========================================
+
+The plant (simulator node, in-process plant) integrates the true ``system``; the controllers get
+``ScenarioConfig.controller_system``, the ``system`` with the errors of the ``mismatch`` section
+(the same object when there are none), as their ``system.*`` parameters.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from typing import Any, Callable
 import yaml
 
 from cbf_transport_common.graph import GraphParams, read_fault_settings
+from cbf_transport_common.mismatch import ModelMismatch, system_section
 from cbf_transport_common.paramfile import merge, trace_to_params
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
@@ -175,13 +182,14 @@ def _readers(n: int) -> dict[str, Callable[[Section], Any]]:
         'controller': ControllerParams.from_section,
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
+        'mismatch': ModelMismatch.from_section,
     }
 
 
 NODE_SECTIONS = {
     'plant': ('system', 'initial', 'disturbances', 'simulator'),
-    'allocator': ('system', 'trajectory', 'controller'),
-    'uav': ('system', 'controller'),
+    'allocator': ('controller_system', 'trajectory', 'controller'),
+    'uav': ('controller_system', 'controller'),
 }
 
 
@@ -197,6 +205,11 @@ class ScenarioConfig:
     @property
     def system(self) -> SystemParams:
         return self.objects['system']
+
+    @property
+    def controller_system(self) -> SystemParams:
+        """The controllers' model: ``system`` with the ``mismatch`` errors."""
+        return self.objects['controller_system']
 
     @property
     def run(self) -> RunParams:
@@ -279,8 +292,11 @@ def load_yaml(path: str | Path) -> dict:
 
 def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConfig:
     """Read and check a scenario file (plus ``overrides``, applied on top of its contents)."""
-    where = str(path)
-    data = deep_update(load_yaml(path), overrides or {})
+    return config_from_data(deep_update(load_yaml(path), overrides or {}), str(path))
+
+
+def config_from_data(data: dict, where: str) -> ScenarioConfig:
+    """Check the contents ``data`` of the scenario file ``where`` (errors name ``where``)."""
     top = Section(data, where, '')
     objects: dict = {}
     params: dict = {}
@@ -291,6 +307,13 @@ def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConf
     for name in objects:   # one trace for the whole file: split it by section
         params[name] = trace_to_params([p for p in top.trace if p.key.startswith(name + '.')])
     top.finish()
+    objects['controller_system'] = objects['mismatch'].apply(objects['system'])
+    if objects['controller_system'] is objects['system']:
+        params['controller_system'] = params['system']
+    else:   # the controllers' copy, as the system section they read back
+        sec = Section(system_section(objects['controller_system']), where, 'system')
+        SystemParams.from_section(sec)
+        params['controller_system'] = trace_to_params(sec.trace)
     f = objects['faults']
     if objects['simulator'].mode == 'lockstep' and (f.link_delay > 0 or f.link_drop > 0):
         raise ConfigError(f'{where}: faults.link_delay / faults.link_drop emulate a real-time link; '

@@ -181,7 +181,9 @@ def _first(t: np.ndarray, flags: np.ndarray) -> float:
 
 
 def run(cfg, duration: float | None = None, progress: bool = False) -> ReferenceResult:
-    """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process."""
+    """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process: the plant
+    integrates ``cfg.system``, the allocator and UAV controllers use ``cfg.controller_system``
+    (the same unless the ``mismatch`` section says otherwise)."""
     system = cfg['system']
     ctrl = cfg['controller']
     plant_params = cfg['simulator']
@@ -189,8 +191,9 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
     T = float(cfg['run'].duration if duration is None else duration)
     plant = Plant.from_params(system, plant_params, cfg['disturbances'], cfg['initial'].state(system),
                               cfg['initial'].thrust(system))
-    alloc = Allocator(system, ctrl, traj)
-    uavs = [UavController(i + 1, system, ctrl) for i in range(system.n)]
+    model = cfg.objects.get('controller_system', system)    # the controllers' model (mismatch)
+    alloc = Allocator(model, ctrl, traj)
+    uavs = [UavController(i + 1, model, ctrl) for i in range(system.n)]
     n = system.n
     steps = int(round(T / (plant_params.control_period_ns * 1e-9)))
     pairs_idx = [(i + 1, j + 1) for i in range(n) for j in range(i + 1, n)]

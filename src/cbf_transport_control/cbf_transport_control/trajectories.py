@@ -183,7 +183,9 @@ def trajectory_from_section(sec: Section):
     """Build a trajectory from the ``scenario.trajectory`` mapping of a config file.
 
     Keys: ``type`` (paper_sine | hover | line, default paper_sine); for paper_sine ``start``
-    (paper | smooth, default paper), ``blend_time`` [s] (4.0), ``initial_yaw`` [rad] (0.0);
+    (paper | smooth, default paper), ``blend_time`` [s] (4.0), ``initial_yaw`` [rad] (0.0),
+    ``speed_scale`` k (1.0; the same path k times faster: ``x^d(k s)`` in place of ``x^d(s)``) and
+    ``amplitude`` [m] (2.5);
     for hover ``position`` [m] ([0, 0, 0]) and ``yaw`` [rad] (0.0); for line ``position`` (the
     start point, [0, 0, 0]), ``velocity`` [m/s] ([0.5, 0, 0]) and ``yaw`` [rad] (0.0).
     Unknown keys are rejected.
@@ -194,8 +196,13 @@ def trajectory_from_section(sec: Section):
                         what="'paper': as printed, from rest into a moving reference; 'smooth': speed and yaw blended in")
         blend = sec.float('blend_time', 4.0, lo=0.0, lo_open=True, what='duration of the smooth start in s')
         yaw0 = sec.float('initial_yaw', 0.0, what='yaw the smooth start blends from, in rad')
+        k = sec.float('speed_scale', 1.0, lo=0.0, lo_open=True,
+                      what='path aggressiveness: the path run k times faster (speed and frequency x k, '
+                           'accelerations x k^2); 1 = the paper')
+        amp = sec.float('amplitude', 2.5, lo=0.0, what='lateral amplitude of the sine in m; 2.5 = the paper')
         sec.finish()
-        return PaperSine(start=start, blend_time=blend, initial_yaw=yaw0)
+        return PaperSine(start=start, blend_time=blend, initial_yaw=yaw0, amplitude=amp,
+                         frequency=0.1 * k, speed=k)
     if kind == 'hover':
         pos = sec.array('position', [0.0, 0.0, 0.0], shape=(3,), what='hover point in m, world frame')
         yaw = sec.float('yaw', 0.0, what='yaw in rad')

@@ -1,4 +1,5 @@
-"""Disturbances acting on the plant: the profile of section 5.1, or none.
+"""Disturbances acting on the plant: the profile of section 5.1, a seeded random one
+(``random_disturbances.py``), or none.
 
 A disturbance model is a callable ``d(t) -> (d_xL (3,), d_xi (N, 3), d_RL (3,))``:
 
@@ -105,21 +106,27 @@ class PaperDisturbances:
         return f'PaperDisturbances(n={self.n}, scale={self.scale})'
 
 
-PROFILES = ('paper', 'zero')
+PROFILES = ('paper', 'random', 'zero')
 
 
 def disturbances_from_section(sec: Section, n: int = 3):
     """Read a ``disturbances`` config section, e.g. ``{enabled: true, profile: paper, scale: 1.0}``.
 
     Keys: ``enabled`` (bool, default true; false gives :class:`ZeroDisturbances` whatever the
-    rest says), ``profile`` (``paper`` | ``zero``, default ``paper``), ``scale`` (number >= 0,
-    default 1.0). Unknown keys are rejected. ``n`` is the number of UAVs.
+    rest says), ``profile`` (``paper`` | ``random`` | ``zero``, default ``paper``), ``scale``
+    (number >= 0, default 1.0); ``profile: random`` reads ``seed`` and the bounds of
+    ``random_disturbances.random_from_section``. Unknown keys are rejected. ``n`` is the number
+    of UAVs.
     """
     enabled = sec.bool('enabled', True, what='false switches every disturbance off')
     profile = sec.str('profile', 'paper', choices=PROFILES,
-                      what='paper = section 5.1 of the paper, zero = none')
+                      what='paper = section 5.1 of the paper, random = seeded sines and gusts, zero = none')
     scale = sec.float('scale', 1.0, lo=0.0, what='multiplies every disturbance; 1.0 = the paper')
+    rand = None
+    if profile == 'random':
+        from .random_disturbances import random_from_section
+        rand = random_from_section(sec, n, scale)
     sec.finish()
     if not enabled or profile == 'zero' or scale == 0.0:
         return ZeroDisturbances(n)
-    return PaperDisturbances(n, scale)
+    return rand if rand is not None else PaperDisturbances(n, scale)
