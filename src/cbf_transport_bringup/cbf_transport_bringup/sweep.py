@@ -121,10 +121,12 @@ class Outcome:
 
 
 def local_cluster(workers: int):
-    """A LocalCluster of ``workers`` processes with 1 thread each, on 127.0.0.1, no dashboard."""
+    """A LocalCluster of ``workers`` processes with 1 thread each. Everything listens on
+    127.0.0.1 only: the scheduler, the nannies, the workers, and the scheduler's HTTP server
+    (health and metrics routes; no dashboard, bokeh is not installed) on a free port."""
     from distributed import LocalCluster
     return LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, host='127.0.0.1',
-                        dashboard_address=None, worker_dashboard_address=None,
+                        dashboard_address='127.0.0.1:0', worker_dashboard_address=None,
                         silence_logs=logging.ERROR)
 
 
