@@ -16,9 +16,16 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = 1.5
 
 
-@pytest.mark.parametrize('cbf', [True, False], ids=['cbf', 'no_cbf'])
-def test_graph_bag_equals_in_process_run(tmp_path, cbf):
-    over = {'run': {'duration': DURATION}, 'controller': {'cbf': {'enabled': cbf}}}
+# the controllers' model off the plant's (they get ScenarioConfig.controller_system as their
+# system parameters), under the seeded random disturbance profile
+MISMATCH = {'mismatch': {'payload_mass': 0.2, 'cable_length': 0.05, 'attachment_points': 0.1, 'seed': 1},
+            'disturbances': {'profile': 'random', 'seed': 2, 'gust_rate': 2.0}}
+
+
+@pytest.mark.parametrize('cbf, extra', [(True, {}), (False, {}), (True, MISMATCH)],
+                         ids=['cbf', 'no_cbf', 'mismatch_random'])
+def test_graph_bag_equals_in_process_run(tmp_path, cbf, extra):
+    over = {'run': {'duration': DURATION}, 'controller': {'cbf': {'enabled': cbf}}, **extra}
     cfg = load_config(CONFIG / 'paper.yaml', over)
     assert Launcher(cfg, tmp_path / 'graph', quiet=True).run() == 0
     bag = load_run(tmp_path / 'graph' / 'bag')
