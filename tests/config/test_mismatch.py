@@ -50,6 +50,16 @@ def test_uniform_mode_stays_within_the_fractions_and_shares_the_signs():
         assert np.min(np.linalg.eigvalsh(u.payload_inertia)) > 0
 
 
+def test_scale_multiplies_every_fraction():
+    s = SystemParams()
+    a = ModelMismatch(**ALL, seed=3, scale=2.0).apply(s)
+    b = ModelMismatch(**{k: 2.0 * v for k, v in ALL.items()}, seed=3).apply(s)
+    for f in ('payload_mass', 'payload_inertia', 'uav_mass', 'cable_length', 'attachment_points'):
+        np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=1e-15)
+    assert not ModelMismatch(**ALL, scale=0.0).active
+    assert ModelMismatch(**ALL, scale=0.0).apply(s) is s
+
+
 def test_one_fraction_does_not_move_the_others():
     s = SystemParams()
     a = ModelMismatch(payload_mass=0.1, seed=4).apply(s)
@@ -109,6 +119,8 @@ def test_the_reference_run_gives_the_controllers_the_model():
     ({'mode': 'gauss'}, ['mismatch.mode', 'sign, uniform']),
     ({'seed': -2}, ['mismatch.seed', '>= 0']),
     ({'payload_mas': 0.1}, ['mismatch', 'unknown key(s) payload_mas']),
+    ({'uav_mass': 0.5, 'scale': 2.0}, ['mismatch.scale', 'uav_mass x scale', 'exceeds 0.9']),
+    ({'scale': -1.0}, ['mismatch.scale', '>= 0']),
 ])
 def test_bad_mismatch_values_are_named(data, words):
     with pytest.raises(ConfigError) as e:

@@ -9,11 +9,13 @@ The ``mismatch`` section of a scenario file (all fractions default 0: no mismatc
       uav_mass: 0.1            # each m_i off by 10 %
       attachment_points: 0.1   # each rho_i moved by 10 % of |rho_i|
       mode: sign               # sign (every entry off by exactly +-fraction) | uniform
+      scale: 1.0               # multiplies every fraction (one knob for a sweep)
       seed: 0
 
 The plant keeps the true ``system``; the allocator and the UAV controllers get
 :meth:`ModelMismatch.apply` of it. For a scalar entry ``p`` (``m_L``, each ``m_i``, each ``l_i``,
-each principal moment of ``J_L``) the controllers use ``p (1 + f s)`` with ``s`` drawn per entry:
+each principal moment of ``J_L``) the controllers use ``p (1 + f s)``, ``f`` = ``scale`` x the
+entry's fraction (at most 0.9), with ``s`` drawn per entry:
 ``mode: sign`` takes ``s = +-1`` (so every entry is off by exactly the fraction, in a random
 direction), ``mode: uniform`` takes ``s`` uniform in ``[-1, 1]``. The inertia becomes
 ``S J_L S`` with ``S = diag(sqrt(1 + f s_k))`` (symmetric positive definite; for a diagonal
@@ -52,11 +54,16 @@ class ModelMismatch:
     attachment_points: float = 0.0
     mode: str = 'sign'
     seed: int = 0
+    scale: float = 1.0
+
+    def fraction(self, name: str) -> float:
+        """The fraction ``name`` (one of FRACTIONS) times ``scale``."""
+        return float(getattr(self, name)) * self.scale
 
     @property
     def active(self) -> bool:
-        """Some fraction is non-zero."""
-        return any(getattr(self, k) != 0.0 for k in FRACTIONS)
+        """Some fraction times ``scale`` is non-zero."""
+        return any(self.fraction(k) != 0.0 for k in FRACTIONS)
 
     def factors(self, n: int) -> dict:
         """The draws for ``n`` UAVs: ``s`` per scalar entry in [-1, 1] (signs in ``sign`` mode)
@@ -81,22 +88,23 @@ class ModelMismatch:
             return system
         n = system.n
         s = self.factors(n)
-        S = np.diag(np.sqrt(1.0 + self.payload_inertia * s['payload_inertia']))
+        f = {k: self.fraction(k) for k in FRACTIONS}
+        S = np.diag(np.sqrt(1.0 + f['payload_inertia'] * s['payload_inertia']))
         J = S @ np.asarray(system.payload_inertia, dtype=float) @ S
         e, mag = s['attachment_points']
         rho = np.asarray(system.attachment_points, dtype=float)
-        rho = rho + (self.attachment_points * np.linalg.norm(rho, axis=1) * mag)[:, None] * e
+        rho = rho + (f['attachment_points'] * np.linalg.norm(rho, axis=1) * mag)[:, None] * e
         return dataclasses.replace(
             system,
-            payload_mass=float(system.payload_mass) * (1.0 + self.payload_mass * s['payload_mass']),
+            payload_mass=float(system.payload_mass) * (1.0 + f['payload_mass'] * s['payload_mass']),
             payload_inertia=0.5 * (J + J.T),
-            uav_mass=np.asarray(system.uav_mass, dtype=float) * (1.0 + self.uav_mass * s['uav_mass']),
-            cable_length=np.asarray(system.cable_length, dtype=float) * (1.0 + self.cable_length * s['cable_length']),
+            uav_mass=np.asarray(system.uav_mass, dtype=float) * (1.0 + f['uav_mass'] * s['uav_mass']),
+            cable_length=np.asarray(system.cable_length, dtype=float) * (1.0 + f['cable_length'] * s['cable_length']),
             attachment_points=rho)
 
     @classmethod
     def from_section(cls, sec: Section) -> 'ModelMismatch':
-        """Read and check the ``mismatch`` section (every fraction in [0, 0.9])."""
+        """Read and check the ``mismatch`` section (every fraction, times ``scale``, in [0, 0.9])."""
         d = cls()
         what = {'payload_mass': "fraction by which the controllers' m_L is off",
                 'payload_inertia': "fraction by which each principal moment of the controllers' J_L is off",
@@ -108,8 +116,13 @@ class ModelMismatch:
         mode = sec.str('mode', d.mode, choices=MODES,
                        what='sign: every entry off by exactly the fraction; uniform: up to it')
         seed = sec.int('seed', d.seed, lo=0, what='seed of the directions of the errors')
+        scale = sec.float('scale', d.scale, lo=0.0, what='multiplies every fraction; 1 = as given')
+        for k in FRACTIONS:
+            if vals[k] * scale > MAX_FRACTION:
+                raise sec.error('scale', f'{k} x scale = {vals[k]:g} x {scale:g} = {vals[k] * scale:g} '
+                                         f'exceeds {MAX_FRACTION}: lower the scale or the fraction')
         sec.finish()
-        return cls(**vals, mode=mode, seed=seed)
+        return cls(**vals, mode=mode, seed=seed, scale=scale)
 
 
 def system_section(system: SystemParams) -> dict:
