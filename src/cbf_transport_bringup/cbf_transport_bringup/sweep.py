@@ -117,7 +117,8 @@ class Outcome:
     scheduler: str = ''
     startup_s: float = 0.0
     wall_s: float = 0.0
-    task_s: list = field(default_factory=list)      # per computed run [s]
+    task_s: list = field(default_factory=list)      # per computed run: wall time [s]
+    cpu_s: list = field(default_factory=list)       # per computed run: CPU time [s]
 
 
 def local_cluster(workers: int):
@@ -193,6 +194,7 @@ def run_plan(plan: Plan, out: Path, workers: int = 2, scheduler: str | None = No
             oc.results[res['key']] = res
             oc.computed += 1
             oc.task_s.append(float(res.get('task_s', math.nan)))
+            oc.cpu_s.append(float(res.get('cpu_s', math.nan)))
             if prog:
                 prog.update()
             if on_result is not None:
@@ -231,8 +233,11 @@ def write_table(df, out: Path) -> list[Path]:
 
 
 def report(plan: Plan, oc: Outcome) -> dict:
-    """Counts, wall time, runs per minute (per worker), and the floor: the mean single-run time."""
+    """Counts, wall time, runs per minute (per worker), and the floor: the mean single-run time;
+    ``cores_used``: the runs' CPU time over the sweep's wall time (what the workers got of the
+    machine: below the worker count when other processes take the cores)."""
     ts = [t for t in oc.task_s if not math.isnan(t)]
+    cs = [c for c in oc.cpu_s if not math.isnan(c)]
     mean = sum(ts) / len(ts) if ts else math.nan
     rate = oc.computed / oc.wall_s * 60.0 if oc.wall_s > 0 else math.nan
     ideal = 60.0 * oc.workers / mean if ts and oc.workers else math.nan
@@ -243,6 +248,8 @@ def report(plan: Plan, oc: Outcome) -> dict:
         'startup_s': oc.startup_s, 'wall_s': oc.wall_s, 'runs_per_min': rate,
         'runs_per_min_per_worker': rate / oc.workers if oc.workers else math.nan,
         'run_mean_s': mean, 'run_min_s': min(ts) if ts else math.nan, 'run_max_s': max(ts) if ts else math.nan,
+        'run_cpu_mean_s': sum(cs) / len(cs) if cs else math.nan,
+        'cores_used': sum(cs) / oc.wall_s if cs and oc.wall_s > 0 else math.nan,
         'ideal_runs_per_min': ideal, 'efficiency': rate / ideal if ideal and not math.isnan(ideal) else math.nan,
         'duration_s': plan.duration, 'errors': {k: v[-2000:] for k, v in oc.errors.items()},
     }
@@ -258,6 +265,8 @@ def report_text(rep: dict) -> str:
         lines.append(f"floor: one run takes {rep['run_mean_s']:.2f} s on a worker (min {rep['run_min_s']:.2f}, "
                      f"max {rep['run_max_s']:.2f}); {rep['workers']} busy workers would make "
                      f"{rep['ideal_runs_per_min']:.1f} runs/min: efficiency {rep['efficiency']:.2f}")
+        lines.append(f"CPU: {rep['run_cpu_mean_s']:.2f} s per run; the workers used {rep['cores_used']:.2f} "
+                     f"core(s) of the machine on average (of {os.cpu_count()})")
     for k, v in list(rep['errors'].items())[:5]:
         lines.append(f'FAILED {k}: {v.strip().splitlines()[-1] if v.strip() else v}')
     return '\n'.join('[sweep] ' + ln for ln in lines)

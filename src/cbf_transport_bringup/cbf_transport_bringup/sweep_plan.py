@@ -317,10 +317,11 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
 # -- one run (on a worker) ------------------------------------------------------------------------
 def execute(data: dict, where: str, overrides: dict, key: str, seed: int, version: str) -> dict:
     """Run one spec in this process; returns ``{'key', 'metrics', 'pid', 'task_s'}`` or
-    ``{'key', 'error'}``; ``task_s`` is the wall time of the whole call [s]. Refuses (error) when this process's code or the config differs from
+    ``{'key', 'error'}``; ``task_s`` and ``cpu_s`` are the wall and CPU time of the whole call [s]
+    (CPU well below wall: the worker waited for a core). Refuses (error) when this process's code or the config differs from
     what the key was made from."""
     from .reference_run import run
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         mine = code_version()
         if mine != version:
@@ -333,7 +334,7 @@ def execute(data: dict, where: str, overrides: dict, key: str, seed: int, versio
                                          'config file edited during the sweep?)'}
         res = run(cfg)
         return {'key': key, 'metrics': res.metrics(cfg.run.window_start), 'pid': os.getpid(),
-                'task_s': time.perf_counter() - t0}
+                'task_s': time.perf_counter() - t0, 'cpu_s': time.process_time() - c0}
     except Exception:   # a bug in one run must not kill the sweep: reported, not cached
         return {'key': key, 'error': traceback.format_exc(limit=8)}
 
@@ -353,7 +354,7 @@ def warm_up() -> int:
 
 
 # -- rows -----------------------------------------------------------------------------------------
-TIMING_COLUMNS = ('wall_time_s', 'task_s')   # plus every *_us column: they vary from run to run
+TIMING_COLUMNS = ('wall_time_s', 'task_s', 'cpu_s')   # plus every *_us column: they vary from run to run
 
 
 def is_timing(column: str) -> bool:
@@ -397,4 +398,5 @@ def row_of(spec: RunSpec, result: dict, track_tol: float) -> dict:
     row.update(verdict(m, track_tol))
     row.update(flat_metrics(m))
     row['task_s'] = float(result.get('task_s', math.nan))
+    row['cpu_s'] = float(result.get('cpu_s', math.nan))
     return row
