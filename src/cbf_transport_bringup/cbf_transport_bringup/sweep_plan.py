@@ -156,7 +156,7 @@ def overrides_of(values: dict) -> dict:
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
     """A hash of every source file that computes a run (the common, control and sim packages,
-    the config loader, the reference run, this module) and the numeric libraries' versions."""
+    the config loader, the reference run) and the numeric libraries' versions."""
     import numba
     import osqp
 
@@ -168,7 +168,7 @@ def code_version() -> str:
     for pkg in (cbf_transport_common, cbf_transport_control, cbf_transport_sim):
         files += sorted(Path(pkg.__file__).resolve().parent.glob('*.py'))
     here = Path(__file__).resolve().parent
-    files += [here / 'config.py', here / 'reference_run.py', here / 'sweep_plan.py']
+    files += [here / 'config.py', here / 'reference_run.py']
     for f in files:
         h.update(f.name.encode())
         h.update(f.read_bytes())
@@ -287,25 +287,31 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
     for gp in grid_points:
         for si, sp in enumerate(points):
             values = {**gp, **sp}
-            for seed in range(seed_start, seed_start + seeds):
-                for on in switches:
-                    ov = deep_update(base, overrides_of(values))
-                    ov = deep_update(ov, nested(CBF_KEY, on))
-                    origin = 'run ' + ', '.join(f'{k}={v!r}' for k, v in values.items()) if values else 'run'
-                    cfg = _check(data, where, ov, origin)
-                    rand_d, rand_m = is_random(cfg)
-                    if rand_d:
-                        ov = deep_update(ov, nested('disturbances.seed', seed))
-                    if rand_m:
-                        ov = deep_update(ov, nested('mismatch.seed', seed))
-                    if rand_d or rand_m:
-                        any_random = True
-                        cfg = _check(data, where, ov, origin)
-                    spec = RunSpec(len(runs), dict(values), seed, on, ov,
-                                   sample=si if dists else -1)
+            origin = 'run ' + ', '.join(f'{k}={v!r}' for k, v in values.items()) if values else 'run'
+            blocks = []
+            for on in switches:   # one resolution per point and switch; the seeds are patched in
+                ov = deep_update(deep_update(base, overrides_of(values)), nested(CBF_KEY, on))
+                cfg = _check(data, where, ov, origin)
+                seeded = [k for k, r in zip(SEED_KEYS, is_random(cfg)) if r]
+                any_random |= bool(seeded)
+                first, block = resolved(cfg), []
+                for seed in range(seed_start, seed_start + seeds):
+                    ovs = ov
+                    for k in seeded:
+                        ovs = deep_update(ovs, nested(k, seed))
+                    res = copy.deepcopy(first)
+                    for k in seeded:      # a seed is a plain integer in the resolved config
+                        sec, name = k.split('.')
+                        res[sec][name] = seed
                     # a run with nothing random does not depend on its seed: one key for all seeds
-                    spec.key = run_key(resolved(cfg), seed if (rand_d or rand_m) else None, version)
-                    runs.append(spec)
+                    block.append(RunSpec(0, dict(values), seed, on, ovs,
+                                         run_key(res, seed if seeded else None, version),
+                                         si if dists else -1))
+                blocks.append(block)
+            for k in range(seeds):        # plan order: point, seed, CBF on/off
+                runs += [blk[k] for blk in blocks]
+    for i, r in enumerate(runs):
+        r.index = i
     if seeds > 1 and not any_random:
         raise SweepError(f'--seeds {seeds}: nothing in these runs is random (disturbances.profile is '
                          'not random and every mismatch fraction is 0), so every seed gives the same '
