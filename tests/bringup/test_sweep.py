@@ -77,6 +77,22 @@ def test_the_cluster_listens_on_loopback_only():
         cluster.close()
 
 
+def test_an_existing_scheduler_is_used_and_left_running(tmp_path):
+    cluster = sweep.local_cluster(1)
+    try:
+        out = tmp_path / 'sw'
+        argv = ['--config', str(PAPER), '--grid', 'disturbances.scale=0.5,1', '--cbf', 'on', '--duration', '1.0',
+                '--scheduler', cluster.scheduler_address, '--out', str(out), '--quiet', '--no-figures']
+        assert sweep.main(argv) == 0
+        rep = json.loads((out / 'report.json').read_text())
+        assert rep['computed'] == 2 and rep['workers'] == 1 and rep['scheduler'] == cluster.scheduler_address
+        assert len(cluster.scheduler.workers) == 1          # the sweep did not close the cluster
+        assert sweep.main(argv[:-4] + ['--workers', '2', '--scheduler', cluster.scheduler_address,
+                                       '--out', str(out)]) == sweep.EXIT_CONFIG
+    finally:
+        cluster.close()
+
+
 def test_a_killed_worker_loses_nothing_and_seeds_repeat(tmp_path):
     """SIGKILL a busy worker after the first result: its run is recomputed elsewhere, every run
     has its row, and each equals the direct run with the same seed (random disturbances)."""
