@@ -17,7 +17,9 @@ What it does (the plan itself is ``sweep_plan.py``):
    outcome flags, every metric of ``ReferenceResult.metrics()``), ``OUT/figures/`` (success rate,
    min h, min D, RMS against each swept key, with and without the CBF; heat maps over the first
    two swept keys) and ``OUT/report.json`` (runs, wall time, runs per minute per worker count, the
-   mean single-run time as the floor); the report is printed.
+   mean single-run time as the floor, the cores the workers got); the report is printed and
+   appended to ``OUT/reports.jsonl`` (one line per invocation: a resumed sweep keeps the figures
+   of every part).
 
 Exit status: 0 when every run has a result, 1 when some failed (errors in the report; rerun to
 retry them), 2 for bad options, 130 when interrupted.
@@ -332,7 +334,10 @@ def main(argv=None) -> int:
              'run the same command again to compute the rest')
         return EXIT_INTERRUPTED
     rep = report(plan, oc)
+    rep['finished'] = time.strftime('%Y-%m-%d %H:%M:%S')
     (a.out / 'report.json').write_text(json.dumps(rep, indent=2))
+    with open(a.out / 'reports.jsonl', 'a') as f:   # every invocation's report, oldest first
+        f.write(json.dumps(rep) + '\n')
     print(report_text(rep), file=sys.stderr, flush=True)
     df = table(plan, oc, a.track_tol)
     if len(df):

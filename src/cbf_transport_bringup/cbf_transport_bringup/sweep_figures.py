@@ -1,7 +1,7 @@
 """Summary figures of a sweep table (``sweep.py``): outcome against each swept key, heat maps.
 
-* ``sweep_<key>.png`` per swept key: success rate, worst and median min h, worst and median
-  min D [m], median and worst position RMS after the window start [m], against the key's value,
+* ``sweep_<key>.png`` per swept key: success rate, worst (solid) and median (dashed) min h,
+  min D [m] and position RMS after the window start [m], against the key's value,
   with and without the CBF (aggregated over every other key and the seeds);
 * with two or more swept keys, ``heat_<metric>.png``: the metric over the first two keys (x, y),
   one column per CBF setting, one row per value of the third key when it has at most 4 values
@@ -59,8 +59,8 @@ def per_key(df, key: str, path: Path) -> Path:
         axs[1].plot(x, get('min_h', 'median'), 's--', color=c, alpha=0.6, label=f'{name}: median')
         axs[2].plot(x, get('min_D', 'min'), 'o-', color=c, label=f'{name}: worst')
         axs[2].plot(x, get('min_D', 'median'), 's--', color=c, alpha=0.6, label=f'{name}: median')
-        axs[3].plot(x, get('position_rms', 'median'), 'o-', color=c, label=f'{name}: median')
-        axs[3].plot(x, get('position_rms', 'max'), 's--', color=c, alpha=0.6, label=f'{name}: worst')
+        axs[3].plot(x, get('position_rms', 'max'), 'o-', color=c, label=f'{name}: worst')
+        axs[3].plot(x, get('position_rms', 'median'), 's--', color=c, alpha=0.6, label=f'{name}: median')
     axs[0].set_ylim(-0.05, 1.05)
     axs[0].set_ylabel('success rate')
     axs[1].axhline(0.0, color='k', lw=0.8)
@@ -75,7 +75,7 @@ def per_key(df, key: str, path: Path) -> Path:
         if not numeric:
             ax.set_xticks(x, [str(v) for v in levels])
     axs[0].legend(fontsize=8)
-    axs[2].legend(fontsize=7)
+    axs[3].legend(fontsize=7)
     fig.suptitle(f'{len(df)} runs against {key} (other keys and seeds pooled)')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -122,7 +122,8 @@ def heatmap(df, xkey: str, ykey: str, column: str, how: str, title: str, cmap: s
     else:
         norm = Normalize()
     nr, nc = len(fs), len(groups)
-    fig, axs = plt.subplots(nr, nc, figsize=(4.2 * nc + 1.2, 3.4 * nr + 0.6), squeeze=False)
+    fig, axs = plt.subplots(nr, nc, figsize=(4.2 * nc + 1.2, 3.2 * nr + 0.6), squeeze=False,
+                            layout='constrained')
     im = None
     for r, fv in enumerate(fs):
         for c, (on, name) in enumerate(groups):
