@@ -36,6 +36,10 @@ def _levels(df, key: str):
     return lab, list(dict.fromkeys(lab))
 
 
+def _tick(v) -> str:
+    return f'{v:.3g}' if isinstance(v, float) else str(v)
+
+
 def _cbf_groups(df):
     return [(v, 'CBF on' if v else 'CBF off') for v in (True, False) if v in set(df['cbf'])]
 
@@ -134,12 +138,11 @@ def heatmap(df, xkey: str, ykey: str, column: str, how: str, title: str, cmap: s
                 if np.isfinite(v):
                     txt = f'{v:.2f}' if column == 'success' else (f'{v:.3g}' if abs(v) < 100 else f'{v:.0f}')
                     ax.text(j, i, txt, ha='center', va='center', fontsize=7)
-            ax.set_xticks(range(len(xs)), [f'{v:g}' if isinstance(v, float) else str(v) for v in xs], fontsize=8)
-            ax.set_yticks(range(len(ys)), [f'{v:g}' if isinstance(v, float) else str(v) for v in ys], fontsize=8)
+            ax.set_xticks(range(len(xs)), [_tick(v) for v in xs], fontsize=8)
+            ax.set_yticks(range(len(ys)), [_tick(v) for v in ys], fontsize=8)
             ax.set_xlabel(xkey)
             ax.set_ylabel(ykey)
-            ax.set_title(name if fv is None else f'{name}, {facet} = {fv:g}' if isinstance(fv, float)
-                         else f'{name}, {facet} = {fv}', fontsize=9)
+            ax.set_title(name if fv is None else f'{name}, {facet} = {_tick(fv)}', fontsize=9)
     fig.colorbar(im, ax=axs, shrink=0.8)
     fig.suptitle(title + ('' if facet is None else f' (rows: {facet})'), fontsize=10)
     fig.savefig(path, dpi=110)
