@@ -41,22 +41,22 @@ def _assert_same_row(got: dict, want: dict):
 
 def test_four_runs_on_two_workers_write_four_rows_equal_to_direct_runs(tmp_path):
     out = tmp_path / 'sw'
-    argv = ['--config', str(PAPER), '--grid', 'trajectory.speed_scale=0.8,1.2', '--cbf', 'both',
+    argv = ['--config', str(PAPER), '--grid', 'trajectory.speed=0.7,1.0', '--cbf', 'both',
             '--duration', '1.0', '--workers', '2', '--out', str(out), '--quiet']
     assert sweep.main(argv) == 0
     df = pd.read_parquet(out / 'sweep.parquet')
     assert len(df) == 4 and len(pd.read_csv(out / 'sweep.csv')) == 4
-    assert sorted(zip(df['trajectory.speed_scale'], df['cbf'])) == [(0.8, False), (0.8, True), (1.2, False), (1.2, True)]
+    assert sorted(zip(df['trajectory.speed'], df['cbf'])) == [(0.7, False), (0.7, True), (1.0, False), (1.0, True)]
     assert len(list((out / 'runs').glob('*.json'))) == 4
     rep = json.loads((out / 'report.json').read_text())
     assert rep['computed'] == 4 and rep['workers'] == 2 and rep['failed'] == 0
-    plan = make_plan(PAPER, ['trajectory.speed_scale=0.8,1.2'], cbf='both', duration=1.0)
+    plan = make_plan(PAPER, ['trajectory.speed=0.7,1.0'], cbf='both', duration=1.0)
     rows = df.to_dict('records')
     for spec, got in zip(plan.runs, rows):
         assert got['run_key'] == spec.key
         _assert_same_row(got, _direct(plan, spec))
     # the figures were written
-    assert (out / 'figures' / 'sweep_trajectory_speed_scale.png').stat().st_size > 10_000
+    assert (out / 'figures' / 'sweep_trajectory_speed.png').stat().st_size > 10_000
 
 
 def test_the_cluster_listens_on_loopback_only():
@@ -158,9 +158,10 @@ def test_an_interrupted_sweep_resumes_and_computes_only_the_missing_runs(tmp_pat
 
 @pytest.mark.parametrize('args, words', [
     (['--grid', 'trajectory.speed_scal=1,2'], ['--grid trajectory.speed_scal=1', 'unknown key(s) speed_scal']),
-    (['--grid', 'trajectory.speed_scale=1,-1'], ['--grid trajectory.speed_scale=-1', 'must be > 0']),
+    (['--grid', 'trajectory.speed=1,-1'], ['--grid trajectory.speed=-1', 'must be > 0']),
+    (['--grid', 'trajectory.speed=1,2'], ['--grid trajectory.speed=2', 'too aggressive', 'trajectory.feasibility']),
     (['--grid', 'speed_scale'], ['expected KEY=']),
-    (['--grid', 'trajectory.speed_scale='], ['no values']),
+    (['--grid', 'trajectory.speed='], ['no values']),
     (['--sample', 'disturbances.scale=uniform(3,1)', '--samples', '4'], ['disturbances.scale', 'a < b']),
     (['--sample', 'disturbances.scale=uniform(0,-1)', '--samples', '4'], ['a < b']),
     (['--sample', 'disturbances.scale=uniform(-2,1)', '--samples', '4'], ['disturbances.scale', 'must be >= 0']),
@@ -183,11 +184,11 @@ def test_bad_options_get_a_named_error_before_anything_starts(tmp_path, capsys, 
 
 
 def test_plan_of_grid_samples_and_seeds():
-    plan = make_plan(PAPER, ['trajectory.speed_scale=0.5,1'], ['disturbances.scale=uniform(0,2)',
+    plan = make_plan(PAPER, ['trajectory.speed=0.5,1'], ['disturbances.scale=uniform(0,2)',
                      'mismatch.payload_mass=choice(0.0,0.2)'], samples=3, seeds=2, cbf='both', duration=1.0,
                      sets={'disturbances': {'profile': 'random'}})
     assert len(plan.runs) == 2 * 3 * 2 * 2
-    assert plan.keys == ['trajectory.speed_scale', 'disturbances.scale', 'mismatch.payload_mass']
+    assert plan.keys == ['trajectory.speed', 'disturbances.scale', 'mismatch.payload_mass']
     scales = {r.values['disturbances.scale'] for r in plan.runs}
     assert len(scales) == 3 and all(0.0 <= s <= 2.0 for s in scales)
     # the run seed reaches the random parts (mismatch only where a fraction is non-zero)
@@ -195,7 +196,7 @@ def test_plan_of_grid_samples_and_seeds():
         assert r.overrides['disturbances']['seed'] == r.seed
         assert ('seed' in r.overrides.get('mismatch', {})) == (r.values['mismatch.payload_mass'] > 0)
     # the same options give the same plan (resume), another sample seed other points
-    again = make_plan(PAPER, ['trajectory.speed_scale=0.5,1'], ['disturbances.scale=uniform(0,2)',
+    again = make_plan(PAPER, ['trajectory.speed=0.5,1'], ['disturbances.scale=uniform(0,2)',
                       'mismatch.payload_mass=choice(0.0,0.2)'], samples=3, seeds=2, cbf='both', duration=1.0,
                       sets={'disturbances': {'profile': 'random'}})
     assert [r.key for r in again.runs] == [r.key for r in plan.runs]

@@ -1,7 +1,7 @@
 """``cbf_sweep``: the in-process reference run over a grid and/or random samples of config keys,
 on Dask distributed, resumable.
 
-    cbf_sweep --config config/paper.yaml --grid trajectory.speed_scale=0.5,1,1.5 \\
+    cbf_sweep --config config/paper.yaml --grid trajectory.speed=0.5,1,1.5 \\
               --grid disturbances.scale=0,1,2 --cbf both --seeds 3 --workers 2 --out out/sweep
 
 What it does (the plan itself is ``sweep_plan.py``):
@@ -282,7 +282,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='cbf_sweep', description=__doc__.split('\n\n')[0])
     ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
     ap.add_argument('--grid', action='append', default=[], metavar='KEY=v1,v2,...',
-                    help='a grid axis, e.g. trajectory.speed_scale=0.5,1,1.5 (repeatable: product)')
+                    help='a grid axis, e.g. trajectory.speed=0.5,1,1.5 (repeatable: product)')
     ap.add_argument('--sample', action='append', default=[], metavar='KEY=DIST',
                     help='a sampled key: uniform(a,b), loguniform(a,b) or choice(v1,v2,...) (repeatable)')
     ap.add_argument('--samples', type=int, default=0, help='random points of the --sample keys')

@@ -60,13 +60,13 @@ def _yaml_value(raw: str, where: str):
 def _split_key(text: str, option: str) -> tuple[str, str]:
     if '=' not in text:
         raise SweepError(f'{option} {text!r}: expected KEY=..., e.g. {option} '
-                         + ('trajectory.speed_scale=0.5,1,1.5' if option == '--grid'
+                         + ('trajectory.speed=0.5,1,1.5' if option == '--grid'
                             else 'disturbances.scale=uniform(0,3)'))
     key, rest = text.split('=', 1)
     key = key.strip()
     if not key or any(not p.isidentifier() for p in key.split('.')):
         raise SweepError(f'{option} {text!r}: {key!r} is not a dotted config key such as '
-                         'trajectory.speed_scale')
+                         'trajectory.speed')
     return key, rest.strip()
 
 
