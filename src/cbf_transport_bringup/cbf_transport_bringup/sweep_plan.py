@@ -283,7 +283,7 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
                    itertools.product(*[a.values for a in axes])]
     switches = {'on': (True,), 'off': (False,), 'both': (True, False)}[cbf]
     version = code_version()
-    runs, any_random = [], False
+    runs, any_random, warnings = [], False, {}
     for gp in grid_points:
         for si, sp in enumerate(points):
             values = {**gp, **sp}
@@ -292,6 +292,8 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
             for on in switches:   # one resolution per point and switch; the seeds are patched in
                 ov = deep_update(deep_update(base, overrides_of(values)), nested(CBF_KEY, on))
                 cfg = _check(data, where, ov, origin)
+                for w in getattr(cfg, 'warnings', []):
+                    warnings.setdefault(w, origin)
                 seeded = [k for k, r in zip(SEED_KEYS, is_random(cfg)) if r]
                 any_random |= bool(seeded)
                 first, block = resolved(cfg), []
@@ -312,6 +314,9 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
                 runs += [blk[k] for blk in blocks]
     for i, r in enumerate(runs):
         r.index = i
+    notes += [f'{origin}: {w}' for w, origin in list(warnings.items())[:5]]
+    if len(warnings) > 5:
+        notes.append(f'... and {len(warnings) - 5} more config warnings')
     if seeds > 1 and not any_random:
         raise SweepError(f'--seeds {seeds}: nothing in these runs is random (disturbances.profile is '
                          'not random and every mismatch fraction is 0), so every seed gives the same '
