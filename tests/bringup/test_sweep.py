@@ -150,7 +150,11 @@ def test_an_interrupted_sweep_resumes_and_computes_only_the_missing_runs(tmp_pat
     rep = json.loads((out / 'report.json').read_text())
     assert (rep['cached'], rep['computed']) == (done, 12 - done)
     assert len(pd.read_parquet(out / 'sweep.parquet')) == 12
-    # and a third time nothing is computed
+    # and a third time nothing is computed; --no-compute reads the cache only
+    assert sweep.main(argv + ['--quiet']) == 0
+    more = [a.replace('2.5,3', '2.5,3,3.5') for a in argv]
+    assert sweep.main(more + ['--quiet', '--no-compute']) == 0
+    assert len(pd.read_parquet(out / 'sweep.parquet')) == 12
     assert sweep.main(argv + ['--quiet']) == 0
     rep = json.loads((out / 'report.json').read_text())
     assert (rep['cached'], rep['computed']) == (12, 0)

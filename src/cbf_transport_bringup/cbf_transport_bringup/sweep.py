@@ -134,12 +134,12 @@ def local_cluster(workers: int):
 
 
 def run_plan(plan: Plan, out: Path, workers: int = 2, scheduler: str | None = None,
-             progress: bool = True, on_result=None) -> Outcome:
+             progress: bool = True, on_result=None, compute: bool = True) -> Outcome:
     """Compute every run of ``plan`` not cached under ``out`` (see the module docstring).
 
     ``on_result(result, client)`` is called after each new result is cached (tests use it to kill
     a worker mid-sweep). Ctrl-C stops the cluster and raises KeyboardInterrupt; what finished is
-    cached."""
+    cached. ``compute=False``: only read the cache (the missing runs are left out)."""
     out = Path(out)
     (out / 'runs').mkdir(parents=True, exist_ok=True)
     oc = Outcome()
@@ -156,6 +156,9 @@ def run_plan(plan: Plan, out: Path, workers: int = 2, scheduler: str | None = No
     total = len(oc.results) + len(pending)
     if not pending:
         _say(f'all {total} runs are cached in {out / "runs"}; nothing to compute')
+        return oc
+    if not compute:
+        _say(f'{len(pending)} of {total} runs are not cached yet; --no-compute: left out')
         return oc
     from distributed import Client, as_completed
     t0 = time.perf_counter()
@@ -302,6 +305,8 @@ def main(argv=None) -> int:
     ap.add_argument('--track-tol', type=float, default=0.3,
                     help='max position error after the window start counted as tracking [m] (0.3)')
     ap.add_argument('--no-figures', action='store_true', help='skip the figures')
+    ap.add_argument('--no-compute', action='store_true',
+                    help='compute nothing: table and figures of the runs cached so far')
     ap.add_argument('--quiet', action='store_true', help='no progress line')
     a = ap.parse_args(argv)
     from .config import parse_set
@@ -327,7 +332,8 @@ def main(argv=None) -> int:
         _say(f'note: {note}')
     signal.signal(signal.SIGTERM, _interrupt)
     try:
-        oc = run_plan(plan, a.out, workers=workers, scheduler=a.scheduler, progress=not a.quiet)
+        oc = run_plan(plan, a.out, workers=workers, scheduler=a.scheduler, progress=not a.quiet,
+                      compute=not a.no_compute)
     except KeyboardInterrupt:
         done = sum(1 for r in {r.key for r in plan.runs} if read_cached(a.out, r) is not None)
         _say(f'interrupted: {done} of {len({r.key for r in plan.runs})} runs are cached in {a.out / "runs"}; '
