@@ -13,7 +13,8 @@ import pandas as pd
 import pytest
 
 from cbf_transport_bringup import sweep
-from cbf_transport_bringup.config import config_from_data, deep_update
+from cbf_transport_bringup.config import config_from_data
+from cbf_transport_common.paramfile import merge
 from cbf_transport_bringup.reference_run import run
 from cbf_transport_bringup.sweep_plan import (SweepError, flat_metrics, is_timing, make_plan, row_of,
                                               verdict)
@@ -24,7 +25,7 @@ PAPER = ROOT / 'config' / 'paper.yaml'
 
 def _direct(plan, spec) -> dict:
     """The run of ``spec`` computed here, directly, as a row of the table."""
-    cfg = config_from_data(deep_update(plan.data, spec.overrides), plan.config)
+    cfg = config_from_data(merge(plan.data, spec.overrides), plan.config)
     return row_of(spec, {'metrics': run(cfg).metrics(cfg.run.window_start)}, 0.3)
 
 

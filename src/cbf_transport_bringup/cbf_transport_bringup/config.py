@@ -13,10 +13,13 @@ section         reader                                nodes that get it as ROS p
 ``initial``     ``InitialConditions``                 simulator
 ``disturbances````disturbances_from_section``         simulator
 ``simulator``   ``PlantParams``                       simulator
+``mujoco``      ``MujocoParams`` (MuJoCo plant)       simulator (only the MuJoCo plant reads it)
 ``trajectory``  ``trajectory_from_section``           allocator
 ``controller``  ``ControllerParams``                  allocator, UAV nodes
 ``launch``      :class:`LaunchParams` (here)          launcher
 ``faults``      :class:`FaultParams` (here)           launcher (kills); ``graph.*`` of every node
+``visualizer``  ``live_scene.VisualizerParams``       visualizer (with system, trajectory,
+                                                      controller; started by ``launch.visualizer``)
 =============== ===================================== =========================================
 
 The plant (simulator node, in-process plant) integrates the true ``system``; the controllers get
@@ -26,7 +29,6 @@ The plant (simulator node, in-process plant) integrates the true ``system``; the
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -35,7 +37,7 @@ import yaml
 
 from cbf_transport_common.graph import GraphParams, read_fault_settings
 from cbf_transport_common.mismatch import ModelMismatch, system_section
-from cbf_transport_common.paramfile import merge, trace_to_params
+from cbf_transport_common.paramfile import merge, set_dotted, trace_to_params
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
 
@@ -51,6 +53,7 @@ class RunParams:
     discovery_timeout: float = 30.0  # wall time allowed for the graph to connect [s]
     window_start: float = 5.0       # metrics (RMS, max) are taken after this plant time [s]
     telemetry_decimation: int = 1   # telemetry every this many control steps (see GraphParams)
+    viz_rate: float = 30.0          # /viz/team_state for the live 3D view [Hz of plant time]; 0 = off
 
     @classmethod
     def from_section(cls, sec: Section) -> 'RunParams':
@@ -69,7 +72,10 @@ class RunParams:
                                    what='metrics window starts at this plant time, in s'),
             telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
                                          hi=1_000_000, what='control steps between two telemetry '
-                                         'messages (safety and allocator status); 1 = every step'))
+                                         'messages (safety and allocator status); 1 = every step'),
+            viz_rate=sec.float('viz_rate', d.viz_rate, lo=0.0, hi=10_000.0,
+                               what='Hz of plant time of the team state sent to the live 3D view '
+                                    '(only while something subscribes); 0 = off'))
         sec.finish()
         return out
 
@@ -90,12 +96,28 @@ class LaunchParams:
 
     ``plant`` may name another node honouring docs/bridge_contract.md (a bridge to real
     vehicles); it gets the same parameters as the simulator.
+
+    Real-time runs (``simulator.mode: realtime``):
+
+    * ``priority``: ``auto`` starts the plant, the allocator and the UAV nodes at a raised CPU
+      priority (negative nice values, the plant highest; the recorder lowers its own), as a
+      vehicle's computer favours its control loop, when this machine allows it (otherwise a
+      warning and normal priority); ``off`` never.
+    * ``preflight``: ``auto`` first runs the same graph in lockstep for ``preflight_duration``
+      plant seconds and measures the pace this machine holds; a run whose rate needs more than
+      that pace divided by ``preflight_margin`` is refused, naming the highest rate it can hold
+      (``preflight.py``); ``off`` skips the measurement.
     """
 
     plant: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_sim', 'simulator_node'))
     allocator: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'allocator_node'))
     uav: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'uav_node'))
     shutdown_timeout: float = 10.0   # wall seconds a node gets to exit after SIGINT
+    priority: str = 'auto'
+    preflight: str = 'auto'
+    preflight_margin: float = 1.25
+    preflight_duration: float = 2.0
+    visualizer: bool = False         # start visualizer_node (3D markers on /viz/markers)
 
     @classmethod
     def from_section(cls, sec: Section) -> 'LaunchParams':
@@ -116,7 +138,17 @@ class LaunchParams:
 
         out = cls(spec('plant', d.plant), spec('allocator', d.allocator), spec('uav', d.uav),
                   sec.float('shutdown_timeout', d.shutdown_timeout, lo=0.0, lo_open=True,
-                            what='seconds a node gets to exit after SIGINT'))
+                            what='seconds a node gets to exit after SIGINT'),
+                  sec.str('priority', d.priority, choices=('auto', 'off'),
+                          what='real time: raise the control loop\'s CPU priority when the machine allows it'),
+                  sec.str('preflight', d.preflight, choices=('auto', 'off'),
+                          what='real time: measure first whether this machine holds the rate'),
+                  sec.float('preflight_margin', d.preflight_margin, lo=1.0, hi=10.0,
+                            what='lockstep pace needed, as a multiple of the real-time rate'),
+                  sec.float('preflight_duration', d.preflight_duration, lo=0.1, hi=60.0,
+                            what='plant seconds of the lockstep measurement'),
+                  sec.bool('visualizer', d.visualizer, what='start visualizer_node: the 3D scene '
+                           'on /viz/markers, recorded with the run (cbf_launch --viz)'))
         sec.finish()
         return out
 
@@ -179,23 +211,35 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
     from cbf_transport_sim.disturbances import disturbances_from_section
     from cbf_transport_sim.initial import InitialConditions
     from cbf_transport_sim.plant import PlantParams
+
+    from .live_scene import VisualizerParams
     return {
         'run': RunParams.from_section,
         'initial': InitialConditions.from_section,
         'disturbances': lambda s: disturbances_from_section(s, n),
         'simulator': PlantParams.from_section,
+        'mujoco': _mujoco_section,
         'controller': ControllerParams.from_section,
         'trajectory': lambda s: trajectory_from_section(s, objects['system'], objects['controller']),
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
+        'visualizer': VisualizerParams.from_section,
         'mismatch': ModelMismatch.from_section,
     }
 
 
+def _mujoco_section(sec: Section):
+    """The MuJoCo plant's settings (``cbf_transport_mujoco.model.MujocoParams``; imported here,
+    not at the top: the rest of the config does not need that package)."""
+    from cbf_transport_mujoco.model import MujocoParams
+    return MujocoParams.from_section(sec)
+
+
 NODE_SECTIONS = {
-    'plant': ('system', 'initial', 'disturbances', 'simulator'),
+    'plant': ('system', 'initial', 'disturbances', 'simulator', 'mujoco'),
     'allocator': ('controller_system', 'trajectory', 'controller'),
     'uav': ('controller_system', 'controller'),
+    'visualizer': ('system', 'trajectory', 'controller', 'visualizer'),
 }
 
 
@@ -240,7 +284,9 @@ class ScenarioConfig:
         g = {'duration': float(self.run.duration), 'record': bool(self.run.record),
              'discovery_timeout': float(self.run.discovery_timeout),
              'lockstep': plant.mode == 'lockstep',
-             'telemetry_decimation': int(self.run.telemetry_decimation)}
+             'telemetry_decimation': int(self.run.telemetry_decimation),
+             'viz_rate': float(self.run.viz_rate),
+             'visualizer': bool(self.objects['launch'].visualizer)}
         g.update(self.objects['faults'].graph())
         g.update(extra)
         sec = Section(g, self.path, 'graph')
@@ -251,16 +297,6 @@ class ScenarioConfig:
         """ROS parameters (nested dict) for a node of ``role`` (plant, allocator, uav)."""
         return merge(*(self.params[s] for s in NODE_SECTIONS[role]),
                      self.graph_params(**graph_extra))
-
-
-def deep_update(base: dict, overrides: dict) -> dict:
-    out = copy.deepcopy(base)
-    for k, v in (overrides or {}).items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = deep_update(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
 
 
 def parse_set(assignments: list[str]) -> dict:
@@ -274,18 +310,20 @@ def parse_set(assignments: list[str]) -> dict:
             value = yaml.safe_load(raw)
         except yaml.YAMLError as exc:
             raise ConfigError(f'--set {a!r}: the value is not valid YAML ({exc})') from None
-        d = out
-        parts = key.strip().split('.')
-        for p in parts[:-1]:
-            d = d.setdefault(p, {})
-        d[parts[-1]] = value
+        set_dotted(out, key.strip(), value)
     return out
 
 
-def load_yaml(path: str | Path) -> dict:
+def load_yaml(path: str | Path, _chain: tuple = ()) -> dict:
+    """The mapping of a scenario file. A file may start from another: ``base: paper.yaml`` (a
+    path relative to the file's folder) loads that one first and merges this file over it,
+    section into section and key into key (``paramfile.merge``), except that a section whose
+    ``type`` differs from the base's replaces it whole (a figure-8 trajectory does not inherit
+    the paper sine's keys)."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f'{path}: no such config file; pass an existing file, e.g. config/paper.yaml')
+        via = f' (the base of {_chain[-1]})' if _chain else ''
+        raise ConfigError(f'{path}{via}: no such config file; pass an existing file, e.g. config/paper.yaml')
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -301,12 +339,27 @@ def load_yaml(path: str | Path) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: the top level must be a mapping of sections '
                           f'(run, system, simulator, ...), got {type(data).__name__}')
-    return data
+    base = data.pop('base', None)
+    if base is None:
+        return data
+    if not isinstance(base, str) or not base.strip():
+        raise ConfigError(f'{path}: base: must name another scenario file (e.g. base: paper.yaml), '
+                          f'got {base!r}')
+    bpath = (path.parent / base).resolve()
+    if bpath in _chain or bpath == path.resolve():
+        raise ConfigError(f'{path}: base: {base} makes a cycle ({" -> ".join(str(c) for c in _chain + (path,))}); '
+                          'a base must not lead back to this file')
+    under = load_yaml(bpath, _chain + (path.resolve(),))
+    for name, sec in data.items():
+        if isinstance(sec, dict) and isinstance(under.get(name), dict) and \
+                'type' in sec and sec['type'] != under[name].get('type'):
+            under[name] = {}
+    return merge(under, data)
 
 
 def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConfig:
     """Read and check a scenario file (plus ``overrides``, applied on top of its contents)."""
-    return config_from_data(deep_update(load_yaml(path), overrides or {}), str(path))
+    return config_from_data(merge(load_yaml(path), overrides or {}), str(path))
 
 
 def config_from_data(data: dict, where: str) -> ScenarioConfig:
@@ -333,6 +386,9 @@ def config_from_data(data: dict, where: str) -> ScenarioConfig:
         raise ConfigError(f'{where}: faults.link_delay / faults.link_drop emulate a real-time link; '
                           'with simulator.mode: lockstep they would only stall the steps: set '
                           'simulator.mode: realtime (or --realtime), or remove them')
+    if objects['launch'].visualizer and objects['run'].viz_rate <= 0:
+        raise ConfigError(f'{where}: launch.visualizer needs run.viz_rate > 0 (the plant sends the '
+                          'visualiser nothing with 0): set run.viz_rate, e.g. 30, or drop the visualiser')
     holds, lhs, rhs = objects['system'].cone_condition()
     cfg = ScenarioConfig(where, data, objects, params)
     cfg.warnings = [] if holds else [

@@ -3,8 +3,10 @@
 Each node is its own OS process with its own parameter file (written from the checked config
 into the output folder): the recorder first, then one UAV node per vehicle (namespace
 ``/uav<i>``), the allocator, and last the plant (the simulator, or another node honouring
-docs/bridge_contract.md named in ``launch.plant``). The plant starts stepping only once every
-subscriber is matched, so no message of a lockstep run is lost to discovery.
+docs/bridge_contract.md named in ``launch.plant``); with ``launch.visualizer`` (``--viz``) the
+visualiser right after the recorder (its ``/viz/*`` topics are recorded). The plant starts
+stepping only once every subscriber is matched, so no message of a lockstep run is lost to
+discovery.
 
 While running, node logs are streamed with a ``[node]`` prefix (``--quiet``: warnings and errors
 only) and a progress line shows plant time / end time and the real-time factor. The run ends
@@ -39,7 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cbf_transport_common import topics
-from cbf_transport_common.domain import reserve_domain_id
+from cbf_transport_common.domain import local_discovery, reserve_domain_id
 from cbf_transport_common.paramfile import write_params_file
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_msgs.msg import PlantStatus
@@ -72,12 +74,9 @@ def program(spec) -> list[str]:
 def find_executable(package: str, executable: str) -> str:
     """``lib/<package>/<executable>`` (or ``bin/``) of the sourced workspace, as ``ros2 run``."""
     try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+        from ament_index_python.packages import get_package_prefix
         prefix = get_package_prefix(package)
-    except (ImportError, LookupError, ValueError) as exc:
-        raise ConfigError(f'launch: package {package!r} not found ({exc}); build the workspace '
-                          f'(ros2_ws/setup.sh) or fix launch.*.package') from None
-    except Exception as exc:  # PackageNotFoundError lives in the module imported above
+    except Exception as exc:  # noqa: BLE001 - ImportError, or ament's PackageNotFoundError (a KeyError)
         raise ConfigError(f'launch: package {package!r} not found ({exc}); build the workspace '
                           f'(ros2_ws/setup.sh) or fix launch.*.package') from None
     for sub in ('lib/' + package, 'bin'):
@@ -138,10 +137,29 @@ class ManagedNode:
             self.log.close()
 
 
+#: Nice values of the control loop in real time (the plant above the controllers; the recorder
+#: lowers its own to +10). Not SCHED_FIFO: with it a DDS or executor thread that polls starves
+#: the others of its process and a lockstep step never completes (seen here).
+RT_NICE = {'simulator': -15, 'allocator': -10, 'uav': -10}
+
+
+def raised_priority_allowed() -> bool:
+    """Whether this process may start children with a negative nice value (CAP_SYS_NICE)."""
+    try:
+        return subprocess.run(['nice', '-n', '-1', 'true'], capture_output=True, timeout=10).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
+
+
 class Launcher:
     def __init__(self, cfg: ScenarioConfig, out_dir: Path, *, bag_path: Path | None = None,
-                 quiet: bool = False, progress_interval: float = 2.0, host_for=None):
+                 quiet: bool = False, progress_interval: float = 2.0, host_for=None,
+                 realtime_priority: bool | None = None):
         self.cfg = cfg
+        # the control loop's scheduling class: as launch.priority says for a real-time run
+        if realtime_priority is None:
+            realtime_priority = cfg['simulator'].mode == 'realtime'
+        self.realtime_priority = realtime_priority and cfg.launch.priority == 'auto'
         self.out = Path(out_dir)
         self.bag_path = bag_path or self.out / 'bag'
         self.quiet = quiet
@@ -186,27 +204,48 @@ class Launcher:
             # /clock deliveries to 4+ controllers per step would cost a fifth of the step
             return args + ['--params-file', str(file), '-p', 'use_sim_time:=false']
 
+        rt = {}
+        if self.realtime_priority:
+            if raised_priority_allowed():
+                rt = {k: ['nice', '-n', str(v)] for k, v in RT_NICE.items()}
+                _say(f'real time: the plant runs at nice {RT_NICE["simulator"]}, the allocator and the UAV '
+                     f'nodes at {RT_NICE["uav"]}, the recorder at +10 (launch.priority: auto)')
+            else:
+                _say('WARNING: this machine does not allow raising a process\'s priority (nice -n -1): '
+                     'the control loop runs at normal priority and competes with everything else; '
+                     'run as a user with CAP_SYS_NICE (or set launch.priority: off to silence this)')
+        viz = ln.visualizer
         if cfg.run.record:
-            f = write_params_file(params / 'recorder.yaml', '/recorder', {
-                'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
-                'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n,
-                'scenario': json.dumps(cfg.resolved())})
+            rec = {'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
+                   'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n,
+                   'scenario': json.dumps(cfg.resolved()), 'counts_dir': counts}
+            if viz:
+                rec['extra_topics'] = [f'{t}:{m}' for t, m in topics.viz_topics().items()]
+            f = write_params_file(params / 'recorder.yaml', '/recorder', rec)
             self.nodes.append(ManagedNode('recorder', [find_executable('cbf_transport_bringup', 'recorder_node'),
                                                        *ros_args('recorder', '', f)], out / 'logs' / 'recorder.log'))
+        if viz:      # before the plant, so it is subscribed by the first frames
+            f = write_params_file(params / 'visualizer.yaml', '/visualizer',
+                                  cfg.node_params('visualizer', counts_dir=counts))
+            self.nodes.append(ManagedNode('visualizer', [find_executable('cbf_transport_bringup', 'visualizer_node'),
+                                                         *ros_args('visualizer', '', f)], out / 'logs' / 'visualizer.log'))
         exe = program(ln.uav)
         for i in range(1, n + 1):
             p = cfg.node_params('uav', counts_dir=counts)
             p['uav'] = {'index': i}
             f = write_params_file(params / f'uav{i}.yaml', f'/uav{i}/uav_controller', p)
-            self.nodes.append(ManagedNode(f'uav{i}', [*exe, *ros_args('uav_controller', f'/uav{i}', f)],
+            self.nodes.append(ManagedNode(f'uav{i}', [*rt.get('uav', []), *exe,
+                                                      *ros_args('uav_controller', f'/uav{i}', f)],
                                           out / 'logs' / f'uav{i}.log'))
         f = write_params_file(params / 'allocator.yaml', '/allocator',
                               cfg.node_params('allocator', counts_dir=counts))
-        self.nodes.append(ManagedNode('allocator', [*program(ln.allocator), *ros_args('allocator', '', f)],
+        self.nodes.append(ManagedNode('allocator', [*rt.get('allocator', []), *program(ln.allocator),
+                                                    *ros_args('allocator', '', f)],
                                       out / 'logs' / 'allocator.log'))
         f = write_params_file(params / 'simulator.yaml', '/simulator',
                               cfg.node_params('plant', counts_dir=counts))
-        self.nodes.append(ManagedNode('simulator', [*program(ln.plant), *ros_args('simulator', '', f)],
+        self.nodes.append(ManagedNode('simulator', [*rt.get('simulator', []), *program(ln.plant),
+                                                    *ros_args('simulator', '', f)],
                                       out / 'logs' / 'simulator.log'))
 
     # -- running --------------------------------------------------------------------------------
@@ -215,11 +254,22 @@ class Launcher:
             raise ConfigError(f'the bag {self.bag_path} exists already: pass another --out or --bag, '
                               'or remove it (nothing was started)')
         (self.out / 'logs').mkdir(parents=True, exist_ok=True)
+        if self.cfg['simulator'].mode == 'realtime' and self.cfg.launch.preflight == 'auto':
+            from . import preflight
+            rate = self.cfg['simulator'].control_rate
+            _say(f'preflight: can this machine hold {rate:g} Hz in real time? A {self.cfg.launch.preflight_duration:g} s '
+                 'lockstep run of the same graph measures it')
+            v = preflight.decide(rate, preflight.measure(self.cfg, self.out / 'preflight', quiet=True),
+                                 self.cfg.launch.preflight_margin)
+            _say(f'preflight: {v.text()}')
+            if not v.ok:
+                self.failure = f'preflight: {v.text()}'
+                _say(f'FAILED: {self.failure}')
+                return EXIT_FAILED
         self._plan()
         with reserve_domain_id() as dom:
-            env = dict(os.environ, ROS_DOMAIN_ID=str(dom.domain_id),
-                       ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST',
-                       PYTHONUNBUFFERED='1', RCUTILS_COLORIZED_OUTPUT='0')
+            env = local_discovery(dict(os.environ, ROS_DOMAIN_ID=str(dom.domain_id), PYTHONUNBUFFERED='1',
+                                       RCUTILS_COLORIZED_OUTPUT='0'))
             _say(f'ROS_DOMAIN_ID={dom.domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE='
                  f'{env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; output in {self.out}')
             import rclpy
@@ -249,7 +299,7 @@ class Launcher:
         self.status = m
         self.status_rx = time.monotonic()
 
-    def _on_sigint(self, signum, frame):
+    def _on_sigint(self, signum, _frame):
         if not self.interrupted:
             _say(f'{signal.Signals(signum).name}: stopping every node')
         self.interrupted = True
@@ -277,6 +327,8 @@ class Launcher:
                     return EXIT_FAILED
         names = {('simulator', '/'), ('allocator', '/')} | {
             ('uav_controller', f'/uav{i}') for i in range(1, self.cfg.system.n + 1)}
+        if self.cfg.launch.visualizer:
+            names.add(('visualizer', '/'))
         if not self._wait(ex, lambda: names <= set(node.get_node_names_and_namespaces()) or self._dead(),
                           self.cfg.run.discovery_timeout, 'every node to appear'):
             return EXIT_FAILED
@@ -342,9 +394,12 @@ class Launcher:
         self.rtf, self.cpu = p['rtf'], p
         (self.out / 'cpu.json').write_text(json.dumps(p, indent=1) + '\n')
         total = sum(p['cpu_share'].values())
+        def node(k, v):
+            d = f' ({p["takes"][k]:.1f} in, {p["publishes"][k]:.1f} out)' if k in p['takes'] else ''
+            return f'{k.replace("__uav_controller", "")} {v:.0f} us{d}'
         _say(f'pace: {p["steps"]} steps in {p["wall_s"]:.2f} s of wall time, {p["rtf"]:.2f}x real time; '
-             f'CPU {total:.2f} of {os.cpu_count()} cores; per step: ' + ', '.join(
-                 f'{k.replace("__uav_controller", "")} {v:.0f} us' for k, v in sorted(p['cpu_us'].items())))
+             f'CPU {total:.2f} of {os.cpu_count()} cores; per step (CPU, messages taken, published): '
+             + ', '.join(node(k, v) for k, v in sorted(p['cpu_us'].items())))
 
     def _plant_silent(self, t_start: float) -> bool:
         """No /plant/status for longer than the plant may legitimately be quiet (start-up
@@ -384,7 +439,7 @@ class Launcher:
         after the controllers so its last publication (the "finished" status the launcher
         reacts to) is complete before it is told to stop."""
         timeout = self.cfg.launch.shutdown_timeout
-        rank = {'simulator': 1, 'recorder': 2}
+        rank = {'simulator': 1, 'visualizer': 2, 'recorder': 3}
         order = sorted(self.nodes, key=lambda nd: rank.get(nd.name, 0))
         for nd in order:
             nd.expected_exit = True
@@ -463,6 +518,8 @@ def build_overrides(a) -> dict:
         ov.setdefault('trajectory', {})['start'] = a.start
     if a.duration is not None:
         ov.setdefault('run', {})['duration'] = a.duration
+    if getattr(a, 'viz', False):
+        ov.setdefault('launch', {})['visualizer'] = True
     if getattr(a, 'no_record', False):
         ov.setdefault('run', {})['record'] = False
     if a.realtime:
@@ -512,6 +569,8 @@ def main(argv=None) -> int:
     ap.add_argument('--out', type=Path, help='output folder (default: out/run-<time>)')
     ap.add_argument('--no-record', action='store_true', help='run without the recorder')
     ap.add_argument('--quiet', action='store_true', help='stream only warnings and errors of the nodes')
+    ap.add_argument('--viz', action='store_true', help='start the visualiser: the 3D scene on '
+                                                      '/viz/markers, recorded with the run')
     ap.add_argument('--kill-at', action='append', default=[], metavar='NODE:T',
                     help='SIGKILL NODE (uav2, allocator, ...) at plant time T s (repeatable; adds '
                          'to faults.kill)')

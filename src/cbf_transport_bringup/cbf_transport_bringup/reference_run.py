@@ -55,7 +55,7 @@ def load(config: str | Path, overrides: dict | None = None):
 def overrides_for(variant: str | None = None, cbf: bool | None = None, start: str | None = None,
                   duration: float | None = None, sets: dict | None = None) -> dict:
     """Nested overrides for the common switches (``variant``, CBF on/off, trajectory start)."""
-    from .config import deep_update
+    from cbf_transport_common.paramfile import merge
     ov: dict = {}
     if variant is not None:
         ov.setdefault('controller', {})['variant'] = variant
@@ -65,7 +65,7 @@ def overrides_for(variant: str | None = None, cbf: bool | None = None, start: st
         ov.setdefault('trajectory', {})['start'] = start
     if duration is not None:
         ov.setdefault('run', {})['duration'] = float(duration)
-    return deep_update(ov, sets or {})
+    return merge(ov, sets or {})
 
 
 @dataclass
@@ -85,6 +85,7 @@ class ReferenceResult(Flight):
     variant: str = ''
     start: str = ''
     wall_time: float = 0.0
+    path_answers: list = field(default_factory=list)   # answers to the live paths (``run(live=...)``)
 
     def metrics(self, window_start: float = 5.0) -> dict:
         """:func:`metrics.flight_metrics` plus the run's own: divergence, refused commands, the
@@ -119,17 +120,25 @@ def _first(t: np.ndarray, flags: np.ndarray) -> float:
     return float(t[k[0]]) if k.size else math.nan
 
 
-def run(cfg, duration: float | None = None, progress: bool = False) -> ReferenceResult:
+def run(cfg, duration: float | None = None, progress: bool = False, live=(),
+        make_plant=None) -> ReferenceResult:
     """Run the scenario ``cfg`` (a ``ScenarioConfig`` from :func:`load`) in process: the plant
     integrates ``cfg.system``, the allocator and UAV controllers use ``cfg.controller_system``
-    (the same unless the ``mismatch`` section says otherwise)."""
+    (the same unless the ``mismatch`` section says otherwise).
+
+    ``live``: ``(t, request)`` pairs, live paths (``states.PathRequest``) handed to the allocator
+    (``Allocator.replace_reference``) right before the first step at or after plant time t [s],
+    as the allocator node does between two steps; the answers are in ``path_answers``.
+    ``make_plant(system, simulator_params, disturbances, state0, thrust0)`` builds the plant
+    (default ``Plant.from_params``, the rigid-cable plant); another plant with its interface
+    (the MuJoCo plant) runs the same loop."""
     system = cfg['system']
     ctrl = cfg['controller']
     plant_params = cfg['simulator']
     traj = cfg['trajectory']
     T = float(cfg['run'].duration if duration is None else duration)
-    plant = Plant.from_params(system, plant_params, cfg['disturbances'], cfg['initial'].state(system),
-                              cfg['initial'].thrust(system))
+    plant = (make_plant or Plant.from_params)(system, plant_params, cfg['disturbances'],
+                                              cfg['initial'].state(system), cfg['initial'].thrust(system))
     model = cfg.objects.get('controller_system', system)    # the controllers' model (mismatch)
     alloc = Allocator(model, ctrl, traj)
     uavs = [UavController(i + 1, model, ctrl) for i in range(system.n)]
@@ -145,9 +154,13 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
     rejected = 0
     feedback = [UavFeedback(i + 1, False, 0, np.zeros(3), False) for i in range(n)]
     diverged, reason = False, ''
+    pending = sorted(live, key=lambda p: p[0])
+    answers = []
     wall0 = time.perf_counter()
     for k in range(steps):
         payload, cables = plant.observe()
+        while pending and pending[0][0] <= payload.t:
+            answers.append(alloc.replace_reference(pending.pop(0)[1]))
         Q = np.array([c.direction for c in cables])
         W = np.array([c.angular_velocity for c in cables])
         if not (np.all(np.isfinite(payload.position)) and np.all(np.isfinite(Q)) and np.all(np.isfinite(W))):
@@ -249,7 +262,7 @@ def run(cfg, duration: float | None = None, progress: bool = False) -> Reference
         diverged=diverged, reason=reason, rejected=rejected,
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
         label=f'{ctrl.variant} CBF {"on" if ctrl.cbf.enabled else "off"}', source=str(cfg.path),
-        wall_time=wall)
+        wall_time=wall, path_answers=answers)
 
 
 # -- printing ------------------------------------------------------------------------------------

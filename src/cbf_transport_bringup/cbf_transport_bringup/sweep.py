@@ -277,7 +277,7 @@ def report_text(rep: dict) -> str:
     return '\n'.join('[sweep] ' + ln for ln in lines)
 
 
-def _interrupt(signum, frame):
+def _interrupt(signum, _frame):
     raise KeyboardInterrupt(f'signal {signum}')
 
 

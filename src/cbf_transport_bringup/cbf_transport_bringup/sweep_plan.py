@@ -37,7 +37,7 @@ import yaml
 from cbf_transport_common.paramfile import merge
 from cbf_transport_common.validation import ConfigError
 
-from .config import config_from_data, deep_update, load_yaml
+from .config import config_from_data, load_yaml
 
 CBF_KEY = 'controller.cbf.enabled'
 SEED_KEYS = ('disturbances.seed', 'mismatch.seed')
@@ -148,7 +148,7 @@ def overrides_of(values: dict) -> dict:
     """Nested overrides of a ``{dotted key: value}`` mapping."""
     out: dict = {}
     for k, v in values.items():
-        out = deep_update(out, nested(k, v))
+        out = merge(out, nested(k, v))
     return out
 
 
@@ -223,7 +223,7 @@ class Plan:
 
 def _check(data: dict, where: str, overrides: dict, origin: str):
     try:
-        return config_from_data(deep_update(data, overrides), where)
+        return config_from_data(merge(data, overrides), where)
     except ConfigError as exc:
         raise SweepError(f'{origin}: {exc}') from None
 
@@ -237,7 +237,7 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
     ``window_start`` sets ``run.window_start`` (RMS and max errors are taken after it) for every
     run; by default the config's, or 0 when a run is not longer than that."""
     where = str(config)
-    data = deep_update(load_yaml(config), sets or {})
+    data = merge(load_yaml(config), sets or {})
     axes = [Axis.parse(g) for g in grid]
     dists = [Distribution.parse(s) for s in sample]
     keys = [a.key for a in axes] + [d.key for d in dists]
@@ -261,7 +261,7 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
     base = {} if duration is None else {'run': {'duration': float(duration)}}
     notes = []
     if window_start is not None:
-        base = deep_update(base, nested('run.window_start', float(window_start)))
+        base = merge(base, nested('run.window_start', float(window_start)))
     cfg0 = _check(data, where, base, f'--config {where}')
     if cfg0.run.window_start >= cfg0.run.duration:
         if window_start is not None:
@@ -269,14 +269,14 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
                              f'({cfg0.run.duration:g} s)')
         notes.append(f'runs of {cfg0.run.duration:g} s end before run.window_start = '
                      f'{cfg0.run.window_start:g} s: errors are taken over the whole run (window start 0)')
-        base = deep_update(base, nested('run.window_start', 0.0))
+        base = merge(base, nested('run.window_start', 0.0))
         cfg0 = _check(data, where, base, f'--config {where}')
     for a in axes:   # every value on its own, so an error names the option that gave it
         for v in a.values:
-            _check(data, where, deep_update(base, nested(a.key, v)), f'--grid {a.key}={v!r}')
+            _check(data, where, merge(base, nested(a.key, v)), f'--grid {a.key}={v!r}')
     for d in dists:
         for v in d.ends():
-            _check(data, where, deep_update(base, nested(d.key, v)), f'--sample {d.key} (value {v!r})')
+            _check(data, where, merge(base, nested(d.key, v)), f'--sample {d.key} (value {v!r})')
     rng = np.random.default_rng([int(sample_seed), 4])
     points = [{d.key: d.draw(rng) for d in dists} for _ in range(samples)] if dists else [{}]
     grid_points = [dict(zip([a.key for a in axes], combo)) for combo in
@@ -290,7 +290,7 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
             origin = 'run ' + ', '.join(f'{k}={v!r}' for k, v in values.items()) if values else 'run'
             blocks = []
             for on in switches:   # one resolution per point and switch; the seeds are patched in
-                ov = deep_update(deep_update(base, overrides_of(values)), nested(CBF_KEY, on))
+                ov = merge(merge(base, overrides_of(values)), nested(CBF_KEY, on))
                 cfg = _check(data, where, ov, origin)
                 for w in getattr(cfg, 'warnings', []):
                     warnings.setdefault(w, origin)
@@ -300,7 +300,7 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
                 for seed in range(seed_start, seed_start + seeds):
                     ovs = ov
                     for k in seeded:
-                        ovs = deep_update(ovs, nested(k, seed))
+                        ovs = merge(ovs, nested(k, seed))
                     res = copy.deepcopy(first)
                     for k in seeded:      # a seed is a plain integer in the resolved config
                         sec, name = k.split('.')
@@ -338,7 +338,7 @@ def execute(data: dict, where: str, overrides: dict, key: str, seed: int, versio
         if mine != version:
             return {'key': key, 'error': f'code version {mine} on this worker, {version} in the sweep: '
                                          'the worker runs other sources; update it'}
-        cfg = config_from_data(deep_update(copy.deepcopy(data), overrides), where)
+        cfg = config_from_data(merge(copy.deepcopy(data), overrides), where)
         rand = any(is_random(cfg))
         if run_key(resolved(cfg), seed if rand else None, version) != key:
             return {'key': key, 'error': 'the resolved config differs from the one planned (was the '

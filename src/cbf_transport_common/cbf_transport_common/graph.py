@@ -57,6 +57,11 @@ class GraphParams:
         link_seed: seed of the drop RNG (runs with the same seed drop the same messages).
         telemetry_decimation: telemetry (safety status, allocator status, separations, /clock)
             goes out every this many control steps, and only while something subscribes.
+        visualizer: a visualiser is part of the graph: the plant waits for its subscription to
+            ``/viz/team_state`` before the first step (so a recorded scene starts at t = 0).
+        viz_rate: the plant publishes ``/viz/team_state`` (a copy of the team state for the
+            live 3D view) every ``round(control_rate / viz_rate)`` steps, only while something
+            subscribes [Hz of plant time]; 0 = never.
         uav_loss: what the plant does with a lost UAV: ``hold`` = its thrust is zero and its
             mass stays on its cable (hangs from the payload); ``drop`` = its cable is released
             from the payload (the others go on as a smaller team); ``hover`` = its autopilot
@@ -75,6 +80,8 @@ class GraphParams:
     link_seed: int = 0
     uav_loss: str = 'hold'
     telemetry_decimation: int = 1
+    viz_rate: float = 30.0
+    visualizer: bool = False
 
     @classmethod
     def from_section(cls, sec: Section) -> 'GraphParams':
@@ -92,6 +99,11 @@ class GraphParams:
             telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
                                          hi=1_000_000, what='control steps between two telemetry '
                                          'messages (sent only while something subscribes)'),
+            viz_rate=sec.float('viz_rate', d.viz_rate, lo=0.0, hi=10_000.0,
+                               what='Hz of plant time of /viz/team_state (the live 3D view), sent '
+                                    'only while something subscribes; 0 = off'),
+            visualizer=sec.bool('visualizer', d.visualizer, what='a visualiser is part of the '
+                                'graph: the plant waits for it before the first step'),
             **read_fault_settings(sec, d),
         )
         sec.finish()

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .paramfile import set_dotted
 from .topics import QosSpec
 from .validation import ConfigError, Param, Section
 
@@ -70,13 +71,6 @@ def _from_ros(p: Param, value):
     return value
 
 
-def _set_nested(d: dict, key: str, value) -> None:
-    parts = key.split('.')
-    for part in parts[:-1]:
-        d = d.setdefault(part, {})
-    d[parts[-1]] = value
-
-
 def declare_config(node: Node, reader: Callable[[Section], object], section: str):
     """Declare the ROS parameters of one config section and build its params object.
 
@@ -117,7 +111,7 @@ def declare_config(node: Node, reader: Callable[[Section], object], section: str
             except ParameterUninitializedException:
                 unset.append(p)
                 continue
-            _set_nested(given, p.key, _from_ros(p, value))
+            set_dotted(given, p.key, _from_ros(p, value))
         data = given.get(section, {}) if section else given
     values = {p.key: p for p in sec.trace}
     to_set = [Parameter(p.key, _ROS_TYPE[p.kind], _to_ros(p, values[p.key].value))
@@ -142,12 +136,15 @@ def declare_config(node: Node, reader: Callable[[Section], object], section: str
 
 
 class CountingPublishers:
-    """Publishers that count what they publish, so a run can show that the bag holds every
-    message that was published (``write`` dumps ``{topic: count}`` as JSON)."""
+    """The node's ledger of deliveries: publishers that count what they publish, and
+    subscriptions that count what they take, per topic. ``write`` dumps the published counts
+    (``{topic: count}``, so a run can show that the bag holds every message published);
+    ``deliveries()`` gives both, for the per-step figures of ``cbf_bench``."""
 
     def __init__(self, node: Node):
         self.node = node
         self.counts: dict[str, int] = {}
+        self.taken: dict[str, int] = {}
 
     def create(self, msg_type, topic: str, profile: QoSProfile):
         pub = self.node.create_publisher(msg_type, topic, profile)
@@ -156,14 +153,31 @@ class CountingPublishers:
         counts = self.counts
 
         class _Counted:
-            def publish(self_, msg):
+            def publish(_, msg):
                 pub.publish(msg)
                 counts[name] += 1
 
-            def __getattr__(self_, attr):
+            def __getattr__(_, attr):
                 return getattr(pub, attr)
 
         return _Counted()
+
+    def subscribe(self, msg_type, topic: str, callback, profile: QoSProfile, raw: bool = False):
+        """``node.create_subscription`` whose callback counts each message taken."""
+        taken = self.taken
+        holder: dict = {}
+
+        def counted(msg):
+            taken[holder['name']] += 1
+            callback(msg)
+
+        sub = self.node.create_subscription(msg_type, topic, counted, profile, raw=raw)
+        holder['name'] = sub.topic_name
+        taken.setdefault(sub.topic_name, 0)
+        return sub
+
+    def deliveries(self) -> dict:
+        return {'published': dict(self.counts), 'taken': dict(self.taken)}
 
     def write(self, folder: str) -> None:
         if not folder:
@@ -196,23 +210,23 @@ class Listened:
 
 def isolated_env(domain_id: int | None = None, base: dict | None = None) -> dict:
     """An environment for a process that starts ROS: loopback discovery and a domain id."""
-    env = dict(os.environ if base is None else base)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') or 'LOCALHOST'
+    from .domain import local_discovery
+    env = local_discovery(base)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 10))
     return env
 
 
-def make_executor():
+def make_executor(context=None):
     """The executor every node spins in: ``CBF_EXECUTOR=events`` (default) takes rclpy's
     EventsExecutor, ``single`` the SingleThreadedExecutor."""
     kind = os.environ.get('CBF_EXECUTOR', 'events')
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
+        return EventsExecutor(context=context)
     from rclpy.executors import SingleThreadedExecutor
-    return SingleThreadedExecutor()
+    return SingleThreadedExecutor(context=context)
 
 
 def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,

@@ -4,12 +4,13 @@ One step (docs/architecture.md, step 2), from the team state of t_k: the payload
 and what the plant applied of each UAV's last command (``feedback``: its disturbance estimate and
 CBF-active flag; in lockstep the commands of t_{k-1}):
 
-1. reference ``at(t_k)``; the UAVs' estimates ``Delta-bar_xi`` from ``feedback[i].
+1. reference ``at(t_k)`` (the trajectory, and the live paths accepted so far:
+   :meth:`Allocator.replace_reference`, ``live_reference.py``); the UAVs' estimates ``Delta-bar_xi`` from ``feedback[i].
    disturbance_estimate`` (zeros before a UAV's first command), their parallel parts
    ``Delta-bar_xi^par = q_i q_i^T Delta-bar_xi``;
 2. F^d, M^d (eqs. 12-13, ``payload_controller.py``);
 3. the split mu_i^d (eq. 17, or the constrained split of the robust variant, ``allocation.py``);
-4. the predicted accelerations (paper-notes): with ``mu_i = q_i q_i^T mu_i^d`` and the estimates
+4. the predicted accelerations (docs/paper/notes.md): with ``mu_i = q_i q_i^T mu_i^d`` and the estimates
    in place of the disturbances, eqs. (1)-(2) with ``u_par`` of eq. (11) reduce exactly to::
 
        x_L''   = (Delta-bar_xL + sum (mu_i + Delta-bar_xi^par)) / m_L - g e3                [world]
@@ -46,12 +47,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cbf_transport_common.geometry import hat, rotation_to_quaternion
-from cbf_transport_common.states import ACTIVE, AllocatorCommand, TeamState
+from cbf_transport_common.states import ACTIVE, AllocatorCommand, PathAnswer, PathRequest, TeamState
 from cbf_transport_common.system import SystemParams
 
 from .allocation import (SPLIT_CONSTRAINED, SPLIT_CONSTRAINED_ACTIVE, SPLIT_DEGRADED,
                          SPLIT_FALLBACK, SPLIT_MIN_NORM, ConstrainedSplit, MinNormSplit)
+from .live_reference import as_switcher
 from .params import ControllerParams, cone_half_angle_for_split
+from .path_feasibility import FeasibilityLimits
 from .payload_controller import PayloadController
 
 
@@ -95,7 +98,8 @@ class Allocator:
     def __init__(self, system: SystemParams, params: ControllerParams, trajectory):
         self.sys = system
         self.p = params
-        self.traj = trajectory
+        self.traj = as_switcher(trajectory, FeasibilityLimits.from_params(system, params))
+        self.last_stamp_ns: int | None = None    # the last step computed
         self.n = system.n
         self.rho = np.array(system.attachment_points, dtype=float)
         self.m_L = float(system.payload_mass)
@@ -103,18 +107,20 @@ class Allocator:
         self.J_inv = np.linalg.inv(self.J)
         self.g_e3 = np.array([0.0, 0.0, system.gravity])
         self.ctrl = PayloadController(system, params)
-        sp = params.split
-        if sp.mode == 'constrained':
-            self.split = ConstrainedSplit(self.rho, cone_half_angle_for_split(system.cone_half_angle, sp),
-                                          sp.facets, sp.tension_min, sp.moment_weight,
-                                          sp.regularization, params.qp, sp.solver)
-        else:
-            self.split = MinNormSplit(self.rho)
+        self.split = self._make_split(self.rho)
         self._zeros = np.zeros((self.n, 3))
         self.active = list(range(1, self.n + 1))
         self.full_split = self.split
         # [hat(rho_1) ... hat(rho_N)] (3 x 3N): sum_i rho_i x v_i = Hrho @ v.ravel()
         self.Hrho = np.hstack([hat(r) for r in self.rho])
+
+    def _make_split(self, rho: np.ndarray):
+        """The split of ``controller.split.mode`` over the attachment points ``rho`` (M, 3)."""
+        sp = self.p.split
+        if sp.mode == 'constrained':
+            return ConstrainedSplit(rho, cone_half_angle_for_split(self.sys.cone_half_angle, sp), sp.facets,
+                                    sp.tension_min, sp.moment_weight, sp.regularization, self.p.qp, sp.solver)
+        return MinNormSplit(rho)
 
     def set_active(self, active) -> bool:
         """Split over the UAVs ``active`` (1-based) only; False when fewer than 3 remain
@@ -126,19 +132,19 @@ class Allocator:
         if len(active) == self.n:
             self.split = self.full_split
         elif len(active) >= 3:
-            rho = self.rho[[i - 1 for i in active]]
-            sp = self.p.split
-            if sp.mode == 'constrained':
-                self.split = ConstrainedSplit(rho, cone_half_angle_for_split(self.sys.cone_half_angle, sp),
-                                              sp.facets, sp.tension_min, sp.moment_weight,
-                                              sp.regularization, self.p.qp, sp.solver)
-            else:
-                self.split = MinNormSplit(rho)
+            self.split = self._make_split(self.rho[[i - 1 for i in active]])
         return len(active) >= 3
+
+    def replace_reference(self, request: PathRequest) -> PathAnswer:
+        """A live path (``live_reference.ReferenceSwitcher.submit``), decided at the last step
+        computed: accepted (the reference switches at the answer's ``switch_ns``) or rejected
+        with the reason (the reference is unchanged)."""
+        return self.traj.submit(request, self.last_stamp_ns)
 
     def step(self, team: TeamState) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
         payload, cables = team.payload, team.cables
         stamp = payload.stamp_ns
+        self.last_stamp_ns = stamp
         ref = self.traj.at(payload.t)
         n = self.n
         lost = {c.uav_index for c in cables if c.status != ACTIVE}
@@ -206,5 +212,5 @@ class Allocator:
         status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, share * k, z.copy(), 0.0,
                                      SPLIT_DEGRADED, time.perf_counter() - t0,
                                      self.ctrl.est_xL.value.copy(), self.ctrl.est_RL.value.copy(),
-                                     True, list(self.active) if len(self.active) < 3 else [])
+                                     True, list(self.active))
         return cmds, status

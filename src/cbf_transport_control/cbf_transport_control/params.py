@@ -2,7 +2,7 @@
 
 The paper gives the physical numbers of section 5.1 (``SystemParams``) and ``theta_c``,
 ``delta``; it gives **no gains**. Every gain, rate, filter and limit below is ours, chosen for the
-scenario of section 5.1 (starting point: the hand-tuned prototype of ``shared/findings.md``), and
+scenario of section 5.1 (starting point: the hand-tuned prototype of ``docs/paper/findings.md``), and
 the same in both variants.
 
 Two variants, one code base. ``variant`` selects a *preset* of every robustness switch; each
@@ -11,7 +11,7 @@ the desired wrench with the paper's minimum-norm split (eq. 17): keeping every c
 is the job of each UAV's own CBF, not of the central allocator.
 
 ============================== ============ =========== ==========================================
-switch                          printed      robust      closes (findings.md)
+switch                          printed      robust      closes (docs/paper/findings.md)
 ============================== ============ =========== ==========================================
 cbf.barrier                     hocbf        tilt        the HOCBF row loses all input authority at
                                                          the cone's axis (see ``cbf.py``)
@@ -94,19 +94,17 @@ class CableGains:
 class PayloadLimits:
     """Bounded-input form of the payload PD (robust variant; not in the paper).
 
-    ``F^d = m_L (a_fb + x^d'' + g e3) - ...`` with, when ``enabled``::
-
-        a_fb = -k_v (e_v + sat_V((k_x / k_v) e_x))          (nested saturation, V = max_approach_speed)
-        |a_fb,xy| <= max(a_cap - |x^d''_xy|, min_fraction a_cap),  a_cap = accel_fraction g tan(theta_a')
-
-    where ``tan(theta_a')`` is the allocation cone's inner tangent (``tan(theta_c - margin)
-    cos(pi/K)``): the cables can give the payload at most about ``g tan(theta_a')`` (1.7 m/s^2) of
-    horizontal acceleration. For small errors (|e_x| < V k_v / k_x = 0.83 m and a feedback
-    below the cap) this *is* the paper's PD (12); it only changes what the controller asks for
-    when the error is large -- the paper start, where the reference runs away at 1.86 m/s while
-    the payload rests. Without it the saturated PD winds up: the payload catches up too fast and
-    overshoots by about 1 m, and settles only after ~8 s. ``accel_fraction`` 0.7 leaves room
-    for the moment and the disturbances; ``max_approach_speed`` 1 m/s relative to the reference.
+    ``F^d = m_L (a_fb + x^d'' + g e3) - ...`` with, when ``enabled``, ``a_fb = -k_v (e_v + y(e_x))``:
+    the PD with a desired approach velocity ``y`` that is ``(k_x / k_v) e_x`` near the reference,
+    the braking curve ``sqrt(2 A (|e_x| - d / 2))`` beyond ``d = A / (k_x / k_v)^2``, and at most
+    ``V`` in magnitude (``A = approach_accel`` [m/s^2], ``V = max_approach_speed`` [m/s]); then
+    the horizontal part of ``a_fb`` is scaled by the largest ``s`` in ``[min_fraction a_cap /
+    |a_fb,xy|, 1]`` that keeps ``|x^d''_xy + s a_fb,xy| <= a_cap``, with ``a_cap = accel_fraction g
+    tan(theta_a')`` and ``tan(theta_a')`` the split's inner-cone slope
+    (``allocation.polygon_tangent``): about the most horizontal acceleration the cables can give
+    the payload inside their cones. For errors below ``d`` and a demand below the cap this *is*
+    the paper's PD (12); it only changes what the controller asks for when the error is large --
+    the paper start, where the reference runs away at 1.86 m/s while the payload rests.
     """
 
     enabled: bool = True
@@ -120,7 +118,7 @@ class PayloadLimits:
 class EstimatorParams:
     """Integral-action disturbance estimators, eqs. (25)-(27) (gains not the paper's).
 
-    The rates are those of the *estimates* (paper-notes). Chosen by pole placement on the
+    The rates are those of the *estimates* (docs/paper/notes.md). Chosen by pole placement on the
     linearised loops (perfect tracking of the cables):
 
     * position, per horizontal axis: ``s^3 + k_v s^2 + (k_x + g') s + c_x g'`` with

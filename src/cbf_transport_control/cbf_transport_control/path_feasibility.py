@@ -48,9 +48,9 @@ import numpy as np
 
 from cbf_transport_common.system import SystemParams
 
-from .allocation import wrench_matrix
+from .allocation import polygon_tangent, wrench_matrix
 from .params import ControllerParams, cone_half_angle_for_split
-from .reference import TimeScaled
+from .reference import TimeScaled, samples_of
 
 FEASIBILITY_MODES = ('refuse', 'time_scale', 'warn')
 SAMPLE_PERIOD = 0.01          # [s] between the checked samples
@@ -96,7 +96,7 @@ class FeasibilityLimits:
                    np.array(system.attachment_points, dtype=float),
                    np.array(system.uav_mass, dtype=float), np.array(system.cable_length, dtype=float),
                    lim.accel_fraction * (1.0 - lim.min_fraction),
-                   math.tan(th_a) * math.cos(math.pi / sp.facets), th_a,
+                   polygon_tangent(th_a, sp.facets), th_a,
                    sp.tension_min, bool(tl.enabled), tl.xy_max - d, tl.z_min + d, tl.z_max - d)
 
     @property
@@ -148,12 +148,8 @@ class _Samples:
     """The reference sampled once: accelerations, yaw and its rates (what the limits use)."""
 
     def __init__(self, traj, ts: np.ndarray):
-        refs = [traj.at(float(t)) for t in ts]
         self.t = ts
-        self.a = np.array([r.a for r in refs])
-        self.yaw = np.array([r.yaw for r in refs])
-        self.rate = np.array([r.yaw_rate for r in refs])
-        self.acc = np.array([r.yaw_acc for r in refs])
+        self.a, self.yaw, self.rate, self.acc = samples_of(traj, ts)
 
 
 def _evaluate(s: _Samples, L: FeasibilityLimits, lam: float):

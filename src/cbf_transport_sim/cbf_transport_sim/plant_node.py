@@ -2,15 +2,23 @@
 
 :class:`PlantNode` serves a plant with the interface of ``plant.Plant`` (``from_params``,
 ``step(u)``, ``observe()``, ``stamp_ns``, ``t``, ``steps``, ``release(i)``, ``released``,
-``last_slack``, ``last_min_tension``, ``slack_steps``, ``min_tension``; optional ``contact_steps``
-and ``last_contacts``): the simulator node is this class with the project's plant; another
-plant (MuJoCo) or a bridge written in Python reuses it unchanged.
+``last_slack``, ``last_min_tension``, ``slack_steps``, ``min_tension``; optional: ``contact_steps``
+(control periods with a contact), ``last_contacts`` (the contacts of the last period, printable),
+``contact_summary()`` (a line for ``/plant/status.message``, '' while there was no contact) and
+``slack_is_modelled`` (True when a slack cable is a state of the model rather than a failure of
+it)): the simulator node is this class with the project's plant; another plant (MuJoCo) or a
+bridge written in Python reuses it unchanged. ``sections`` names further config sections the
+plant reads (``{'mujoco': MujocoParams.from_section}``): each is declared as ROS parameters and
+its params object passed to ``make_plant`` as the keyword of the section's name.
 
 Every control step it publishes one ``/team/state`` (payload, every cable and UAV, and what it
 applied of each UAV's last command: its stamp, disturbance estimate and CBF flag); it takes
 ``/uav<i>/thrust_command``. Both as wire bytes (``conversions.py``). Telemetry, only while
 something subscribes and every ``graph.telemetry_decimation`` steps: ``/clock`` and
-``/separations``. ``/plant/status`` every ``simulator.status_period`` of plant time and at once
+``/separations``. ``/viz/team_state`` (the same bytes as ``/team/state``, for the live 3D view;
+best effort, not counted: nothing records it) every ``round(control_rate / graph.viz_rate)``
+steps, only while something subscribes (with ``graph.visualizer`` the first step waits for that
+subscriber). ``/plant/status`` every ``simulator.status_period`` of plant time and at once
 on a change (its ``state``: WAITING, RUNNING, FINISHED, ALL_LOST, FAILED, STOPPED).
 
 * ``lockstep`` (default): step k+1 is integrated once a thrust stamped t_k has arrived from
@@ -63,7 +71,7 @@ from .plant import PlantDiverged, PlantParams
 class PlantNode(Node):
     """The contract around ``make_plant(system, params, disturbances, state0, thrust0)``."""
 
-    def __init__(self, name: str, make_plant, what: str = 'the rigid-cable model'):
+    def __init__(self, name: str, make_plant, what: str = 'the rigid-cable model', sections: dict | None = None):
         super().__init__(name)
         self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, PlantParams.from_section, 'simulator')
@@ -71,8 +79,9 @@ class PlantNode(Node):
         n = self.n = self.system.n
         dist = declare_config(self, lambda s: disturbances_from_section(s, n), 'disturbances')
         init = declare_config(self, InitialConditions.from_section, 'initial')
+        extra = {sec: declare_config(self, reader, sec) for sec, reader in (sections or {}).items()}
         self.plant = make_plant(self.system, self.params, dist, init.state(self.system),
-                                init.thrust(self.system))
+                                init.thrust(self.system), **extra)
         self.what = what
         self.lockstep = self.params.mode == 'lockstep'
 
@@ -82,9 +91,12 @@ class PlantNode(Node):
         self.pub_sep = self.pubs.create(Separations, topics.SEPARATIONS, qos(topics.TELEMETRY))
         self.pub_status = self.pubs.create(PlantStatus, topics.PLANT_STATUS, qos(topics.STATUS))
         self.clock_listened, self.sep_listened = Listened(self.pub_clock), Listened(self.pub_sep)
-        self.subs = [self.create_subscription(ThrustCommand, topics.thrust_command(i),
-                                              lambda m, i=i: self._on_thrust(i, m),
-                                              qos(topics.LOCKSTEP), raw=True)
+        self.pub_viz = self.create_publisher(TeamStateMsg, topics.VIZ_TEAM_STATE, qos(topics.VIZ))
+        self.viz_listened = Listened(self.pub_viz)
+        rate = self.graph.viz_rate
+        self.viz_every = max(1, round(self.params.control_rate / rate)) if rate > 0 else 0
+        self.subs = [self.pubs.subscribe(ThrustCommand, topics.thrust_command(i),
+                                         lambda m, i=i: self._on_thrust(i, m), qos(topics.LOCKSTEP), raw=True)
                      for i in range(1, n + 1)]
 
         self.pending: dict[int, object] = {}              # lockstep: commands for the awaited step
@@ -119,7 +131,9 @@ class PlantNode(Node):
         rec = self.graph.record
         return (self.pub_team.get_subscription_count() >= expected_subscribers('team_state', self.n, rec)
                 and all(s.get_publisher_count() >= 1 for s in self.subs)
-                and (not rec or self.pub_status.get_subscription_count() >= 1))
+                and (not rec or self.pub_status.get_subscription_count() >= 1)
+                and (not (self.graph.visualizer and self.viz_every)
+                     or self.pub_viz.get_subscription_count() >= 1))
 
     def _gate(self):
         if self._ready():
@@ -262,8 +276,13 @@ class PlantNode(Node):
             return
         self.applied = applied
         if self.plant.last_slack:
+            verdict = 'lets it go slack' if getattr(self.plant, 'slack_is_modelled', False) else 'does not hold'
             self.get_logger().warn(f'slack cable at t = {self.plant.t:.3f} s (min tension '
-                                   f'{self.plant.last_min_tension:.3f} N): {self.what} does not hold',
+                                   f'{self.plant.last_min_tension:.3f} N): {self.what} {verdict}',
+                                   throttle_duration_sec=1.0)
+        contacts = getattr(self.plant, 'last_contacts', ())
+        if contacts:
+            self.get_logger().warn(f'contact at t = {self.plant.t:.3f} s: ' + ', '.join(map(str, contacts)),
                                    throttle_duration_sec=1.0)
         self._wait_since = time.monotonic()
         self._publish()
@@ -300,7 +319,7 @@ class PlantNode(Node):
             self.state = PlantStatus.STATE_STOPPED
             self._publish_status()
         self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name())
+        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
 
     # -- outputs -------------------------------------------------------------------------------
     def team_state(self) -> TeamState:
@@ -315,14 +334,17 @@ class PlantNode(Node):
         team = self.team_state()
         stamp = team.stamp_ns
         self.times.mark('state_tx', stamp)
-        self.pub_team.publish(cv.encode_team_state(team))
+        data = cv.encode_team_state(team)
+        self.pub_team.publish(data)
+        if self.viz_every and self.plant.steps % self.viz_every == 0 and self.viz_listened():
+            self.pub_viz.publish(data)
         if self.plant.steps % self.graph.telemetry_decimation == 0:
             if self.clock_listened():
                 self.pub_clock.publish(ClockMsg(clock=cv.time_from_ns(stamp)))
             if self.sep_listened():
                 self.pub_sep.publish(cv.encode_separations(stamp, self.separations(team)))
         key = (tuple(sorted(self.stopped)), self.rejected, self.problem, len(self.rogue),
-               self.plant.slack_steps)
+               self.plant.slack_steps, getattr(self.plant, 'contact_steps', 0))
         every = max(1, round(self.params.status_period * self.params.control_rate))
         if key != self._status_key or self.plant.steps % every == 0:
             self._status_key = key
@@ -338,6 +360,10 @@ class PlantNode(Node):
 
     def _publish_status(self):
         note = self.problem
+        contact = getattr(self.plant, 'contact_summary', None)
+        contact = contact() if contact is not None else ''
+        if contact:
+            note = (note + '; ' if note else '') + contact
         if self.rogue:
             note = (note + '; ' if note else '') + (
                 f'ignored rogue thrust publishers on {len(self.rogue)} topic(s): ' + ', '.join(
