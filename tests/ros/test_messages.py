@@ -43,8 +43,8 @@ def test_domain_reservations_are_exclusive():
     try:
         assert a.domain_id != b.domain_id
         # another process cannot take a held id either
-        code = (f'from cbf_transport_common.domain import reserve_domain_id as r;'
-                f'print(r(env={{}}).domain_id)')
+        code = ('from cbf_transport_common.domain import reserve_domain_id as r;'
+                'print(r(env={}).domain_id)')
         out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                              env=os.environ, check=True).stdout.split()[-1]
         assert int(out) not in (a.domain_id, b.domain_id)

@@ -37,7 +37,7 @@ from rclpy.parameter import Parameter
 
 from cbf_transport_common.ros import qos, spin_node
 from cbf_transport_common.steptimes import StepTimes
-from cbf_transport_common.topics import CLOCK, QosSpec, graph_topics
+from cbf_transport_common.topics import CLOCK, HISTORY, QosSpec, graph_topics
 from cbf_transport_common.validation import ConfigError
 
 from . import bag
@@ -95,7 +95,7 @@ class RecorderNode(Node):
             'num_uavs', P.INTEGER, 'number of UAVs: records graph_topics(num_uavs)', lo=1, hi=64))
         self.declare_parameter('extra_topics', P.STRING_ARRAY, _descriptor(
             'extra_topics', P.STRING_ARRAY, 'more topics to record, as "/topic:pkg/msg/Type"'))
-        self.declare_parameter('queue_depth', 1000, _descriptor(
+        self.declare_parameter('queue_depth', HISTORY, _descriptor(
             'queue_depth', P.INTEGER, 'subscription queue depth (reliable, keep last)',
             lo=1, hi=100000))
         self.declare_parameter('merge_on_close', True, _descriptor(

@@ -229,6 +229,10 @@ def make_executor(context=None):
     return SingleThreadedExecutor(context=context)
 
 
+#: Seconds a stopping node waits for its readers to acknowledge what it published last.
+ACK_WAIT = 8.0
+
+
 def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,
               quiet_period: float = 0.5, max_drain: float = 15.0) -> int:
     """The Jazzy ``main``: init, spin, clean shutdown on Ctrl-C or external shutdown.
@@ -281,12 +285,13 @@ def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,
         code = 2
     finally:
         if node is not None:
-            # what was published last (e.g. the answer to the final step) must reach the
-            # recorder: wait until every reliable reader has acknowledged it before exiting
+            # what was published last (e.g. the final status) must reach the recorder, which may
+            # lag (it runs at a lower priority): wait until every reliable reader has
+            # acknowledged it before exiting (within the launcher's SIGINT-to-SIGKILL time)
             from rclpy.duration import Duration
             for pub in list(node.publishers):
                 try:
-                    pub.wait_for_all_acked(Duration(seconds=2.0))
+                    pub.wait_for_all_acked(Duration(seconds=ACK_WAIT))
                 except Exception:  # noqa: BLE001 - best effort at shutdown
                     pass
             close = getattr(node, 'close', None)

@@ -19,9 +19,11 @@ class QosSpec:
 
 # Every topic is reliable with a deep history: a reliable writer drops a sample a slow reader
 # has not acknowledged once its KEEP_LAST history is full, and the recorder (which writes to
-# disk) can lag the control loop by hundreds of messages; with 1000 a bag still holds every
-# message published (checked at the end of every launch). Controllers read one message per step.
-LOCKSTEP = QosSpec(reliable=True, transient_local=False, depth=1000)
+# disk, at a lower CPU priority than the control loop) can lag it by seconds on a loaded
+# machine; 5000 samples are 25 s at 200 Hz (a few MB), so a bag still holds every message
+# published (checked at the end of every launch). Controllers read one message per step.
+HISTORY = 5000
+LOCKSTEP = QosSpec(reliable=True, transient_local=False, depth=HISTORY)
 # Status and diagnostics: reliable too, so the recorder's counts equal the published counts, and
 # transient local: a status is sent only every status_period or on a change, so a subscriber that
 # matches late (the launcher, a monitoring tool) must still get the latest -- above all the
@@ -29,10 +31,10 @@ LOCKSTEP = QosSpec(reliable=True, transient_local=False, depth=1000)
 STATUS = QosSpec(reliable=True, transient_local=True, depth=1000)
 # Per-step telemetry (safety status, allocator status, separations): reliable and deep for the
 # recorder's counts, volatile (a late monitor wants the newest, not a thousand old samples).
-TELEMETRY = QosSpec(reliable=True, transient_local=False, depth=1000)
+TELEMETRY = QosSpec(reliable=True, transient_local=False, depth=HISTORY)
 # /clock: rclpy's time source subscribes best effort, depth 1, which a reliable writer serves;
 # reliable and deep so the recorder gets every tick too.
-CLOCK = QosSpec(reliable=True, transient_local=False, depth=1000)
+CLOCK = QosSpec(reliable=True, transient_local=False, depth=HISTORY)
 
 # The live 3D view: the plant's decimated copy of the team state, best effort depth 1 (a slow
 # viewer drops frames, it never holds the plant back); the visualiser's markers and separations
