@@ -47,6 +47,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg import expm   # with the module, not at the first step: the import takes 0.05-0.2 s
 
 from cbf_transport_common.states import (AllocatorCommand, CableState, PayloadState,
                                          SafetyStatus, ThrustCommand)
@@ -91,7 +92,6 @@ class QdDifferentiator:
         """Rows of exp(A dt) for the state (z, z', z'', u(t_{k-1}), du/dt) -> (z, z', z'')."""
         phi = self._phi.get(dt_ns)
         if phi is None:
-            from scipy.linalg import expm
             w, c = self.w, 2.0 * self.zeta + 1.0
             A = np.zeros((5, 5))
             A[0, 1] = A[1, 2] = 1.0
