@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 from test_markers import SYSTEM
 
-from cbf_transport_bringup import bag, marker_bag
-from cbf_transport_bringup import scene
+from cbf_transport_bringup import bag, marker_bag, scene
 from cbf_transport_common import topics as T
 
 LAYOUT = Path(__file__).resolve().parents[2] / 'docs' / 'foxglove_layout.json'

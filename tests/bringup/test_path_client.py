@@ -8,10 +8,10 @@ import sys
 
 import numpy as np
 import pytest
+from rosutil import CONFIG, ROOT
 
 from cbf_transport_bringup.path_client import read_path
 from cbf_transport_common.validation import ConfigError
-from rosutil import CONFIG, ROOT
 
 FIGURE8 = CONFIG / 'paths' / 'live_figure8.yaml'
 TOO_FAST = CONFIG / 'paths' / 'live_too_fast.yaml'

@@ -14,10 +14,9 @@ import pytest
 
 from cbf_transport_bringup import sweep
 from cbf_transport_bringup.config import config_from_data
-from cbf_transport_common.paramfile import merge
 from cbf_transport_bringup.reference_run import run
-from cbf_transport_bringup.sweep_plan import (SweepError, flat_metrics, is_timing, make_plan, row_of,
-                                              verdict)
+from cbf_transport_bringup.sweep_plan import SweepError, flat_metrics, is_timing, make_plan, row_of, verdict
+from cbf_transport_common.paramfile import merge
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / 'config' / 'paper.yaml'

@@ -3,10 +3,10 @@ another ``type`` replacing the base's; a missing base or a cycle is a named erro
 
 import pytest
 import yaml
+from rosutil import CONFIG
 
 from cbf_transport_bringup.config import load_config, load_yaml
 from cbf_transport_common.validation import ConfigError
-from rosutil import CONFIG
 
 
 def test_the_fault_scenario_is_the_paper_scenario_with_its_differences():

@@ -6,9 +6,16 @@ import numpy as np
 import pytest
 
 from cbf_transport_common.geometry import expm_so3
-from cbf_transport_control.allocation import (SPLIT_CONSTRAINED, SPLIT_CONSTRAINED_ACTIVE, ConstrainedSplit,
-                                              DualActiveSetQP, MinNormSplit, min_norm_split, wrench_matrix,
-                                              wrench_of)
+from cbf_transport_control.allocation import (
+    SPLIT_CONSTRAINED,
+    SPLIT_CONSTRAINED_ACTIVE,
+    ConstrainedSplit,
+    DualActiveSetQP,
+    MinNormSplit,
+    min_norm_split,
+    wrench_matrix,
+    wrench_of,
+)
 from cbf_transport_control.params import QpParams
 
 RHO3 = np.array([[0.4, 0.0, 0.2], [-0.4, 0.3, 0.2], [-0.4, -0.3, 0.2]])

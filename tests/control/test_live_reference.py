@@ -11,8 +11,7 @@ from cbf_transport_common import conversions as cv
 from cbf_transport_common.states import PathAnswer, PathSegment
 from cbf_transport_common.system import SystemParams
 from cbf_transport_control.curves import Figure8
-from cbf_transport_control.live_reference import (ReferenceSwitcher, path_from_request, request_from_path,
-                                                  TRANSITIONS)
+from cbf_transport_control.live_reference import TRANSITIONS, ReferenceSwitcher, path_from_request, request_from_path
 from cbf_transport_control.params import ControllerParams
 from cbf_transport_control.path_feasibility import FeasibilityLimits, check
 from cbf_transport_control.polynomial_paths import PolynomialPath, splice, waypoint_times

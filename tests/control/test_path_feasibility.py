@@ -10,8 +10,14 @@ import pytest
 from cbf_transport_common.system import SystemParams
 from cbf_transport_control.curves import Circle, Figure8
 from cbf_transport_control.params import ControllerParams
-from cbf_transport_control.path_feasibility import (FeasibilityLimits, InfeasiblePath, check, feasible_splice,
-                                                    make_feasible, required_scale)
+from cbf_transport_control.path_feasibility import (
+    FeasibilityLimits,
+    InfeasiblePath,
+    check,
+    feasible_splice,
+    make_feasible,
+    required_scale,
+)
 from cbf_transport_control.polynomial_paths import PolynomialPath
 from cbf_transport_control.reference import TimeScaled
 from cbf_transport_control.trajectories import Hover, Line, PaperSine

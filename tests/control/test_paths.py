@@ -10,8 +10,7 @@ import pytest
 
 from cbf_transport_control.curves import Circle, Figure8
 from cbf_transport_control.path_file import path_from_file
-from cbf_transport_control.polynomial_paths import (PolynomialPath, _falling, hermite, min_snap, splice,
-                                                    waypoint_times)
+from cbf_transport_control.polynomial_paths import PolynomialPath, _falling, hermite, min_snap, splice, waypoint_times
 from cbf_transport_control.reference import TimeScaled, smoothstep7
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -131,17 +130,30 @@ def _kkt_min_snap(times, y):
         return np.zeros(M * nc)
 
     for m in range(M):
-        r0 = row(); r0[m * nc] = 1.0; A.append(r0); b.append(y[m])
-        r1 = row(); r1[m * nc:(m + 1) * nc] = 1.0; A.append(r1); b.append(y[m + 1])
+        r0 = row()
+        r0[m * nc] = 1.0
+        A.append(r0)
+        b.append(y[m])
+        r1 = row()
+        r1[m * nc:(m + 1) * nc] = 1.0
+        A.append(r1)
+        b.append(y[m + 1])
     for n in range(1, 4):
-        r0 = row(); r0[n] = 1.0; A.append(r0); b.append(0.0)
-        r1 = row(); r1[(M - 1) * nc + n:M * nc] = [_falling(k, n) for k in range(n, nc)]; A.append(r1); b.append(0.0)
+        r0 = row()
+        r0[n] = 1.0
+        A.append(r0)
+        b.append(0.0)
+        r1 = row()
+        r1[(M - 1) * nc + n:M * nc] = [_falling(k, n) for k in range(n, nc)]
+        A.append(r1)
+        b.append(0.0)
     for m in range(M - 1):
         for n in range(1, 4):
             r = row()
             r[m * nc + n:(m + 1) * nc] = [_falling(k, n) / h[m] ** n for k in range(n, nc)]
             r[(m + 1) * nc + n] -= _falling(n, n) / h[m + 1] ** n
-            A.append(r); b.append(0.0)
+            A.append(r)
+            b.append(0.0)
     A = np.array(A)
     K = np.block([[2 * Q, A.T], [A, np.zeros((len(A), len(A)))]])
     sol = np.linalg.solve(K, np.concatenate([np.zeros(M * nc), b]))

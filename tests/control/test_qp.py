@@ -66,7 +66,7 @@ def test_thrust_limits_hold_and_the_solution_is_optimal():
     rng = np.random.default_rng(12)
     W, c = 1e4, 1e2
     qp = CbfQp(QP, relaxation=True, weight=W, linear=c, limits=True)
-    for k in range(60):
+    for _ in range(60):
         u_nom = rng.normal(size=3) * 15.0
         a = rng.normal(size=3)
         b = rng.normal() * 5.0
@@ -86,7 +86,7 @@ def test_thrust_limits_hold_and_the_solution_is_optimal():
 def test_thrust_limits_without_relaxation():
     rng = np.random.default_rng(13)
     qp = CbfQp(QP, limits=True)
-    for k in range(60):
+    for _ in range(60):
         u_nom = rng.normal(size=3) * 15.0
         a, b = rng.normal(size=3), rng.normal() * 5.0
         lo, hi = -np.full(3, 8.0), np.full(3, 8.0)

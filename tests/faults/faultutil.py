@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 import yaml
-
 from rosutil import CONFIG
 
 
@@ -45,5 +44,5 @@ def launch(tmp_path: Path, cfg: Path, *args: str, out: str = 'out', prefix=(), e
                 proc.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
-            raise AssertionError(f'launcher did not finish in {timeout} s:\n' + log.read_text()[-3000:])
+            raise AssertionError(f'launcher did not finish in {timeout} s:\n' + log.read_text()[-3000:]) from None
     return code, log.read_text(), out_dir

@@ -6,9 +6,9 @@ import re
 
 import numpy as np
 import pytest
+from faultutil import launch, scenario
 
 from cbf_transport_bringup.bag import load_run
-from faultutil import launch, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

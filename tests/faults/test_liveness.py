@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from rosutil import Child, wait_for
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
@@ -15,15 +16,16 @@ from cbf_transport_common.ros import qos
 from cbf_transport_common.states import AllocatorCommand, CableState, PayloadState, TeamState, UavFeedback
 from cbf_transport_control.uav_controller import HOLD_DAMPING
 from cbf_transport_msgs.msg import AllocatorCommand as AllocatorCommandMsg
-from cbf_transport_msgs.msg import SafetyStatus, TeamState as TeamStateMsg, ThrustCommand
-from rosutil import Child, wait_for
+from cbf_transport_msgs.msg import SafetyStatus, ThrustCommand
+from cbf_transport_msgs.msg import TeamState as TeamStateMsg
 
 pytestmark = [pytest.mark.ros]
 
 
 def uav_child(ros, tmp_path, peer_timeout):
-    from cbf_transport_bringup.config import load_config
     from rosutil import CONFIG
+
+    from cbf_transport_bringup.config import load_config
     cfg = load_config(CONFIG / 'paper.yaml', {'faults': {'peer_timeout': peer_timeout}})
     p = cfg.node_params('uav')
     p['uav'] = {'index': 1}
@@ -93,6 +95,7 @@ def test_silent_allocator_gives_safe_hold_and_nan_too(ros, tmp_path):
 def test_rogue_thrust_publisher_is_reported_and_ignored(ros, tmp_path):
     import os
     import subprocess
+
     from faultutil import scenario
     node = ros.node('rogue')
     pub = node.create_publisher(ThrustCommand, '/uav7/thrust_command', qos(topics.LOCKSTEP))

@@ -4,10 +4,10 @@ losing one -> SPLIT_DEGRADED, an ERROR naming the problem, and the launcher ends
 
 import numpy as np
 import pytest
+from faultutil import launch, scenario
 
 from cbf_transport_bringup.bag import load_run
 from cbf_transport_bringup.flight import flight_from_bag
-from faultutil import launch, scenario
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -21,6 +21,7 @@ def t_of(arr):
 def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     import yaml
     from rosutil import CONFIG
+
     from cbf_transport_bringup.config import load_yaml
     data = load_yaml(CONFIG / 'paper_4uav_fault.yaml')
     data['run']['duration'] = 10.5

@@ -9,14 +9,14 @@ into the test's bridge, so no packet can leave them."""
 import json
 import subprocess
 
+import netns
 import numpy as np
 import pytest
 import yaml
-
-import netns
-from cbf_transport_bringup.bag import load_run
 from faultutil import launch, scenario
 from rosutil import CONFIG, wait_for
+
+from cbf_transport_bringup.bag import load_run
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow,
               pytest.mark.skipif(netns.available() is not None, reason=str(netns.available()))]

@@ -2,9 +2,9 @@
 a rate it cannot hold is refused with the highest rate it can, before any real-time node runs."""
 
 import pytest
+from faultutil import launch, scenario
 
 from cbf_transport_bringup import preflight
-from faultutil import launch, scenario
 
 
 def test_decide_names_the_highest_rate_the_pace_holds():

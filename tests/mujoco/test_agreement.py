@@ -21,10 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mj_cases import run_pair, system
 
 from cbf_transport_common.system import SystemParams
-
-from mj_cases import run_pair, system
 
 TOL = 1e-4
 

@@ -20,6 +20,7 @@ from functools import partial
 
 import numpy as np
 import pytest
+from rosutil import CONFIG
 
 from cbf_transport_bringup import reference_run
 from cbf_transport_bringup.config import load_config
@@ -27,7 +28,6 @@ from cbf_transport_bringup.flight import flight_from_bag
 from cbf_transport_bringup.launcher import Launcher
 from cbf_transport_bringup.metrics import flight_metrics
 from cbf_transport_mujoco.node import make_plant
-from rosutil import CONFIG
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -27,17 +27,16 @@ from functools import partial
 import mujoco
 import numpy as np
 import pytest
+from mj_cases import PERIOD_NS, swinging, system, taut_thrust
 
 from cbf_transport_bringup import reference_run
 from cbf_transport_bringup.launcher import default_config
 from cbf_transport_mujoco.model import MujocoParams
 from cbf_transport_mujoco.node import make_plant
 from cbf_transport_mujoco.plant import MujocoPlant
-from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.plant import Plant, PlantDiverged, initial_state_hanging
-
-from mj_cases import PERIOD_NS, swinging, system, taut_thrust
 
 #: Plant's public names that the MuJoCo plant does not have: the rigid model's internals
 RIGID_ONLY = {'model', 'integrator', 'constraint_errors'}

@@ -20,15 +20,19 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from mj_cases import RHO4
 
 from cbf_transport_bringup.config import load_config
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
 from cbf_transport_mujoco.model import Layout, MujocoParams, build_mjcf
-from cbf_transport_mujoco.proximity import (GRID, cable_uav_distances, cable_uav_penetrations,
-                                            cylinder_signed_distance, segment_cylinder_distance)
-
-from mj_cases import RHO4
+from cbf_transport_mujoco.proximity import (
+    GRID,
+    cable_uav_distances,
+    cable_uav_penetrations,
+    cylinder_signed_distance,
+    segment_cylinder_distance,
+)
 
 
 def odd_system() -> SystemParams:

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 import pytest
+from rosutil import python_child, wait_for
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
@@ -33,11 +34,10 @@ from cbf_transport_common.validation import Section
 from cbf_transport_msgs.msg import PlantStatus, TeamState, ThrustCommand
 from cbf_transport_mujoco.model import MujocoParams
 from cbf_transport_mujoco.plant import MujocoPlant
-from cbf_transport_sim.disturbances import disturbances_from_section
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import disturbances_from_section
 from cbf_transport_sim.initial import InitialConditions
 from cbf_transport_sim.plant import PlantParams
-from rosutil import python_child, wait_for
 
 pytestmark = pytest.mark.ros
 

@@ -25,21 +25,18 @@ what it conserves.
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
+from mj_cases import PERIOD_NS, swinging, system
 
 from cbf_transport_common.states import RELEASED
 from cbf_transport_mujoco.plant import MujocoPlant
 from cbf_transport_mujoco.scenarios import slack_and_catch, squeeze
 from cbf_transport_mujoco.summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV
-from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.plant import Plant, initial_state_hanging
-
-from mj_cases import PERIOD_NS, swinging, system
-
 
 
 def hover_pair(n=3):

@@ -4,12 +4,12 @@ cones are left (h < -0.05 in the first second); with it they hold, the UAVs stay
 goes slack and the payload tracks."""
 
 import pytest
+from rosutil import CONFIG
 
 from cbf_transport_bringup.config import load_config
 from cbf_transport_bringup.flight import flight_from_bag
 from cbf_transport_bringup.launcher import Launcher
 from cbf_transport_bringup.metrics import flight_metrics
-from rosutil import CONFIG
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

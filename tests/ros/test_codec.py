@@ -13,8 +13,15 @@ from rclpy.serialization import deserialize_message, serialize_message
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import states
 from cbf_transport_common.cdr import Codec, Layout
-from cbf_transport_msgs.msg import (AllocatorCommand, AllocatorStatus, SafetyStatus, Separations,
-                                    TeamState, ThrustCommand, UavState)
+from cbf_transport_msgs.msg import (
+    AllocatorCommand,
+    AllocatorStatus,
+    SafetyStatus,
+    Separations,
+    TeamState,
+    ThrustCommand,
+    UavState,
+)
 
 RNG = random.Random(20261216)
 

@@ -5,13 +5,13 @@ import math
 
 import numpy as np
 import pytest
+from rosutil import CONFIG
 
 from cbf_transport_bringup import reference_run
 from cbf_transport_bringup.config import load_config
 from cbf_transport_bringup.flight import flight_from_bag
 from cbf_transport_bringup.launcher import Launcher
 from cbf_transport_bringup.metrics import flight_metrics
-from rosutil import CONFIG
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

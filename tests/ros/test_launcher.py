@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from rosutil import wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
+from rosutil import CONFIG, wait_for
 
 from cbf_transport_bringup import reference_run
 from cbf_transport_bringup.config import load_config
@@ -18,7 +19,6 @@ from cbf_transport_bringup.live_figure import answers_from_bag
 from cbf_transport_bringup.path_client import PathClient, read_path
 from cbf_transport_control.live_reference import request_from_path
 from cbf_transport_control.trajectories import Line
-from rosutil import CONFIG, wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -5,19 +5,19 @@ import math
 
 import numpy as np
 import pytest
+from rosutil import python_child, wait_for
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.graph import GraphParams
-from cbf_transport_common.paramfile import read_section, merge, write_params_file
+from cbf_transport_common.paramfile import merge, read_section, write_params_file
 from cbf_transport_common.ros import qos
-from cbf_transport_common.system import SystemParams
 from cbf_transport_common.states import ThrustCommand as Thrust
+from cbf_transport_common.system import SystemParams
 from cbf_transport_msgs.msg import PlantStatus, Separations, TeamState, ThrustCommand
 from cbf_transport_sim.disturbances import disturbances_from_section
 from cbf_transport_sim.initial import InitialConditions
 from cbf_transport_sim.plant import Plant, PlantParams
-from rosutil import python_child, wait_for
 
 pytestmark = pytest.mark.ros
 

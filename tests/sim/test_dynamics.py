@@ -14,16 +14,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from independent_model import MultibodyModel, rot_to_quat
+from sim_cases import swinging_state, wobbly_thrust
 
 from cbf_transport_common.geometry import expm_so3, hat, rot_z
 from cbf_transport_common.system import SystemParams
-from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.plant import initial_state_hanging
-
-from independent_model import MultibodyModel, rot_to_quat
-from sim_cases import swinging_state, wobbly_thrust
 
 E3 = np.array([0.0, 0.0, 1.0])
 Z3 = np.zeros(3)

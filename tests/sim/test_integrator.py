@@ -22,15 +22,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cbf_transport_common.system import SystemParams
-from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances
-from cbf_transport_sim.cable_model import PayloadCableModel
-from cbf_transport_sim.integrator import RK4Integrator
-from cbf_transport_sim.plant import Plant, initial_state_hanging
-
 from independent_model import MultibodyModel, rot_to_quat
 from sim_cases import swinging_state, wobbly_thrust
+
+from cbf_transport_common.system import SystemParams
+from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances
+from cbf_transport_sim.integrator import RK4Integrator
+from cbf_transport_sim.plant import Plant, initial_state_hanging
 
 E3 = np.array([0.0, 0.0, 1.0])
 
@@ -106,7 +105,7 @@ def test_constraints_hold_through_a_long_disturbed_spinning_run(system, model):
     to 1e-9 (|q_i| - 1, q_i . omega_i, det R - 1, R^T R - I)."""
     plant = Plant(system, PaperDisturbances(), 5_000_000, 5, swinging_state())
     worst = 0.0
-    for k in range(1000):
+    for _ in range(1000):
         plant.step(wobbly_thrust(model, plant.t))
         worst = max(worst, max(plant.constraint_errors().values()))
     assert np.linalg.norm(plant.state.Omega) > 0.5   # it did spin

@@ -45,8 +45,8 @@ import pytest
 from cbf_transport_common.geometry import expm_so3, project_to_so3
 from cbf_transport_common.system import SystemParams
 from cbf_transport_sim import dynamics
-from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.integrator import RK4Integrator
 from cbf_transport_sim.plant import Plant

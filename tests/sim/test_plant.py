@@ -19,16 +19,15 @@ import math
 
 import numpy as np
 import pytest
+from sim_cases import swinging_state, wobbly_thrust
 
 from cbf_transport_common.geometry import quaternion_to_rotation, rotation_to_quaternion
 from cbf_transport_common.states import PayloadState
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
-from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances, disturbances_from_section
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances, disturbances_from_section
 from cbf_transport_sim.plant import Plant, PlantParams, initial_state_hanging
-
-from sim_cases import swinging_state, wobbly_thrust
 
 
 @pytest.fixture

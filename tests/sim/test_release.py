@@ -6,14 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sim_cases import swinging_state
 
 from cbf_transport_common.geometry import expm_so3
 from cbf_transport_common.system import SystemParams
-from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.plant import Plant
-from sim_cases import swinging_state
 
 RHO4 = np.array([[0.4, 0.3, 0.2], [-0.4, 0.3, 0.2], [-0.4, -0.3, 0.2], [0.4, -0.3, 0.2]])
 

@@ -38,8 +38,18 @@ import sys
 from pathlib import Path
 
 from .bag_reader import Run, TopicData, bag_counts, load_run  # noqa: F401  (the public API)
-from .bag_types import (CUSTOM_TYPES, DEFAULT_FLUSH_INTERVAL, EXTENSIONS, MSG_PACKAGE,  # noqa: F401
-                        REPAIR_HINT, STORAGES, BagError, find_msg_dir, make_typestore, register_msg_dir)
+from .bag_types import (  # noqa: F401
+    CUSTOM_TYPES,
+    DEFAULT_FLUSH_INTERVAL,
+    EXTENSIONS,
+    MSG_PACKAGE,
+    REPAIR_HINT,
+    STORAGES,
+    BagError,
+    find_msg_dir,
+    make_typestore,
+    register_msg_dir,
+)
 from .bag_writer import BagWriter, _load_metadata, bag_problems, counts_path, repair_bag  # noqa: F401
 
 # --------------------------------------------------------------------------------------------

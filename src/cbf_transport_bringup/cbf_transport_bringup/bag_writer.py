@@ -23,8 +23,18 @@ from rosbags.rosbag2 import Reader, Writer
 from rosbags.typesys.store import Typestore
 from ruamel.yaml import YAML
 
-from .bag_types import (_KEY, _MERGE_DIR, _OPEN_PREFIX, COUNTS_FILE, DEFAULT_FLUSH_INTERVAL, EXTENSIONS,
-                        REPAIR_HINT, STORAGES, BagError, make_typestore)
+from .bag_types import (
+    _KEY,
+    _MERGE_DIR,
+    _OPEN_PREFIX,
+    COUNTS_FILE,
+    DEFAULT_FLUSH_INTERVAL,
+    EXTENSIONS,
+    REPAIR_HINT,
+    STORAGES,
+    BagError,
+    make_typestore,
+)
 
 # --------------------------------------------------------------------------------------------
 # metadata

@@ -72,6 +72,7 @@ def spread(values) -> dict:
 # -- 1. in process --------------------------------------------------------------------------------
 def bench_inprocess(config, duration: float) -> dict:
     from cbf_transport_sim.plant import Plant
+
     from . import reference_run
     cfg = load_config(config, {'run': {'duration': duration}})
     plant_times: list[float] = []
@@ -288,6 +289,7 @@ def main(argv=None) -> int:
             return 2
         return 0
     from cbf_transport_common.domain import local_discovery, reserve_domain_id
+
     from .bench_floor import bench_floor
     config = a.config or launcher.default_config()
     tmp = Path(tempfile.mkdtemp(prefix='cbf_bench_'))

@@ -39,6 +39,7 @@ def sample_team_bytes(n: int = 3) -> bytes:
 def echo_main(report: str) -> int:
     """The second process: echo /bench/ping to /bench/pong; count /bench/sink (CPU per take)."""
     import rclpy
+
     from cbf_transport_common.ros import qos, spin_node
     from cbf_transport_common.topics import LOCKSTEP
     from cbf_transport_msgs.msg import TeamState
@@ -64,7 +65,9 @@ def echo_main(report: str) -> int:
 def bench_floor(n: int = 1000) -> dict:
     """Round trip, CPU per publish and per take of the team state (see the module docstring)."""
     import tempfile
+
     import rclpy
+
     from cbf_transport_common.ros import make_executor, qos
     from cbf_transport_common.topics import LOCKSTEP
     from cbf_transport_msgs.msg import TeamState

@@ -25,7 +25,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-
 STUDIES = {
     'speed': ('trajectory', 'speed', 'path speed k (the paper path flown k times faster)',
               [1.0, 1.25, 1.5, 1.75, 2.0, 2.125, 2.25, 2.375, 2.5]),

@@ -98,7 +98,7 @@ def plot(run, flight, m: dict, path: Path) -> None:
     if m.get('fault_t') is not None:
         for a in ax:
             a.axvline(m['fault_t'], color='r', ls='--', lw=0.8)
-        for j, v in m['per_uav'].items():
+        for v in m['per_uav'].values():
             if v['allocator_dropped_t'] is not None:
                 for a in ax:
                     a.axvline(v['allocator_dropped_t'], color='g', ls=':', lw=0.8)

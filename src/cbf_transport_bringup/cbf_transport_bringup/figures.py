@@ -66,6 +66,22 @@ def _unwrap_deg(a: np.ndarray) -> np.ndarray:
     return out
 
 
+def _per_cable(runs: list[Flight], out: Path, files: list[Path], name: str, title: str, series,
+               symbol: str, limit: str, ylabel: str) -> None:
+    """One column per run of ``series(run)`` (K, N), a line per cable, and the limit 0."""
+    fig, axes = _columns(1, runs, title, row_height=3.2)
+    for c, r in enumerate(runs):
+        ax = axes[0, c]
+        y = series(r)
+        for i in range(r.n):
+            ax.plot(r.t, y[:, i], lw=1.3, color=UAV_COLORS[i % len(UAV_COLORS)], label=f'${symbol}_{i + 1}$')
+        zero_line(ax, limit)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+    _save(fig, out, name, files)
+
+
 def tilt_deg(f: Flight) -> np.ndarray:
     """(K, N) angle of each cable from the vertical [deg]."""
     return np.degrees(np.arccos(np.clip(f.q[:, :, 2], -1.0, 1.0)))
@@ -148,17 +164,8 @@ def make_figures(runs: list[Flight], out: Path, window_start: float = 5.0,
         ax.legend(loc='best', fontsize=8)
     _save(fig, out, 'separations.png', files)
 
-    fig, axes = _columns(1, runs, r'Conic barrier $h_i = q_i \cdot e_3 - \cos\theta_c$ of '
-                         'every cable (paper fig. 10)', row_height=3.2)
-    for c, r in enumerate(runs):
-        ax = axes[0, c]
-        for i in range(r.n):
-            ax.plot(r.t, r.h[:, i], lw=1.3, color=UAV_COLORS[i % len(UAV_COLORS)], label=f'$h_{i + 1}$')
-        zero_line(ax, 'h = 0 (cone boundary)')
-        ax.set_ylabel(r'$h_i$ [-]')
-        ax.grid(alpha=0.3)
-        ax.legend(loc='best', fontsize=8)
-    _save(fig, out, 'barrier.png', files)
+    _per_cable(runs, out, files, 'barrier.png', r'Conic barrier $h_i = q_i \cdot e_3 - \cos\theta_c$ of '
+               'every cable (paper fig. 10)', lambda r: r.h, 'h', 'h = 0 (cone boundary)', r'$h_i$ [-]')
 
     if cone_half_angle is None and runs[0].steps:
         r = runs[0]
@@ -181,14 +188,6 @@ def make_figures(runs: list[Flight], out: Path, window_start: float = 5.0,
         ax.legend(loc='upper right', fontsize=8)
     _save(fig, out, 'cable_angles.png', files)
 
-    fig, axes = _columns(1, runs, 'Cable tensions', row_height=3.2)
-    for c, r in enumerate(runs):
-        ax = axes[0, c]
-        for i in range(r.n):
-            ax.plot(r.t, r.tension[:, i], lw=1.3, color=UAV_COLORS[i % len(UAV_COLORS)], label=f'$T_{i + 1}$')
-        zero_line(ax, 'T = 0 (slack below)')
-        ax.set_ylabel(r'tension $T_i$ [N]')
-        ax.grid(alpha=0.3)
-        ax.legend(loc='best', fontsize=8)
-    _save(fig, out, 'tensions.png', files)
+    _per_cable(runs, out, files, 'tensions.png', 'Cable tensions', lambda r: r.tension, 'T',
+               'T = 0 (slack below)', r'tension $T_i$ [N]')
     return files

@@ -45,8 +45,15 @@ from cbf_transport_msgs.msg import PlantStatus
 
 from .config import ScenarioConfig, load_config, parse_set
 from .launch_report import check_counts, pace_report
-from .processes import (RT_NICE, ManagedNode, _say, describe_exit, find_executable,  # noqa: F401
-                        program, raised_priority_allowed)
+from .processes import (  # noqa: F401
+    RT_NICE,
+    ManagedNode,
+    _say,
+    describe_exit,
+    find_executable,
+    program,
+    raised_priority_allowed,
+)
 
 EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -177,6 +184,7 @@ class Launcher:
             rclpy.init(context=ctx, domain_id=dom.domain_id)
             node = rclpy.create_node('launcher', context=ctx)
             from rclpy.executors import SingleThreadedExecutor
+
             from cbf_transport_common.ros import qos
             node.create_subscription(PlantStatus, topics.PLANT_STATUS,
                                      self._on_status, qos(topics.STATUS))

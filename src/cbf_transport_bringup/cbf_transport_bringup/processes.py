@@ -13,6 +13,7 @@ from pathlib import Path
 
 from cbf_transport_common.validation import ConfigError
 
+
 def _say(msg: str) -> None:
     print(f'[launch] {msg}', flush=True)
 

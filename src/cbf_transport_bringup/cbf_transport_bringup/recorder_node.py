@@ -160,7 +160,7 @@ class RecorderNode(Node):
 
     def _is_set(self, name: str) -> bool:
         try:
-            self.get_parameter(name).value
+            _ = self.get_parameter(name).value
         except ParameterUninitializedException:
             return False
         return self.get_parameter(name).type_ != Parameter.Type.NOT_SET

@@ -23,7 +23,6 @@ from .live_scene import PATH_DT, sample_path
 from .markers import FlightStep
 
 
-
 def _unflatten(shape: tuple, value):
     if len(shape) == 2 and shape[1] and isinstance(value, list) and value \
             and not isinstance(value[0], list) and len(value) % shape[1] == 0:

@@ -16,7 +16,6 @@ import sys
 import time
 
 import cbf_transport_msgs.msg as M
-
 from cbf_transport_common.domain import local_discovery, reserve_domain_id
 
 TYPES = ['TeamState', 'AllocatorCommand', 'ThrustCommand', 'SafetyStatus',
@@ -88,10 +87,8 @@ def run(domain_id: int, timeout: float = 30.0) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from cbf_transport_common.ros import qos
+    from cbf_transport_common.ros import isolated_env, qos
     from cbf_transport_common.topics import LOCKSTEP
-
-    from cbf_transport_common.ros import isolated_env
     env = isolated_env(domain_id)
     child = subprocess.Popen([sys.executable, '-m', 'cbf_transport_bringup.smoke', '--echo'],
                              env=env)

@@ -356,6 +356,7 @@ def warm_up() -> int:
     from cbf_transport_common.system import SystemParams
     from cbf_transport_sim.disturbances import ZeroDisturbances
     from cbf_transport_sim.plant import Plant, PlantParams, initial_state_hanging
+
     from . import reference_run  # noqa: F401
     s = SystemParams()
     p = Plant.from_params(s, PlantParams(), ZeroDisturbances(s.n), initial_state_hanging(s))

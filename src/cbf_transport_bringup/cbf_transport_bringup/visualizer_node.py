@@ -31,7 +31,8 @@ from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.system import SystemParams
 from cbf_transport_control.params import ControllerParams
 from cbf_transport_control.trajectories import trajectory_from_section
-from cbf_transport_msgs.msg import Separations, TeamState as TeamStateMsg
+from cbf_transport_msgs.msg import Separations
+from cbf_transport_msgs.msg import TeamState as TeamStateMsg
 
 from . import markers as mk
 from .live_scene import LiveScene, VisualizerParams, sample_path

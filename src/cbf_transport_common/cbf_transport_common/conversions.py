@@ -22,9 +22,18 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 
-from cbf_transport_msgs.msg import (AllocatorCommand, AllocatorStatus, PathSegment, PathSegments,
-                                    PathStatus, PlantStatus, SafetyStatus, Separations, TeamState,
-                                    ThrustCommand)
+from cbf_transport_msgs.msg import (
+    AllocatorCommand,
+    AllocatorStatus,
+    PathSegment,
+    PathSegments,
+    PathStatus,
+    PlantStatus,
+    SafetyStatus,
+    Separations,
+    TeamState,
+    ThrustCommand,
+)
 
 from . import states
 from .cdr import Codec

@@ -9,7 +9,6 @@ from dataclasses import dataclass
 
 from .validation import Section
 
-
 UAV_LOSS = ('hold', 'drop', 'hover')
 
 

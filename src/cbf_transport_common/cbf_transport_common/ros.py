@@ -247,6 +247,7 @@ def spin_node(node_factory: Callable[[], Node], args=None, drain: bool = False,
     A ConfigError while building the node is logged as one clear line and exits with 2.
     """
     import signal as _signal
+
     from rclpy.signals import SignalHandlerOptions
     stop = {'requested': False}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

@@ -50,8 +50,15 @@ from cbf_transport_common.geometry import hat, rotation_to_quaternion
 from cbf_transport_common.states import ACTIVE, AllocatorCommand, PathAnswer, PathRequest, TeamState
 from cbf_transport_common.system import SystemParams
 
-from .allocation import (SPLIT_CONSTRAINED, SPLIT_CONSTRAINED_ACTIVE, SPLIT_DEGRADED,
-                         SPLIT_FALLBACK, SPLIT_MIN_NORM, ConstrainedSplit, MinNormSplit)
+from .allocation import (
+    SPLIT_CONSTRAINED,
+    SPLIT_CONSTRAINED_ACTIVE,
+    SPLIT_DEGRADED,
+    SPLIT_FALLBACK,
+    SPLIT_MIN_NORM,
+    ConstrainedSplit,
+    MinNormSplit,
+)
 from .live_reference import as_switcher
 from .params import ControllerParams, cone_half_angle_for_split
 from .path_feasibility import FeasibilityLimits

@@ -38,29 +38,19 @@ from cbf_transport_common.validation import Section
 
 VARIANTS = ('printed', 'robust')
 
-#: Robustness switches per variant: (sub-section, key) -> value.
-PRESETS: dict[str, dict[tuple[str, str], Any]] = {
-    'printed': {
-        ('split', 'mode'): 'min_norm',
-        ('cbf', 'barrier'): 'hocbf',
-        ('cbf', 'bound'): 'paper',
-        ('cbf', 'relaxation'): False,
-        ('thrust_limits', 'enabled'): False,
-        ('estimators', 'hold_on_constraint'): False,
-        ('estimators', 'clamp'): False,
-        ('payload_limits', 'enabled'): False,
-    },
-    'robust': {
-        ('split', 'mode'): 'min_norm',
-        ('cbf', 'barrier'): 'tilt',
-        ('cbf', 'bound'): 'tight',
-        ('cbf', 'relaxation'): True,
-        ('thrust_limits', 'enabled'): True,
-        ('estimators', 'hold_on_constraint'): True,
-        ('estimators', 'clamp'): True,
-        ('payload_limits', 'enabled'): True,
-    },
+#: The robustness switches: (sub-section, key) -> its value in each of :data:`VARIANTS`.
+SWITCHES: dict[tuple[str, str], tuple[Any, Any]] = {
+    ('cbf', 'barrier'): ('hocbf', 'tilt'),
+    ('cbf', 'bound'): ('paper', 'tight'),
+    ('cbf', 'relaxation'): (False, True),
+    ('thrust_limits', 'enabled'): (False, True),
+    ('estimators', 'hold_on_constraint'): (False, True),
+    ('estimators', 'clamp'): (False, True),
+    ('payload_limits', 'enabled'): (False, True),
 }
+#: Per variant: (sub-section, key) -> value.
+PRESETS: dict[str, dict[tuple[str, str], Any]] = {
+    v: {key: values[k] for key, values in SWITCHES.items()} for k, v in enumerate(VARIANTS)}
 
 
 @dataclass(frozen=True)

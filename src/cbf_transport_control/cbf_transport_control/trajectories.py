@@ -39,7 +39,13 @@ import numpy as np
 
 from cbf_transport_common.validation import ConfigError, Section
 
-from .reference import Reference, blend_yaw, smooth_start_warp, tangent_yaw, yaw_reference  # noqa: F401 (Reference: re-exported)
+from .reference import (  # noqa: F401 (Reference: re-exported)
+    Reference,
+    blend_yaw,
+    smooth_start_warp,
+    tangent_yaw,
+    yaw_reference,
+)
 
 _yaw_reference = yaw_reference
 

@@ -48,8 +48,7 @@ import math
 
 import numpy as np
 
-from cbf_transport_common.states import (AllocatorCommand, CableState, PayloadState,
-                                         SafetyStatus, ThrustCommand)
+from cbf_transport_common.states import AllocatorCommand, CableState, PayloadState, SafetyStatus, ThrustCommand
 from cbf_transport_common.system import SystemParams
 
 from . import cbf as cbfmod

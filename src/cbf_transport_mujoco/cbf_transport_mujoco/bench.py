@@ -33,8 +33,8 @@ import time
 import mujoco
 import numpy as np
 
-from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 
 from .compare import PERIOD_NS, run_pair, system, taut_thrust

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cbf_transport_common.system import SystemParams
-from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 
 from .model import MujocoParams

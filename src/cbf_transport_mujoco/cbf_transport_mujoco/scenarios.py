@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cbf_transport_common.separation import separations
-from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 
 from .compare import PERIOD_NS, system

@@ -34,8 +34,8 @@ import numpy as np
 from cbf_transport_common.geometry import expm_so3
 from cbf_transport_common.system import SystemParams
 
-from .disturbances import PaperDisturbances
 from .cable_model import PayloadCableModel
+from .disturbances import PaperDisturbances
 from .dynamics import PlantState
 from .integrator import RK4Integrator
 from .plant import Plant

@@ -4,12 +4,12 @@ kinematics, energy and constraint errors, over the compiled kernels of ``dynamic
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from cbf_transport_common.system import SystemParams
 
 from .dynamics import PlantState, _buffer, _derivative, _flat, _kinematics
+
 
 class PayloadCableModel:
     """Eqs. (1)-(5) for ``system`` (N >= 3 UAVs), see the module docstring.

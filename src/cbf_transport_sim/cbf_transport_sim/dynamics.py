@@ -63,7 +63,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
 try:
     if os.environ.get('CBF_PLANT_JIT', '1').strip() in ('0', 'false', 'no', 'off'):
         raise ImportError('CBF_PLANT_JIT=0')

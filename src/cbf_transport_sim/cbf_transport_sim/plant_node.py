@@ -61,7 +61,8 @@ from cbf_transport_common.separation import separations
 from cbf_transport_common.states import ACTIVE, RELEASED, STOPPED, TeamState, UavFeedback
 from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.system import SystemParams
-from cbf_transport_msgs.msg import PlantStatus, Separations, TeamState as TeamStateMsg, ThrustCommand
+from cbf_transport_msgs.msg import PlantStatus, Separations, ThrustCommand
+from cbf_transport_msgs.msg import TeamState as TeamStateMsg
 
 from .disturbances import disturbances_from_section
 from .initial import InitialConditions
