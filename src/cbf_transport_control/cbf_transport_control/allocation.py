@@ -38,16 +38,10 @@ minimum-norm split as its exact solution whenever that split is feasible. So:
   active-set method of Goldfarb and Idnani (:class:`DualActiveSetQP`; the Hessian is constant,
   so its inverse is computed once). It is warm-started: the previous step's optimal active set is
   tried first by one KKT solve, accepted only if the KKT conditions hold (multipliers >= 0,
-  every constraint satisfied), which they do in about 95 % of the binding steps of the paper
-  start; otherwise the method runs from the unconstrained minimiser. ``solver: osqp`` solves the
-  same QP with OSQP (set up once, matrix updated in place, warm-started). Measured on the 1,583
-  binding steps of the paper start: OSQP needed a median of 2,400 ADMM iterations at eps 1e-9
-  (1,350 at 1e-6) and hit its 4,000-iteration limit in 16 % of them; on random cases it still
-  hit a 400,000-iteration limit in 3 of 60 (where its answer was 12-17 % worse in objective).
-  The active-set method is exact: its objective is never worse than OSQP's, and where OSQP
-  converged the two agree to 1e-4 (see the tests). The binding solutions sit on
-  the polygon's vertices (two faces active per cable) with moment and force errors traded off,
-  which is the slow regime for ADMM. Either way the result is projected per cable onto the
+  every constraint satisfied); otherwise the method runs from the unconstrained minimiser.
+  ``solver: osqp`` solves the same QP with OSQP (set up once, matrix updated in place,
+  warm-started); the binding solutions sit on the polygon's vertices, the slow regime for ADMM
+  (docs/results/split_solvers.md compares the two). Either way the result is projected per cable onto the
   constraint set (a change of the order of round-off) so that every constraint holds exactly;
   status ``SPLIT_CONSTRAINED_ACTIVE``;
 * the QP is always feasible (e.g. ``mu_i^d = T_min e3``) and strictly convex, so a solver can

@@ -160,8 +160,7 @@ class SplitParams:
     regularization: epsilon of ``eps |nu - nu_min_norm|^2``: selects, among the wrench-error
         minimisers, the split nearest to the minimum-norm one (and makes the QP strictly convex).
     solver: ``active_set`` (exact dual active-set method, warm-started from the previous step's
-        active set) or ``osqp`` (the same QP with OSQP; measured: hundreds to thousands of ADMM
-        iterations and frequent iteration-limit failures on this QP, see ``allocation.py``).
+        active set) or ``osqp`` (the same QP with OSQP; docs/results/split_solvers.md).
     """
 
     mode: str = 'min_norm'

@@ -141,8 +141,8 @@ class Plant:
             default zeros.
 
     Construction runs the integration kernels once: with numba (``dynamics.JIT``) that compiles
-    them the first time on a machine (~8 s, cached on disk beside ``dynamics.py``), and loads
-    them from that cache afterwards (~0.5 s per process, mostly numba's own start-up).
+    them the first time on a machine (cached on disk beside ``dynamics.py``) and loads them from
+    that cache afterwards.
 
     Counters (read them, for ``/plant/status``): ``steps``, ``slack_steps`` (control periods in
     which some tension was <= 0 at some RK stage of some substep), ``min_tension`` (smallest
