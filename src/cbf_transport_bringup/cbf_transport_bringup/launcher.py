@@ -227,7 +227,8 @@ class Launcher:
                 nd.start(dict(env, **extra), self.quiet)
             else:
                 nd.start(env, self.quiet)
-            _say(f'started {nd.name} (pid {nd.proc.pid}): {nd.cmd[0]}')
+            prog = nd.cmd[3] if nd.cmd[:2] == ['nice', '-n'] else nd.cmd[0]
+            _say(f'started {nd.name} (pid {nd.proc.pid}): {prog}')
             if nd.name == 'recorder':
                 # the recorder must be subscribed before anything is published
                 if not self._wait(ex, lambda: ('recorder', '/') in node.get_node_names_and_namespaces()
