@@ -29,16 +29,6 @@ Z3 = np.zeros(3)
 Z33 = np.zeros((3, 3))
 
 
-@pytest.fixture
-def system():
-    return SystemParams()
-
-
-@pytest.fixture
-def model(system):
-    return PayloadCableModel(system)
-
-
 def _random_case(rng, model):
     """A swinging state with random extra tilt/rates, random thrusts and disturbances."""
     s = swinging_state()

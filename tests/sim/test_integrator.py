@@ -21,27 +21,15 @@ What is checked, with the tolerance of each check:
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from independent_model import MultibodyModel, rot_to_quat
 from sim_cases import swinging_state, wobbly_thrust
 
 from cbf_transport_common.system import SystemParams
-from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.disturbances import PaperDisturbances, ZeroDisturbances
 from cbf_transport_sim.integrator import RK4Integrator
 from cbf_transport_sim.plant import Plant, initial_state_hanging
 
 E3 = np.array([0.0, 0.0, 1.0])
-
-
-@pytest.fixture
-def system():
-    return SystemParams()
-
-
-@pytest.fixture
-def model(system):
-    return PayloadCableModel(system)
 
 
 def test_free_fall_keeps_the_geometry(system):
