@@ -49,8 +49,7 @@ import math
 import numpy as np
 from scipy.linalg import expm   # with the module, not at the first step: the import takes 0.05-0.2 s
 
-from cbf_transport_common.states import (AllocatorCommand, CableState, PayloadState,
-                                         SafetyStatus, ThrustCommand)
+from cbf_transport_common.states import AllocatorCommand, CableState, PayloadState, SafetyStatus, ThrustCommand
 from cbf_transport_common.system import SystemParams
 
 from . import cbf as cbfmod
