@@ -47,7 +47,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm   # with the module, not at the first step: the import takes 0.05-0.2 s
+from scipy.linalg import expm  # with the module, not at the first step: the import takes 0.05-0.2 s
 
 from cbf_transport_common.states import AllocatorCommand, CableState, PayloadState, SafetyStatus, ThrustCommand
 from cbf_transport_common.system import SystemParams
