@@ -29,69 +29,51 @@ The plant (simulator node, in-process plant) integrates the true ``system``; the
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import yaml
 
-from cbf_transport_common.graph import GraphParams, read_fault_settings
+from cbf_transport_common.graph import FaultSettings, GraphParams
 from cbf_transport_common.mismatch import ModelMismatch, system_section
 from cbf_transport_common.paramfile import merge, set_dotted, trace_to_params
+from cbf_transport_common.schema import Schema, read, section, spec
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
 
 
 @dataclass(frozen=True)
-class RunParams:
+class RunParams(Schema):
     """The ``run`` section: what one run does."""
 
-    duration: float = 20.0          # plant time of the run [s]
-    record: bool = True             # record every topic to a bag
-    storage: str = 'mcap'           # bag storage: mcap | sqlite3
-    flush_interval: float = 1.0     # the recorder makes the bag durable this often [s of wall time]
-    discovery_timeout: float = 30.0  # wall time allowed for the graph to connect [s]
-    window_start: float = 5.0       # metrics (RMS, max) are taken after this plant time [s]
-    telemetry_decimation: int = 1   # telemetry every this many control steps (see GraphParams)
-    viz_rate: float = 30.0          # /viz/team_state for the live 3D view [Hz of plant time]; 0 = off
-
-    @classmethod
-    def from_section(cls, sec: Section) -> 'RunParams':
-        d = cls()
-        out = cls(
-            duration=sec.float('duration', d.duration, lo=0.0, lo_open=True,
-                               what='plant seconds to run, e.g. 20'),
-            record=sec.bool('record', d.record, what='write a rosbag of every topic'),
-            storage=sec.str('storage', d.storage, choices=('mcap', 'sqlite3')),
-            flush_interval=sec.float('flush_interval', d.flush_interval, lo=0.0, lo_open=True,
-                                     what='wall seconds between bag flushes; at most this much '
-                                          'is lost if the recorder is killed'),
-            discovery_timeout=sec.float('discovery_timeout', d.discovery_timeout, lo=0.0,
-                                        lo_open=True, what='wall seconds to wait for every node'),
-            window_start=sec.float('window_start', d.window_start, lo=0.0,
-                                   what='metrics window starts at this plant time, in s'),
-            telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
-                                         hi=1_000_000, what='control steps between two telemetry '
-                                         'messages (safety and allocator status); 1 = every step'),
-            viz_rate=sec.float('viz_rate', d.viz_rate, lo=0.0, hi=10_000.0,
-                               what='Hz of plant time of the team state sent to the live 3D view '
-                                    '(only while something subscribes); 0 = off'))
-        sec.finish()
-        return out
+    duration: float = spec(20.0, lo=0.0, lo_open=True, what='plant seconds to run, e.g. 20')
+    record: bool = spec(True, what='write a rosbag of every topic')
+    storage: str = spec('mcap', choices=('mcap', 'sqlite3'), what='bag storage')
+    flush_interval: float = spec(1.0, lo=0.0, lo_open=True, what=(
+        'wall seconds between bag flushes; at most this much is lost if the recorder is killed'))
+    discovery_timeout: float = spec(30.0, lo=0.0, lo_open=True, what='wall seconds to wait for every node')
+    window_start: float = spec(5.0, lo=0.0, what='metrics window starts at this plant time, in s')
+    telemetry_decimation: int = spec(1, lo=1, hi=1_000_000, what=(
+        'control steps between two telemetry messages (safety and allocator status); 1 = every step'))
+    viz_rate: float = spec(30.0, lo=0.0, hi=10_000.0, what=(
+        'Hz of plant time of the team state sent to the live 3D view (only while something '
+        'subscribes); 0 = off'))
 
 
 @dataclass(frozen=True)
-class NodeSpec:
+class NodeSpec(Schema):
     """Where a node's program is: ``executable`` in ``lib/<package>/`` of the workspace, or,
     when ``command`` is given, that command line (e.g. a bridge script outside the workspace)."""
 
-    package: str
-    executable: str
-    command: tuple = ()
+    package: str = spec(what='ROS package of the node')
+    executable: str = spec(what='executable in lib/<package>/')
+    command: tuple = spec((), what='a program and its arguments, e.g. [python3, my_bridge.py]; '
+                                   'empty: the executable of the package')
 
 
 @dataclass(frozen=True)
-class LaunchParams:
+class LaunchParams(Schema):
     """The ``launch`` section: which executables make the graph.
 
     ``plant`` may name another node honouring docs/bridge_contract.md (a bridge to real
@@ -109,98 +91,69 @@ class LaunchParams:
       (``preflight.py``); ``off`` skips the measurement.
     """
 
-    plant: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_sim', 'simulator_node'))
-    allocator: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'allocator_node'))
-    uav: NodeSpec = field(default_factory=lambda: NodeSpec('cbf_transport_control', 'uav_node'))
-    shutdown_timeout: float = 10.0   # wall seconds a node gets to exit after SIGINT
-    priority: str = 'auto'
-    preflight: str = 'auto'
-    preflight_margin: float = 1.25
-    preflight_duration: float = 2.0
-    visualizer: bool = False         # start visualizer_node (3D markers on /viz/markers)
+    plant: NodeSpec = section(NodeSpec, package='cbf_transport_sim', executable='simulator_node')
+    allocator: NodeSpec = section(NodeSpec, package='cbf_transport_control', executable='allocator_node')
+    uav: NodeSpec = section(NodeSpec, package='cbf_transport_control', executable='uav_node')
+    shutdown_timeout: float = spec(10.0, lo=0.0, lo_open=True, what='seconds a node gets to exit after SIGINT')
+    priority: str = spec('auto', choices=('auto', 'off'), what=(
+        "real time: raise the control loop's CPU priority when the machine allows it"))
+    preflight: str = spec('auto', choices=('auto', 'off'), what=(
+        'real time: measure first whether this machine holds the rate'))
+    preflight_margin: float = spec(1.25, lo=1.0, hi=10.0, what=(
+        'lockstep pace needed, as a multiple of the real-time rate'))
+    preflight_duration: float = spec(2.0, lo=0.1, hi=60.0, what='plant seconds of the lockstep measurement')
+    visualizer: bool = spec(False, what=(
+        'start visualizer_node: the 3D scene on /viz/markers, recorded with the run (cbf_launch --viz)'))
 
-    @classmethod
-    def from_section(cls, sec: Section) -> 'LaunchParams':
-        d = cls()
 
-        def spec(name: str, default: NodeSpec) -> NodeSpec:
-            s = sec.sub(name)
-            cmd = s.data.get('command', [])
-            s._read.add('command')
-            if not isinstance(cmd, list) or not all(isinstance(c, str) for c in cmd):
-                raise s.error('command', 'must be a list of strings (a program and its arguments), '
-                                         'e.g. [python3, my_bridge.py]')
-            out = NodeSpec(s.str('package', default.package, what='ROS package of the node'),
-                           s.str('executable', default.executable,
-                                 what='executable in lib/<package>/'), tuple(cmd))
-            s.finish()
-            return out
-
-        out = cls(spec('plant', d.plant), spec('allocator', d.allocator), spec('uav', d.uav),
-                  sec.float('shutdown_timeout', d.shutdown_timeout, lo=0.0, lo_open=True,
-                            what='seconds a node gets to exit after SIGINT'),
-                  sec.str('priority', d.priority, choices=('auto', 'off'),
-                          what='real time: raise the control loop\'s CPU priority when the machine allows it'),
-                  sec.str('preflight', d.preflight, choices=('auto', 'off'),
-                          what='real time: measure first whether this machine holds the rate'),
-                  sec.float('preflight_margin', d.preflight_margin, lo=1.0, hi=10.0,
-                            what='lockstep pace needed, as a multiple of the real-time rate'),
-                  sec.float('preflight_duration', d.preflight_duration, lo=0.1, hi=60.0,
-                            what='plant seconds of the lockstep measurement'),
-                  sec.bool('visualizer', d.visualizer, what='start visualizer_node: the 3D scene '
-                           'on /viz/markers, recorded with the run (cbf_launch --viz)'))
-        sec.finish()
-        return out
+def _kills(entries: tuple) -> tuple:
+    """``('uav2:8.0', ...)`` -> ``(('uav2', 8.0), ...)``; the node names are checked against the
+    team by :meth:`FaultParams.check_nodes`."""
+    out = []
+    for k in entries:
+        node, _, t = str(k).partition(':')
+        try:
+            tv = float(t)
+        except ValueError:
+            tv = float('nan')
+        if not node or not tv >= 0.0 or tv == float('inf'):
+            raise ValueError(f'entry {k!r}: expected "node:time" with a plant time >= 0 s, e.g. uav2:8.0')
+        out.append((node, tv))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
-class FaultParams:
-    """The ``faults`` section: timeouts of the fault handling and injected faults.
+class FaultParams(FaultSettings):
+    """The ``faults`` section: timeouts of the fault handling (``graph.FaultSettings``) and
+    injected faults.
 
     ``kill`` lists ``node:t`` strings (``uav2:8.0``): the launcher SIGKILLs that node once the
-    plant time reaches ``t`` s (the run goes on without it). ``link_delay`` / ``link_drop`` act
-    on the allocator -> UAV commands and need ``simulator.mode: realtime`` (in lockstep a dropped
-    command would only stall the step until ``peer_timeout``).
+    plant time reaches ``t`` s (the run goes on without it); read as ``((node, t), ...)``.
+    ``link_delay`` / ``link_drop`` act on the allocator -> UAV commands and need
+    ``simulator.mode: realtime`` (in lockstep a dropped command would only stall the step until
+    ``peer_timeout``).
     """
 
-    peer_timeout: float = 5.0
-    lockstep_timeout: float = 10.0
-    link_delay: float = 0.0
-    link_drop: float = 0.0
-    link_seed: int = 0
-    uav_loss: str = 'hold'
-    kill: tuple = ()                 # ((node, plant time), ...)
+    kill: tuple = spec((), convert=_kills, what=(
+        'nodes to SIGKILL at a plant time, e.g. [uav2:8.0]; node one of allocator, simulator, uav<i>'))
 
     @classmethod
     def from_section(cls, sec: Section, n: int = 3) -> 'FaultParams':
-        d = cls()
-        kills = sec.data.get('kill', [])
-        sec._read.add('kill')
-        if not isinstance(kills, list):
-            raise sec.error('kill', 'must be a list of "node:time" strings, e.g. [uav2:8.0]')
-        names = {'allocator', 'simulator'} | {f'uav{i}' for i in range(1, n + 1)}
-        parsed = []
-        for k in kills:
-            node, _, t = str(k).partition(':')
-            try:
-                tv = float(t)
-            except ValueError:
-                tv = float('nan')
-            if node not in names or not tv >= 0.0 or tv == float('inf'):
-                raise sec.error('kill', f'entry {k!r}: expected "node:time" with node one of '
-                                        f'{", ".join(sorted(names))} and a plant time >= 0 s, '
-                                        'e.g. uav2:8.0')
-            parsed.append((node, tv))
-        out = cls(
-            **read_fault_settings(sec, d),
-            kill=tuple(parsed))
-        sec.finish()
+        out = read(cls, sec)
+        out.check_nodes(sec, n)
         return out
 
+    def check_nodes(self, sec: Section, n: int) -> None:
+        """Every node of ``kill`` is one of a team of ``n`` UAVs."""
+        names = {'allocator', 'simulator'} | {f'uav{i}' for i in range(1, n + 1)}
+        for node, t in self.kill:
+            if node not in names:
+                raise sec.error('kill', f'entry {node}:{t:g}: expected "node:time" with node one of '
+                                        f'{", ".join(sorted(names))} and a plant time >= 0 s, '
+                                        'e.g. uav2:8.0')
+
     def graph(self) -> dict:
-        return {'peer_timeout': self.peer_timeout, 'lockstep_timeout': self.lockstep_timeout,
-                'link_delay': self.link_delay, 'link_drop': self.link_drop,
-                'link_seed': self.link_seed, 'uav_loss': self.uav_loss}
+        return self.fault_settings()
 
 
 def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:

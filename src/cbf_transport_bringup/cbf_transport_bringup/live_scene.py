@@ -25,13 +25,13 @@ import numpy as np
 from cbf_transport_common.separation import separations
 from cbf_transport_common.states import RELEASED, TeamState
 from cbf_transport_common.system import SystemParams
-from cbf_transport_common.validation import Section
+from cbf_transport_common.schema import Schema, spec
 
 from . import markers as mk
 
 
 @dataclass(frozen=True)
-class VisualizerParams:
+class VisualizerParams(Schema):
     """The ``visualizer`` section (the visualiser node's own settings).
 
     Attributes:
@@ -42,27 +42,13 @@ class VisualizerParams:
             (``foxglove_live``); 0 = off.
     """
 
-    refresh_period: float = 1.0
-    chunk_points: int = 64
-    d_show: float = mk.MarkerStyle.d_show
-    foxglove_port: int = 0
-
-    @classmethod
-    def from_section(cls, sec: Section) -> 'VisualizerParams':
-        d = cls()
-        out = cls(
-            refresh_period=sec.float('refresh_period', d.refresh_period, lo=0.0, lo_open=True,
-                                     hi=3600.0, what='plant seconds between two sends of the '
-                                     'reference path and the older parts of the path flown'),
-            chunk_points=sec.int('chunk_points', d.chunk_points, lo=2, hi=100_000,
-                                 what='points per marker of the path flown'),
-            d_show=sec.float('d_show', d.d_show, lo=0.0, hi=1000.0,
-                             what='show the separation D of pairs closer than this, in m'),
-            foxglove_port=sec.int('foxglove_port', d.foxglove_port, lo=0, hi=65535,
-                                  what='Foxglove WebSocket server on 127.0.0.1 at this port; 0 = off'))
-        sec.finish()
-        return out
-
+    refresh_period: float = spec(1.0, lo=0.0, lo_open=True, hi=3600.0, what=(
+        'plant seconds between two sends of the reference path and the older parts of the path flown'))
+    chunk_points: int = spec(64, lo=2, hi=100_000, what='points per marker of the path flown')
+    d_show: float = spec(mk.MarkerStyle.d_show, lo=0.0, hi=1000.0, what=(
+        'show the separation D of pairs closer than this, in m'))
+    foxglove_port: int = spec(0, lo=0, hi=65535, what=(
+        'Foxglove WebSocket server on 127.0.0.1 at this port; 0 = off'))
 
 PATH_DT = 0.05            # [s] spacing of the planned path's samples
 OPEN_HORIZON = 60.0       # [s] the planned path drawn for a run without an end (duration 0)

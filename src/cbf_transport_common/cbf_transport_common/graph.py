@@ -5,38 +5,41 @@ launcher fills it in."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
-from .validation import Section
+from .schema import Schema, spec
 
 
 UAV_LOSS = ('hold', 'drop', 'hover')
 
 
-def read_fault_settings(sec: Section, d) -> dict:
+@dataclass(frozen=True)
+class FaultSettings(Schema):
     """The fault-handling keys shared by a scenario's ``faults`` section and every node's
-    ``graph`` section, with their ranges (one definition for both); defaults from ``d``."""
-    return dict(
-        peer_timeout=sec.float('peer_timeout', d.peer_timeout, lo=0.0, lo_open=True,
-                               what='wall seconds of silence after which a peer is declared '
-                                    'silent (safe hold / dropped from the split)'),
-        lockstep_timeout=sec.float('lockstep_timeout', d.lockstep_timeout, lo=0.0, lo_open=True,
-                                   what='wall seconds a lockstep step waits for a UAV before '
-                                        'that UAV is declared lost'),
-        link_delay=sec.float('link_delay', d.link_delay, lo=0.0, hi=10.0,
-                             what='real time: wall seconds each allocator command is delayed'),
-        link_drop=sec.float('link_drop', d.link_drop, lo=0.0, hi=1.0, hi_open=True,
-                            what='real time: probability an allocator command is dropped'),
-        link_seed=sec.int('link_seed', d.link_seed, lo=0, what='seed of the drop RNG'),
-        uav_loss=sec.str('uav_loss', d.uav_loss, choices=UAV_LOSS,
-                         what='a lost UAV: hold = zero thrust, its mass hangs on its cable; '
-                              'drop = its cable is released from the payload; '
-                              'hover = its own autopilot carries its weight (m_i g e3)'),
-    )
+    ``graph`` section (one definition for both; see :class:`GraphParams` for their meaning)."""
+
+    peer_timeout: float = spec(5.0, lo=0.0, lo_open=True, what=(
+        'wall seconds of silence after which a peer is declared silent (safe hold / dropped '
+        'from the split)'))
+    lockstep_timeout: float = spec(10.0, lo=0.0, lo_open=True, what=(
+        'wall seconds a lockstep step waits for a UAV before that UAV is declared lost'))
+    link_delay: float = spec(0.0, lo=0.0, hi=10.0, what=(
+        'real time: wall seconds each allocator command is delayed'))
+    link_drop: float = spec(0.0, lo=0.0, hi=1.0, hi_open=True, what=(
+        'real time: probability an allocator command is dropped'))
+    link_seed: int = spec(0, lo=0, what='seed of the drop RNG')
+    uav_loss: str = spec('hold', choices=UAV_LOSS, what=(
+        'a lost UAV: hold = zero thrust, its mass hangs on its cable; drop = its cable is '
+        'released from the payload; hover = its own autopilot carries its weight (m_i g e3)'))
+
+    def fault_settings(self) -> dict:
+        """These keys and their values (what the launcher puts in every node's ``graph``)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(FaultSettings)}
 
 
 @dataclass(frozen=True)
-class GraphParams:
+class GraphParams(FaultSettings):
     """Attributes:
         duration: plant time at which the plant stops stepping [s]; 0 = run until stopped.
         record: a recorder is part of the graph: publishers wait for its subscription too.
@@ -68,47 +71,18 @@ class GraphParams:
             carries its own weight (thrust m_i g e3), the cable stays on.
     """
 
-    duration: float = 0.0
-    record: bool = False
-    discovery_timeout: float = 30.0
-    lockstep: bool = True
-    counts_dir: str = ''
-    lockstep_timeout: float = 10.0
-    peer_timeout: float = 5.0
-    link_delay: float = 0.0
-    link_drop: float = 0.0
-    link_seed: int = 0
-    uav_loss: str = 'hold'
-    telemetry_decimation: int = 1
-    viz_rate: float = 30.0
-    visualizer: bool = False
-
-    @classmethod
-    def from_section(cls, sec: Section) -> 'GraphParams':
-        d = cls()
-        out = cls(
-            duration=sec.float('duration', d.duration, lo=0.0,
-                               what='plant time at which the run ends, in s; 0 = until stopped'),
-            record=sec.bool('record', d.record, what='a recorder subscribes to every topic'),
-            discovery_timeout=sec.float('discovery_timeout', d.discovery_timeout, lo=0.0,
-                                        lo_open=True, what='wall seconds to wait for peers'),
-            lockstep=sec.bool('lockstep', d.lockstep,
-                              what='true when the plant steps in lockstep with the controllers'),
-            counts_dir=sec.str('counts_dir', d.counts_dir,
-                               what='folder for <node>.json with published message counts'),
-            telemetry_decimation=sec.int('telemetry_decimation', d.telemetry_decimation, lo=1,
-                                         hi=1_000_000, what='control steps between two telemetry '
-                                         'messages (sent only while something subscribes)'),
-            viz_rate=sec.float('viz_rate', d.viz_rate, lo=0.0, hi=10_000.0,
-                               what='Hz of plant time of /viz/team_state (the live 3D view), sent '
-                                    'only while something subscribes; 0 = off'),
-            visualizer=sec.bool('visualizer', d.visualizer, what='a visualiser is part of the '
-                                'graph: the plant waits for it before the first step'),
-            **read_fault_settings(sec, d),
-        )
-        sec.finish()
-        return out
-
+    duration: float = spec(0.0, lo=0.0, what='plant time at which the run ends, in s; 0 = until stopped')
+    record: bool = spec(False, what='a recorder subscribes to every topic')
+    discovery_timeout: float = spec(30.0, lo=0.0, lo_open=True, what='wall seconds to wait for peers')
+    lockstep: bool = spec(True, what='true when the plant steps in lockstep with the controllers')
+    counts_dir: str = spec('', what='folder for <node>.json with published message counts')
+    telemetry_decimation: int = spec(1, lo=1, hi=1_000_000, what=(
+        'control steps between two telemetry messages (sent only while something subscribes)'))
+    viz_rate: float = spec(30.0, lo=0.0, hi=10_000.0, what=(
+        'Hz of plant time of /viz/team_state (the live 3D view), sent only while something '
+        'subscribes; 0 = off'))
+    visualizer: bool = spec(False, what=(
+        'a visualiser is part of the graph: the plant waits for it before the first step'))
 
 def expected_subscribers(topic_kind: str, n: int, record: bool) -> int:
     """How many subscriptions each publisher of the graph must have matched before it may

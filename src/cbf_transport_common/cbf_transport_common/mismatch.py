@@ -35,26 +35,42 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .schema import Schema, spec
 from .system import SystemParams
 from .validation import Section
 
 FRACTIONS = ('payload_mass', 'payload_inertia', 'cable_length', 'uav_mass', 'attachment_points')
 MODES = ('sign', 'uniform')
 MAX_FRACTION = 0.9
+_FRACTION = dict(lo=0.0, hi=MAX_FRACTION)
 
 
 @dataclass(frozen=True)
-class ModelMismatch:
+class ModelMismatch(Schema):
     """Fractions by which the controllers' model is off the plant's (see the module docstring)."""
 
-    payload_mass: float = 0.0
-    payload_inertia: float = 0.0
-    cable_length: float = 0.0
-    uav_mass: float = 0.0
-    attachment_points: float = 0.0
-    mode: str = 'sign'
-    seed: int = 0
-    scale: float = 1.0
+    payload_mass: float = spec(0.0, **_FRACTION, what="fraction by which the controllers' m_L is off"
+                               ', e.g. 0.1 for 10 %')
+    payload_inertia: float = spec(0.0, **_FRACTION, what="fraction by which each principal moment "
+                                  "of the controllers' J_L is off, e.g. 0.1 for 10 %")
+    cable_length: float = spec(0.0, **_FRACTION, what="fraction by which each of the controllers' "
+                               "l_i is off, e.g. 0.1 for 10 %")
+    uav_mass: float = spec(0.0, **_FRACTION, what="fraction by which each of the controllers' m_i "
+                           "is off, e.g. 0.1 for 10 %")
+    attachment_points: float = spec(0.0, **_FRACTION, what="each of the controllers' rho_i moved by "
+                                    "this fraction of |rho_i|, e.g. 0.1 for 10 %")
+    mode: str = spec('sign', choices=MODES, what='sign: every entry off by exactly the fraction; '
+                     'uniform: up to it')
+    seed: int = spec(0, lo=0, what='seed of the directions of the errors')
+    scale: float = spec(1.0, lo=0.0, what='multiplies every fraction; 1 = as given')
+
+    def check(self, sec: Section) -> None:
+        """Every fraction times ``scale`` at most MAX_FRACTION."""
+        for k in FRACTIONS:
+            v = getattr(self, k)
+            if v * self.scale > MAX_FRACTION:
+                raise sec.error('scale', f'{k} x scale = {v:g} x {self.scale:g} = {v * self.scale:g} '
+                                         f'exceeds {MAX_FRACTION}: lower the scale or the fraction')
 
     def fraction(self, name: str) -> float:
         """The fraction ``name`` (one of FRACTIONS) times ``scale``."""
@@ -101,28 +117,6 @@ class ModelMismatch:
             uav_mass=np.asarray(system.uav_mass, dtype=float) * (1.0 + f['uav_mass'] * s['uav_mass']),
             cable_length=np.asarray(system.cable_length, dtype=float) * (1.0 + f['cable_length'] * s['cable_length']),
             attachment_points=rho)
-
-    @classmethod
-    def from_section(cls, sec: Section) -> 'ModelMismatch':
-        """Read and check the ``mismatch`` section (every fraction, times ``scale``, in [0, 0.9])."""
-        d = cls()
-        what = {'payload_mass': "fraction by which the controllers' m_L is off",
-                'payload_inertia': "fraction by which each principal moment of the controllers' J_L is off",
-                'cable_length': "fraction by which each of the controllers' l_i is off",
-                'uav_mass': "fraction by which each of the controllers' m_i is off",
-                'attachment_points': "each of the controllers' rho_i moved by this fraction of |rho_i|"}
-        vals = {k: sec.float(k, getattr(d, k), lo=0.0, hi=MAX_FRACTION,
-                             what=what[k] + ', e.g. 0.1 for 10 %') for k in FRACTIONS}
-        mode = sec.str('mode', d.mode, choices=MODES,
-                       what='sign: every entry off by exactly the fraction; uniform: up to it')
-        seed = sec.int('seed', d.seed, lo=0, what='seed of the directions of the errors')
-        scale = sec.float('scale', d.scale, lo=0.0, what='multiplies every fraction; 1 = as given')
-        for k in FRACTIONS:
-            if vals[k] * scale > MAX_FRACTION:
-                raise sec.error('scale', f'{k} x scale = {vals[k]:g} x {scale:g} = {vals[k] * scale:g} '
-                                         f'exceeds {MAX_FRACTION}: lower the scale or the fraction')
-        sec.finish()
-        return cls(**vals, mode=mode, seed=seed, scale=scale)
 
 
 def system_section(system: SystemParams) -> dict:

@@ -1,6 +1,6 @@
 """ROS parameter files made from checked config sections (no rclpy).
 
-The launcher reads each section of the YAML config with its ``from_section`` (so the file is
+The launcher reads each section of the YAML config with its schema (``schema.py``; so the file is
 checked before any node starts), and writes what the reader resolved -- every key explicit,
 floats as floats, arrays flattened -- into a ``--params-file`` for the node, which declares the
 same keys (``ros.declare_config``).
@@ -25,6 +25,8 @@ def ros_value(p: Param):
         return int(p.value)
     if p.kind == 'array':
         return [float(x) for x in np.ravel(p.value)]
+    if p.kind == 'strings':
+        return [str(x) for x in p.value]
     return p.value
 
 

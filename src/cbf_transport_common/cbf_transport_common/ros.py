@@ -33,7 +33,7 @@ def qos(spec: QosSpec) -> QoSProfile:
 
 _ROS_TYPE = {'float': Parameter.Type.DOUBLE, 'int': Parameter.Type.INTEGER,
              'bool': Parameter.Type.BOOL, 'str': Parameter.Type.STRING,
-             'array': Parameter.Type.DOUBLE_ARRAY}
+             'array': Parameter.Type.DOUBLE_ARRAY, 'strings': Parameter.Type.STRING_ARRAY}
 
 
 def _descriptor(p: Param) -> ParameterDescriptor:
@@ -56,6 +56,8 @@ def _descriptor(p: Param) -> ParameterDescriptor:
 def _to_ros(p: Param, value):
     if p.kind == 'array':
         return [float(x) for x in np.ravel(value)]
+    if p.kind == 'strings':
+        return [str(x) for x in value]
     return value
 
 
@@ -68,13 +70,16 @@ def _from_ros(p: Param, value):
                                   f'rows of {p.shape[1]}')
             return [a[k:k + p.shape[1]] for k in range(0, len(a), p.shape[1])]
         return a
+    if p.kind == 'strings':
+        return list(value)
     return value
 
 
 def declare_config(node: Node, reader: Callable[[Section], object], section: str):
     """Declare the ROS parameters of one config section and build its params object.
 
-    ``reader`` is the section's ``from_section``. Run on an empty section it shows the schema
+    ``reader`` is the section's ``from_section`` (``schema.read`` of its dataclass, or a
+    function that calls it). Run on an empty section it shows the schema
     (every key it reads, with kind, default, range and description); each key becomes a ROS
     parameter ``<section>.<key>`` with a descriptor, and the values given to the node
     (``--params-file``) are collected. The reader then runs on those values; keys it reads only

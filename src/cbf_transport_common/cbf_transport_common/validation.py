@@ -1,5 +1,6 @@
-"""One mechanism for checking configuration: every section of a config file is read by a
-``from_dict`` that uses these helpers, so every error names the file, the key and the fix.
+"""One mechanism for checking configuration: every section of a config file is read through
+these getters (by the generic reader of ``schema.py``), so every error names the file, the
+key, the value and the fix.
 
 A :class:`ConfigError` message reads like::
 
@@ -55,7 +56,15 @@ class Section:
             if default is _REQUIRED:
                 raise self.error(name, 'is missing; add it to the file')
             return default
-        return self.data[name]
+        raw = self.data[name]
+        if raw is None:
+            if isinstance(default, Mapping):
+                raise self.error(name, 'is empty (~, null or nothing after the colon); give its '
+                                       'keys, or remove the line to take the defaults')
+            take = '' if default is _REQUIRED else f' ({_show(default)})'
+            raise self.error(name, 'is empty (~, null or nothing after the colon); give it a '
+                                   f'value, or remove the line to take the default{take}')
+        return raw
 
     def sub(self, name: str, required: bool = False) -> 'Section':
         raw = self._get(name, _REQUIRED if required else {})
@@ -72,7 +81,8 @@ class Section:
     def _check_float(self, name, raw, lo, hi, lo_open, hi_open, what) -> float:
         hint = f' ({what})' if what else ''
         if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-            raise self.error(name, f'must be a number, got {type(raw).__name__} {raw!r:.40}{hint}')
+            raise self.error(name, f'must be a number, got {type(raw).__name__} {raw!r:.40}{hint}'
+                                   f'{_number_text_hint(raw)}')
         val = float(raw)
         if not math.isfinite(val):
             raise self.error(name, f'must be finite, got {val}{hint}')
@@ -87,7 +97,8 @@ class Section:
         raw = self._get(name, _REQUIRED if default is None else default)
         hint = f' ({what})' if what else ''
         if isinstance(raw, bool) or not isinstance(raw, int):
-            raise self.error(name, f'must be an integer, got {type(raw).__name__} {raw!r:.40}{hint}')
+            raise self.error(name, f'must be an integer, got {type(raw).__name__} {raw!r:.40}{hint}'
+                                   f'{_number_text_hint(raw)}')
         if lo is not None and raw < lo:
             raise self.error(name, f'must be >= {lo}, got {raw}{hint}')
         if hi is not None and raw > hi:
@@ -98,7 +109,10 @@ class Section:
     def bool(self, name: str, default: Any = None, what: str = '') -> bool:
         raw = self._get(name, _REQUIRED if default is None else default)
         if not isinstance(raw, bool):
-            raise self.error(name, f'must be true or false, got {raw!r:.40}' + (f' ({what})' if what else ''))
+            fix = ('; write true or false (YAML 1.2, which these files follow, reads yes, no, on '
+                   'and off as text)' if isinstance(raw, str) and raw.lower() in _YES_NO else '')
+            raise self.error(name, f'must be true or false, got {raw!r:.40}' + (f' ({what})' if what else '')
+                             + fix)
         self._record(name, 'bool', raw, None, None, what)
         return raw
 
@@ -106,7 +120,11 @@ class Section:
             what: str = '') -> str:
         raw = self._get(name, _REQUIRED if default is None else default)
         if not isinstance(raw, str):
-            raise self.error(name, f'must be a string, got {raw!r:.40}' + (f' ({what})' if what else ''))
+            one_of = f' (one of {", ".join(sorted(choices))})' if choices else ''
+            fix = ("; quote a word that YAML reads as a boolean, e.g. 'off'" if isinstance(raw, bool)
+                   else '')
+            raise self.error(name, f'must be a string{one_of}, got {raw!r:.40}'
+                             + (f' ({what})' if what else '') + fix)
         if choices is not None and raw not in choices:
             raise self.error(name, f'must be one of {", ".join(sorted(choices))}; got {raw!r}')
         self._record(name, 'str', raw, None, None, what, choices=tuple(choices or ()))
@@ -127,6 +145,16 @@ class Section:
                 p = (Path(self.where).parent if Path(self.where).is_file() else Path.cwd()) / p
             val = str(p.resolve())
         self._record(name, 'str', val, None, None, what)
+        return val
+
+    def strings(self, name: str, default: Any = None, *, what: str = '') -> tuple:
+        """A list of strings (e.g. a command line), returned as a tuple."""
+        raw = self._get(name, _REQUIRED if default is None else default)
+        if not isinstance(raw, (list, tuple)) or not all(isinstance(x, str) for x in raw):
+            raise self.error(name, f'must be a list of strings, got {raw!r:.60}'
+                             + (f' ({what})' if what else ''))
+        val = tuple(raw)
+        self._record(name, 'strings', val, None, None, what)
         return val
 
     def array(self, name: str, default: Any = None, *, shape: tuple | None = None,
@@ -154,8 +182,13 @@ class Section:
             ok = arr.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, arr.shape))
             if not ok:
                 want = ' x '.join('N' if s is None else str(s) for s in shape)
+                if arr.ndim == 0:
+                    example = (f', e.g. {_show(default)}' if isinstance(default, (list, tuple, np.ndarray))
+                               and np.size(default) else '')
+                    raise self.error(name, f'must have shape {want}: a list, got the single number '
+                                           f'{raw!r:.40}{hint}; write it in brackets{example}')
                 raise self.error(name, f'must have shape {want}, got shape '
-                                       f'{" x ".join(map(str, arr.shape)) or "scalar"}{hint}')
+                                       f'{" x ".join(map(str, arr.shape))}{hint}')
         if not np.all(np.isfinite(arr)):
             raise self.error(name, f'must hold finite numbers only, got {raw!r:.60}{hint}')
         if lo is not None and (np.any(arr < lo) or (lo_open and np.any(arr == lo))):
@@ -187,13 +220,37 @@ class Param:
     """
 
     key: str
-    kind: str            # 'float' | 'int' | 'bool' | 'str' | 'array'
+    kind: str            # 'float' | 'int' | 'bool' | 'str' | 'array' | 'strings'
     value: Any
     lo: float | None
     hi: float | None
     what: str
     choices: tuple = ()
     shape: tuple = ()
+
+
+_YES_NO = ('yes', 'no', 'on', 'off', 'y', 'n')
+
+
+def _show(value: Any) -> str:
+    """A default as it would be written in the file."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def _number_text_hint(raw: Any) -> str:
+    """The fix for a number that arrived as text (YAML 1.1 reads ``1e-3`` as a string)."""
+    if isinstance(raw, str):
+        try:
+            val = float(raw)
+        except ValueError:
+            return ''
+        return (f'; {raw!r} is text here (YAML 1.1 reads a number with an exponent but no '
+                f'decimal point as a string): write it as {val!r}')
+    return ''
 
 
 def _has_bool(raw: Any) -> bool:

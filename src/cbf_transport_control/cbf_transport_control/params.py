@@ -31,12 +31,14 @@ local CBF has almost nothing left to do (README, "Where the safety sits").
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
+from cbf_transport_common.schema import Schema, keys_of, section, spec
 from cbf_transport_common.validation import Section
 
 VARIANTS = ('printed', 'robust')
+_POS = dict(lo=0.0, lo_open=True)
 
 #: Robustness switches per variant: (sub-section, key) -> value.
 PRESETS: dict[str, dict[tuple[str, str], Any]] = {
@@ -64,7 +66,7 @@ PRESETS: dict[str, dict[tuple[str, str], Any]] = {
 
 
 @dataclass(frozen=True)
-class PayloadGains:
+class PayloadGains(Schema):
     """PD gains of the payload controller, eqs. (12)-(13). Not the paper's (it gives none).
 
     ``k_x`` [1/s^2] and ``k_v`` [1/s] multiply the payload mass (eq. 12): natural frequency
@@ -74,24 +76,24 @@ class PayloadGains:
     about 4 rad/s, damping ~1.
     """
 
-    k_x: float = 6.0
-    k_v: float = 5.0
-    k_R: float = 1.5
-    k_Omega: float = 0.8
+    k_x: float = spec(6.0, **_POS, what='position gain in 1/s^2 (x m_L)')
+    k_v: float = spec(5.0, **_POS, what='velocity gain in 1/s (x m_L)')
+    k_R: float = spec(1.5, **_POS, what='attitude gain in N m')
+    k_Omega: float = spec(0.8, **_POS, what='angular-velocity gain in N m s')
 
 
 @dataclass(frozen=True)
-class CableGains:
+class CableGains(Schema):
     """Gains of the cable-direction controller, eq. (23) (not the paper's): the closed loop of a
     cable is ``e'' = -k_q e - k_omega e'`` (eq. 24): 5.5 rad/s, damping 0.91, well above the
     payload loop (2.4 rad/s) so the cables follow q^d and the time-scale separation holds."""
 
-    k_q: float = 30.0
-    k_omega: float = 10.0
+    k_q: float = spec(30.0, **_POS, what='cable direction gain in 1/s^2')
+    k_omega: float = spec(10.0, **_POS, what='cable rate gain in 1/s')
 
 
 @dataclass(frozen=True)
-class PayloadLimits:
+class PayloadLimits(Schema):
     """Bounded-input form of the payload PD (robust variant; not in the paper).
 
     ``F^d = m_L (a_fb + x^d'' + g e3) - ...`` with, when ``enabled``, ``a_fb = -k_v (e_v + y(e_x))``:
@@ -107,15 +109,19 @@ class PayloadLimits:
     the paper start, where the reference runs away at 1.86 m/s while the payload rests.
     """
 
-    enabled: bool = True
-    approach_accel: float = 0.25
-    max_approach_speed: float = 2.0
-    accel_fraction: float = 1.0
-    min_fraction: float = 0.3
+    enabled: bool = spec(True, what='bounded-input form of the payload PD')
+    approach_accel: float = spec(0.25, **_POS, what='deceleration in m/s^2 the approach to the '
+                                 'reference plans with')
+    max_approach_speed: float = spec(2.0, **_POS, what='speed in m/s at which a large position '
+                                     'error is closed')
+    accel_fraction: float = spec(1.0, **_POS, hi=1.0, what='fraction of g tan(theta) the '
+                                 'horizontal acceleration may ask for')
+    min_fraction: float = spec(0.3, lo=0.0, hi=1.0, what='feedback share kept when the '
+                               'reference alone uses the cap')
 
 
 @dataclass(frozen=True)
-class EstimatorParams:
+class EstimatorParams(Schema):
     """Integral-action disturbance estimators, eqs. (25)-(27) (gains not the paper's).
 
     The rates are those of the *estimates* (docs/paper/notes.md). Chosen by pole placement on the
@@ -139,22 +145,22 @@ class EstimatorParams:
     the largest 5.1 disturbance; for ``Delta_xi`` 1.5 times the known bound delta = 0.5).
     """
 
-    enabled: bool = True
-    gamma_xL: float = 6.0
-    gamma_RL: float = 1.0
-    gamma_xi: float = 4.0
-    c_x: float = 2.0
-    c_R: float = 2.0
-    c_q: float = 2.0
-    hold_on_constraint: bool = True
-    clamp: bool = True
-    max_xL: float = 1.5
-    max_RL: float = 1.0
-    max_xi: float = 0.75
+    enabled: bool = spec(True, what='integrate the disturbance estimates (eqs. 25-27)')
+    gamma_xL: float = spec(6.0, lo=0.0, what='integral gain of eq. (25)')
+    gamma_RL: float = spec(1.0, lo=0.0, what='integral gain of eq. (26)')
+    gamma_xi: float = spec(4.0, lo=0.0, what='integral gain of eq. (27)')
+    c_x: float = spec(2.0, **_POS, what='c_x of eqs. (25), (27) in 1/s')
+    c_R: float = spec(2.0, **_POS, what='c_R of eqs. (26), (27) in 1/s')
+    c_q: float = spec(2.0, **_POS, what='c_q of eq. (27) in 1/s')
+    hold_on_constraint: bool = spec(True, what='anti-windup: pause integration while a constraint binds')
+    clamp: bool = spec(True, what='project the estimates onto the max_* balls')
+    max_xL: float = spec(1.5, **_POS, what='bound on |Delta-bar_xL| in N')
+    max_RL: float = spec(1.0, **_POS, what='bound on |Delta-bar_RL| in N m')
+    max_xi: float = spec(0.75, **_POS, what='bound on |Delta-bar_xi| in N')
 
 
 @dataclass(frozen=True)
-class SplitParams:
+class SplitParams(Schema):
     """Force allocation (``allocation.py``).
 
     mode: ``min_norm`` (eq. 17) or ``constrained`` (the minimum-norm split whenever it satisfies
@@ -174,17 +180,17 @@ class SplitParams:
         iterations and frequent iteration-limit failures on this QP, see ``allocation.py``).
     """
 
-    mode: str = 'min_norm'
-    cone_margin: float = 0.02
-    facets: int = 16
-    tension_min: float = 2.0
-    moment_weight: float = 4.0
-    regularization: float = 1e-4
-    solver: str = 'active_set'
+    mode: str = spec('min_norm', choices=('min_norm', 'constrained'), what='force allocation')
+    cone_margin: float = spec(0.02, lo=0.0, what='rad kept inside the CBF cone')
+    facets: int = spec(16, lo=4, hi=256, what='faces of the polyhedral cone')
+    tension_min: float = spec(2.0, lo=0.0, what='T_min in N')
+    moment_weight: float = spec(4.0, **_POS, what='moment error weight in 1/m^2')
+    regularization: float = spec(1e-4, **_POS, what='epsilon of the split QP')
+    solver: str = spec('active_set', choices=('active_set', 'osqp'), what='solver of the split QP')
 
 
 @dataclass(frozen=True)
-class CbfParams:
+class CbfParams(Schema):
     """The conic CBF filter (``cbf.py``, ``qp.py``).
 
     enabled: false sends the nominal input (status QP_DISABLED).
@@ -201,33 +207,40 @@ class CbfParams:
     tilt_rate: gamma [1/s] of the tilt barrier: B' >= -gamma B.
     """
 
-    enabled: bool = True
-    barrier: str = 'tilt'
-    alpha: float = 6.0
-    beta: float = 6.0
-    delta: float = 0.5
-    bound: str = 'tight'
-    relaxation: bool = True
-    relaxation_weight: float = 1e4
-    relaxation_linear: float = 1e2
-    tilt_horizon: float = 0.15
-    tilt_rate: float = 6.0
+    enabled: bool = spec(True, what='apply the conic CBF filter')
+    barrier: str = spec('tilt', choices=('hocbf', 'tilt'),
+                        what="'hocbf': the paper's eq. (35); 'tilt': predicted-tilt barrier")
+    alpha: float = spec(6.0, **_POS, what='HOCBF gain alpha in 1/s')
+    beta: float = spec(6.0, **_POS, what='HOCBF gain beta in 1/s')
+    delta: float = spec(0.5, lo=0.0, what='bound on |Delta_xi| in N')
+    bound: str = spec('tight', choices=('paper', 'tight'), what="disturbance bound of the row: "
+                      "'paper' 2 delta, 'tight' |(I - q q^T) e3| delta")
+    relaxation: bool = spec(True, what='slack variable on the CBF row')
+    relaxation_weight: float = spec(1e4, **_POS, what='quadratic cost of the slack')
+    relaxation_linear: float = spec(1e2, lo=0.0, what='linear cost of the slack')
+    tilt_horizon: float = spec(0.15, **_POS, what='tau of the tilt barrier in s')
+    tilt_rate: float = spec(6.0, **_POS, what='gamma of the tilt barrier in 1/s')
 
 
 @dataclass(frozen=True)
-class ThrustLimits:
+class ThrustLimits(Schema):
     """Per-axis limits on the TOTAL thrust u_i [N; world] of each UAV (a fully-actuated hexarotor:
     lateral thrust a fraction of the vertical one). Hover needs about 15.7 N vertical per UAV
     (its weight plus a third of the payload's). Not from the paper."""
 
-    enabled: bool = True
-    xy_max: float = 20.0
-    z_min: float = 0.0
-    z_max: float = 45.0
+    enabled: bool = spec(True, what='per-axis limits on the total thrust inside the QP')
+    xy_max: float = spec(20.0, **_POS, what='|u_x|, |u_y| limit in N')
+    z_min: float = spec(0.0, what='lower limit of u_z in N')
+    z_max: float = spec(45.0, **_POS, what='upper limit of u_z in N')
+
+    def check(self, sec: Section) -> None:
+        if self.z_max <= self.z_min:
+            raise sec.error('z_max', f'must be > z_min ({self.z_min}), got {self.z_max}; raise '
+                                     'z_max or lower z_min')
 
 
 @dataclass(frozen=True)
-class QdFilterParams:
+class QdFilterParams(Schema):
     """Filtered differentiator of q_i^d (``uav_controller.QdDifferentiator``): the third-order
     low-pass ``w^3 / ((s + w)(s^2 + 2 zeta w s + w^2))`` discretised exactly (first-order hold of the
     input over the stamp interval), whose states give (q^d)' and (q^d)''. ``bandwidth`` w = 60 rad/s and
@@ -235,168 +248,44 @@ class QdFilterParams:
     loop's 5.5 rad/s; the 200 Hz sampling (1257 rad/s) is 20 times faster. Not from the paper
     (it leaves open how (q^d)' and (q^d)'' are obtained)."""
 
-    bandwidth: float = 60.0
-    damping: float = 1.0
+    bandwidth: float = spec(60.0, **_POS, what='bandwidth of the q^d differentiator in rad/s')
+    damping: float = spec(1.0, **_POS, what='damping ratio of the q^d differentiator')
 
 
 @dataclass(frozen=True)
-class QpParams:
+class QpParams(Schema):
     """OSQP settings of the per-UAV QP and of the constrained split. Tolerances are tight (the
     default 1e-3 returns a bound of 0.5 as 0.50018); polishing is off (it prints on every solve
     and is not needed at these tolerances). ``skip_when_feasible``: when the nominal input
     satisfies every constraint it *is* the QP's unique minimiser, so OSQP is not called (exact)."""
 
-    eps_abs: float = 1e-9
-    eps_rel: float = 1e-9
-    max_iter: int = 4000
-    skip_when_feasible: bool = True
+    eps_abs: float = spec(1e-9, **_POS, hi=1e-3, what='OSQP absolute tolerance')
+    eps_rel: float = spec(1e-9, **_POS, hi=1e-3, what='OSQP relative tolerance')
+    max_iter: int = spec(4000, lo=10, what='OSQP iteration limit')
+    skip_when_feasible: bool = spec(True, what='skip OSQP when the nominal input satisfies every '
+                                    'constraint')
 
 
 @dataclass(frozen=True)
-class ControllerParams:
+class ControllerParams(Schema):
     """Everything the allocator and the UAV controllers need besides ``SystemParams``."""
 
-    variant: str = 'robust'
-    payload: PayloadGains = field(default_factory=PayloadGains)
-    cable: CableGains = field(default_factory=CableGains)
-    payload_limits: PayloadLimits = field(default_factory=PayloadLimits)
-    estimators: EstimatorParams = field(default_factory=EstimatorParams)
-    split: SplitParams = field(default_factory=SplitParams)
-    cbf: CbfParams = field(default_factory=CbfParams)
-    thrust_limits: ThrustLimits = field(default_factory=ThrustLimits)
-    qd_filter: QdFilterParams = field(default_factory=QdFilterParams)
-    qp: QpParams = field(default_factory=QpParams)
+    variant: str = spec('robust', choices=VARIANTS, presets=PRESETS,
+                        what="'printed' reproduces the paper; 'robust' closes its failure modes")
+    payload: PayloadGains = section(PayloadGains, key='payload_gains')
+    cable: CableGains = section(CableGains, key='cable_gains')
+    payload_limits: PayloadLimits = section(PayloadLimits)
+    estimators: EstimatorParams = section(EstimatorParams)
+    split: SplitParams = section(SplitParams)
+    cbf: CbfParams = section(CbfParams)
+    thrust_limits: ThrustLimits = section(ThrustLimits)
+    qd_filter: QdFilterParams = section(QdFilterParams)
+    qp: QpParams = section(QpParams)
 
     @classmethod
     def preset(cls, variant: str = 'robust', **changes) -> 'ControllerParams':
         """Defaults with the switches of ``variant``; ``changes`` as in :func:`dataclasses.replace`."""
-        return cls.from_section(Section({'variant': variant}, '<preset>', 'controller'), **changes)
-
-    @classmethod
-    def from_section(cls, sec: Section, **changes) -> 'ControllerParams':
-        """Read the ``controller`` section. ``variant`` picks the preset of every switch; explicit
-        keys override it. Unknown keys are rejected (the error names file, key and the known keys)."""
-        variant = sec.str('variant', 'robust', choices=VARIANTS,
-                          what="'printed' reproduces the paper; 'robust' closes its failure modes")
-        preset = PRESETS[variant]
-
-        def default(sub: str, name: str, value):
-            return preset.get((sub, name), value)
-
-        s = sec.sub('payload_gains')
-        d = PayloadGains()
-        payload = PayloadGains(
-            k_x=s.float('k_x', d.k_x, lo=0.0, lo_open=True, what='position gain in 1/s^2 (x m_L)'),
-            k_v=s.float('k_v', d.k_v, lo=0.0, lo_open=True, what='velocity gain in 1/s (x m_L)'),
-            k_R=s.float('k_R', d.k_R, lo=0.0, lo_open=True, what='attitude gain in N m'),
-            k_Omega=s.float('k_Omega', d.k_Omega, lo=0.0, lo_open=True, what='angular-velocity gain in N m s'))
-        s.finish()
-
-        s = sec.sub('cable_gains')
-        d = CableGains()
-        cable = CableGains(
-            k_q=s.float('k_q', d.k_q, lo=0.0, lo_open=True, what='cable direction gain in 1/s^2'),
-            k_omega=s.float('k_omega', d.k_omega, lo=0.0, lo_open=True, what='cable rate gain in 1/s'))
-        s.finish()
-
-        s = sec.sub('payload_limits')
-        d = PayloadLimits()
-        plim = PayloadLimits(
-            enabled=s.bool('enabled', default('payload_limits', 'enabled', d.enabled),
-                           what='bounded-input form of the payload PD'),
-            approach_accel=s.float('approach_accel', d.approach_accel, lo=0.0, lo_open=True,
-                                   what='deceleration in m/s^2 the approach to the reference plans with'),
-            max_approach_speed=s.float('max_approach_speed', d.max_approach_speed, lo=0.0, lo_open=True,
-                                       what='speed in m/s at which a large position error is closed'),
-            accel_fraction=s.float('accel_fraction', d.accel_fraction, lo=0.0, hi=1.0, lo_open=True,
-                                   what='fraction of g tan(theta) the horizontal acceleration may ask for'),
-            min_fraction=s.float('min_fraction', d.min_fraction, lo=0.0, hi=1.0,
-                                 what='feedback share kept when the reference alone uses the cap'))
-        s.finish()
-
-        s = sec.sub('estimators')
-        d = EstimatorParams()
-        pos = dict(lo=0.0, lo_open=True)
-        est = EstimatorParams(
-            enabled=s.bool('enabled', d.enabled, what='integrate the disturbance estimates (eqs. 25-27)'),
-            gamma_xL=s.float('gamma_xL', d.gamma_xL, lo=0.0, what='integral gain of eq. (25)'),
-            gamma_RL=s.float('gamma_RL', d.gamma_RL, lo=0.0, what='integral gain of eq. (26)'),
-            gamma_xi=s.float('gamma_xi', d.gamma_xi, lo=0.0, what='integral gain of eq. (27)'),
-            c_x=s.float('c_x', d.c_x, **pos, what='c_x of eqs. (25), (27) in 1/s'),
-            c_R=s.float('c_R', d.c_R, **pos, what='c_R of eqs. (26), (27) in 1/s'),
-            c_q=s.float('c_q', d.c_q, **pos, what='c_q of eq. (27) in 1/s'),
-            hold_on_constraint=s.bool('hold_on_constraint', default('estimators', 'hold_on_constraint', d.hold_on_constraint),
-                                      what='anti-windup: pause integration while a constraint binds'),
-            clamp=s.bool('clamp', default('estimators', 'clamp', d.clamp), what='project the estimates onto the max_* balls'),
-            max_xL=s.float('max_xL', d.max_xL, **pos, what='bound on |Delta-bar_xL| in N'),
-            max_RL=s.float('max_RL', d.max_RL, **pos, what='bound on |Delta-bar_RL| in N m'),
-            max_xi=s.float('max_xi', d.max_xi, **pos, what='bound on |Delta-bar_xi| in N'))
-        s.finish()
-
-        s = sec.sub('split')
-        d = SplitParams()
-        split = SplitParams(
-            mode=s.str('mode', default('split', 'mode', d.mode), choices=('min_norm', 'constrained'),
-                       what='force allocation'),
-            cone_margin=s.float('cone_margin', d.cone_margin, lo=0.0, what='rad kept inside the CBF cone'),
-            facets=s.int('facets', d.facets, lo=4, hi=256, what='faces of the polyhedral cone'),
-            tension_min=s.float('tension_min', d.tension_min, lo=0.0, what='T_min in N'),
-            moment_weight=s.float('moment_weight', d.moment_weight, **pos, what='moment error weight in 1/m^2'),
-            regularization=s.float('regularization', d.regularization, **pos, what='epsilon of the split QP'),
-            solver=s.str('solver', d.solver, choices=('active_set', 'osqp'), what='solver of the split QP'))
-        s.finish()
-
-        s = sec.sub('cbf')
-        d = CbfParams()
-        cbf = CbfParams(
-            enabled=s.bool('enabled', d.enabled, what='apply the conic CBF filter'),
-            barrier=s.str('barrier', default('cbf', 'barrier', d.barrier), choices=('hocbf', 'tilt'),
-                          what="'hocbf': the paper's eq. (35); 'tilt': predicted-tilt barrier"),
-            alpha=s.float('alpha', d.alpha, **pos, what='HOCBF gain alpha in 1/s'),
-            beta=s.float('beta', d.beta, **pos, what='HOCBF gain beta in 1/s'),
-            delta=s.float('delta', d.delta, lo=0.0, what='bound on |Delta_xi| in N'),
-            bound=s.str('bound', default('cbf', 'bound', d.bound), choices=('paper', 'tight'),
-                        what="disturbance bound of the row: 'paper' 2 delta, 'tight' |(I - q q^T) e3| delta"),
-            relaxation=s.bool('relaxation', default('cbf', 'relaxation', d.relaxation),
-                              what='slack variable on the CBF row'),
-            relaxation_weight=s.float('relaxation_weight', d.relaxation_weight, **pos,
-                                      what='quadratic cost of the slack'),
-            relaxation_linear=s.float('relaxation_linear', d.relaxation_linear, lo=0.0,
-                                      what='linear cost of the slack'),
-            tilt_horizon=s.float('tilt_horizon', d.tilt_horizon, **pos, what='tau of the tilt barrier in s'),
-            tilt_rate=s.float('tilt_rate', d.tilt_rate, **pos, what='gamma of the tilt barrier in 1/s'))
-        s.finish()
-
-        s = sec.sub('thrust_limits')
-        d = ThrustLimits()
-        lim = ThrustLimits(
-            enabled=s.bool('enabled', default('thrust_limits', 'enabled', d.enabled),
-                           what='per-axis limits on the total thrust inside the QP'),
-            xy_max=s.float('xy_max', d.xy_max, **pos, what='|u_x|, |u_y| limit in N'),
-            z_min=s.float('z_min', d.z_min, what='lower limit of u_z in N'),
-            z_max=s.float('z_max', d.z_max, **pos, what='upper limit of u_z in N'))
-        if lim.z_max <= lim.z_min:
-            raise s.error('z_max', f'must be > z_min ({lim.z_min}), got {lim.z_max}')
-        s.finish()
-
-        s = sec.sub('qd_filter')
-        d = QdFilterParams()
-        qdf = QdFilterParams(
-            bandwidth=s.float('bandwidth', d.bandwidth, **pos, what='bandwidth of the q^d differentiator in rad/s'),
-            damping=s.float('damping', d.damping, **pos, what='damping ratio of the q^d differentiator'))
-        s.finish()
-
-        s = sec.sub('qp')
-        d = QpParams()
-        qp = QpParams(
-            eps_abs=s.float('eps_abs', d.eps_abs, **pos, hi=1e-3, what='OSQP absolute tolerance'),
-            eps_rel=s.float('eps_rel', d.eps_rel, **pos, hi=1e-3, what='OSQP relative tolerance'),
-            max_iter=s.int('max_iter', d.max_iter, lo=10, what='OSQP iteration limit'),
-            skip_when_feasible=s.bool('skip_when_feasible', d.skip_when_feasible,
-                                      what='skip OSQP when the nominal input satisfies every constraint'))
-        s.finish()
-        sec.finish()
-        out = cls(variant, payload, cable, plim, est, split, cbf, lim, qdf, qp)
+        out = cls.from_section(Section({'variant': variant}, '<preset>', 'controller'))
         return dataclasses.replace(out, **changes) if changes else out
 
     def with_switches(self, **switches) -> 'ControllerParams':
@@ -409,12 +298,10 @@ class ControllerParams:
 
     def to_dict(self) -> dict:
         """Plain nested dict in the layout of the config section (for node parameters, logs)."""
-        names = {'payload': 'payload_gains', 'cable': 'cable_gains'}
         out: dict[str, Any] = {'variant': self.variant}
-        for f in dataclasses.fields(self):
-            if f.name == 'variant':
-                continue
-            out[names.get(f.name, f.name)] = dataclasses.asdict(getattr(self, f.name))
+        for name, key in keys_of(type(self)).items():
+            if name != 'variant':
+                out[key] = dataclasses.asdict(getattr(self, name))
         return out
 
 

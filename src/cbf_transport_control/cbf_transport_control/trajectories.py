@@ -34,14 +34,18 @@ Times before 0 are treated as 0 (the reference holds its initial value).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from cbf_transport_common.schema import Schema, spec
 from cbf_transport_common.validation import ConfigError, Section
 
+from .path_feasibility import FEASIBILITY_MODES, FeasibilityLimits
 from .reference import Reference, blend_yaw, smooth_start_warp, tangent_yaw, yaw_reference  # noqa: F401 (Reference: re-exported)
 
 _yaw_reference = yaw_reference
+_POS = dict(lo=0.0, lo_open=True)
 
 
 class PaperSine:
@@ -136,34 +140,21 @@ TRAJECTORY_TYPES = ('paper_sine', 'hover', 'line', 'figure8', 'circle', 'waypoin
 def trajectory_from_section(sec: Section, system=None, controller=None):
     """Build and check a trajectory from the ``trajectory`` mapping of a config file.
 
-    Keys: ``type`` (one of ``TRAJECTORY_TYPES``, default paper_sine), the keys of that type
-    (below; every one has a ``what`` text, the ROS parameter descriptions show them), and
-    ``feasibility`` (``refuse``, default, ``time_scale``, or ``warn`` -- fly it anyway, for
-    studies of what happens beyond the limits): what to do with a path that the
-    team cannot fly (``path_feasibility.py``, with the limits of ``system`` and ``controller``;
-    the defaults of section 5.1 when not given). Unknown keys are rejected.
-
-    * paper_sine: ``start`` (paper | smooth), ``blend_time`` [s], ``initial_yaw`` [rad],
-      ``amplitude`` [m], ``frequency`` [Hz], ``speed`` (the same path flown ``speed`` times
-      faster: ``x^d = [k t, A sin(2 pi f k t), 0]``);
-    * hover: ``position`` [m], ``yaw`` [rad]; line: ``position`` (start), ``velocity`` [m/s], ``yaw``;
-    * figure8: ``size`` [L_x, L_y] [m], ``period`` [s]; circle: ``radius`` [m], ``period`` [s],
-      ``direction`` (ccw | cw); both: ``origin`` [m], ``height`` [m], ``yaw_mode`` (along |
-      fixed), ``yaw`` [rad] (fixed only), ``initial_yaw`` [rad], ``blend_time`` [s];
-    * waypoints: ``waypoints`` (N x 3) [m]; ``timing`` (speed | times) with ``speed`` [m/s],
-      ``yaw_rate`` [rad/s], ``ramp_time`` [s], or ``times`` (N) [s]; ``yaw_mode`` (fixed |
-      waypoints) with ``yaw`` [rad] or ``yaws`` (N) [rad]; ``max_deviation`` [m];
-    * file: ``file`` (CSV of t, x, y, z[, yaw]; relative to the config file's folder), ``yaw``
-      [rad] when the file has no yaw column, ``max_deviation`` [m] (waypoints and file: a fit
-      that swings out further than this from the straight lines between its points is refused).
+    Keys: ``type`` (one of ``TRAJECTORY_TYPES``, default paper_sine), the keys of that type (the
+    fields of its schema below: :class:`PaperSineKeys`, :class:`HoverKeys`, :class:`LineKeys`,
+    :class:`Figure8Keys`, :class:`CircleKeys`, :class:`WaypointKeys`, :class:`FileKeys`; every
+    one has a ``what`` text, the ROS parameter descriptions show them), and ``feasibility``
+    (``refuse``, default, ``time_scale``, or ``warn`` -- fly it anyway, for studies of what
+    happens beyond the limits): what to do with a path that the team cannot fly
+    (``path_feasibility.py``, with the limits of ``system`` and ``controller``; the defaults of
+    section 5.1 when not given). Unknown keys are rejected (a key of another type, or of another
+    branch of this one -- ``yaw`` with ``yaw_mode: along`` -- is unknown).
     """
-    from .path_feasibility import FEASIBILITY_MODES, FeasibilityLimits, InfeasiblePath, make_feasible
+    from .path_feasibility import InfeasiblePath, make_feasible
     kind = sec.str('type', 'paper_sine', choices=TRAJECTORY_TYPES, what='the reference trajectory')
-    traj, fix = _READERS[kind](sec)
-    mode = sec.str('feasibility', 'refuse', choices=FEASIBILITY_MODES,
-                   what="a path the team cannot fly: 'refuse' it, 'time_scale' it (fly it slower), or "
-                        "'warn' and fly it anyway (studies beyond the limits)")
-    sec.finish()
+    keys = _TYPES[kind].from_section(sec)
+    traj, fix = keys.build(sec)
+    mode = keys.feasibility
     if system is None:
         from cbf_transport_common.system import SystemParams
         system = SystemParams()
@@ -186,137 +177,210 @@ def trajectory_from_section(sec: Section, system=None, controller=None):
     return out
 
 
-def _paper_sine(sec: Section):
-    start = sec.str('start', 'paper', choices=('paper', 'smooth'),
-                    what="'paper': as printed, from rest into a moving reference; 'smooth': speed and yaw blended in")
-    blend = sec.float('blend_time', 4.0, lo=0.0, lo_open=True, what='duration of the smooth start in s')
-    yaw0 = sec.float('initial_yaw', 0.0, what='yaw the smooth start blends from, in rad')
-    amp = sec.float('amplitude', 2.5, lo=0.0, what='lateral amplitude A of the sine in m (paper: 2.5)')
-    freq = sec.float('frequency', 0.1, lo=0.0, lo_open=True,
-                     what='frequency of the sine in Hz at speed 1 (paper: 0.1)')
-    speed = sec.float('speed', 1.0, lo=0.0, lo_open=True,
-                      what='time scale k: the same path flown k times faster (paper: 1)')
-    return (PaperSine(start=start, blend_time=blend, initial_yaw=yaw0, amplitude=amp,
-                      frequency=freq * speed, speed=speed),
-            f'slow it: a smaller {sec.key("speed")} or {sec.key("amplitude")}')
+@dataclass(frozen=True)
+class PathKeys(Schema):
+    """The key every ``type`` has."""
+
+    feasibility: str = spec('refuse', choices=FEASIBILITY_MODES, what=(
+        "a path the team cannot fly: 'refuse' it, 'time_scale' it (fly it slower), or 'warn' and "
+        "fly it anyway (studies beyond the limits)"))
 
 
-def _hover(sec: Section):
-    pos = sec.array('position', [0.0, 0.0, 0.0], shape=(3,), what='hover point in m, world frame')
-    yaw = sec.float('yaw', 0.0, what='yaw in rad')
-    return Hover(pos, yaw), 'check the system and controller limits'
+@dataclass(frozen=True)
+class PaperSineKeys(PathKeys):
+    """``type: paper_sine``: ``x^d = [k t, A sin(2 pi f k t), 0]`` (:class:`PaperSine`)."""
+
+    start: str = spec('paper', choices=('paper', 'smooth'), what=(
+        "'paper': as printed, from rest into a moving reference; 'smooth': speed and yaw blended in"))
+    blend_time: float = spec(4.0, **_POS, what='duration of the smooth start in s')
+    initial_yaw: float = spec(0.0, what='yaw the smooth start blends from, in rad')
+    amplitude: float = spec(2.5, lo=0.0, what='lateral amplitude A of the sine in m (paper: 2.5)')
+    frequency: float = spec(0.1, **_POS, what='frequency of the sine in Hz at speed 1 (paper: 0.1)')
+    speed: float = spec(1.0, **_POS, what='time scale k: the same path flown k times faster (paper: 1)')
+
+    def build(self, sec: Section):
+        return (PaperSine(start=self.start, blend_time=self.blend_time, initial_yaw=self.initial_yaw,
+                          amplitude=self.amplitude, frequency=self.frequency * self.speed,
+                          speed=self.speed),
+                f'slow it: a smaller {sec.key("speed")} or {sec.key("amplitude")}')
 
 
-def _line(sec: Section):
-    pos = sec.array('position', [0.0, 0.0, 0.0], shape=(3,), what='start point of the line in m, world frame')
-    vel = sec.array('velocity', [0.5, 0.0, 0.0], shape=(3,), what='constant velocity in m/s, world frame')
-    yaw = sec.float('yaw', 0.0, what='yaw in rad')
-    return Line(pos, vel, yaw), 'check the system and controller limits'
+@dataclass(frozen=True)
+class HoverKeys(PathKeys):
+    """``type: hover`` (:class:`Hover`)."""
+
+    position: np.ndarray = spec([0.0, 0.0, 0.0], shape=(3,), what='hover point in m, world frame')
+    yaw: float = spec(0.0, what='yaw in rad')
+
+    def build(self, sec: Section):
+        return Hover(self.position, self.yaw), 'check the system and controller limits'
 
 
-def _curve_keys(sec: Section) -> dict:
-    origin = sec.array('origin', [0.0, 0.0, 0.0], shape=(3,),
-                       what="start point of the curve in m, world frame (the payload's initial position)")
-    height = sec.float('height', 0.0, what='height of the curve above origin in m, climbed during the blend')
-    mode = sec.str('yaw_mode', 'along', choices=('along', 'fixed'),
-                   what="'along': the yaw follows the curve's tangent; 'fixed': the constant yaw")
-    yaw = sec.float('yaw', 0.0, what='the fixed yaw in rad') if mode == 'fixed' else 0.0
-    yaw0 = sec.float('initial_yaw', 0.0, what="yaw the start blends from, in rad (the payload's initial yaw)")
-    blend = sec.float('blend_time', 4.0, lo=0.0, lo_open=True,
-                      what='seconds of the smooth start from rest (speed, climb and yaw blended in)')
-    return dict(origin=origin, height=height, yaw_mode=mode, yaw=yaw, initial_yaw=yaw0, blend_time=blend)
+@dataclass(frozen=True)
+class LineKeys(PathKeys):
+    """``type: line`` (:class:`Line`)."""
+
+    position: np.ndarray = spec([0.0, 0.0, 0.0], shape=(3,), what='start point of the line in m, world frame')
+    velocity: np.ndarray = spec([0.5, 0.0, 0.0], shape=(3,), what='constant velocity in m/s, world frame')
+    yaw: float = spec(0.0, what='yaw in rad')
+
+    def build(self, sec: Section):
+        return Line(self.position, self.velocity, self.yaw), 'check the system and controller limits'
 
 
-def _figure8(sec: Section):
-    from .curves import Figure8
-    size = sec.array('size', [4.0, 2.0], shape=(2,), lo=0.0, lo_open=True,
-                     what='extent [L_x, L_y] of the figure eight in m')
-    period = sec.float('period', 20.0, lo=0.0, lo_open=True, what='seconds per lap')
-    return Figure8(size, period, **_curve_keys(sec)), (
-        f'slow it: a longer {sec.key("period")} (or a smaller {sec.key("size")})')
+@dataclass(frozen=True)
+class CurveKeys(PathKeys):
+    """The keys the closed curves share (``curves.py``)."""
+
+    origin: np.ndarray = spec([0.0, 0.0, 0.0], shape=(3,), what=(
+        "start point of the curve in m, world frame (the payload's initial position)"))
+    height: float = spec(0.0, what='height of the curve above origin in m, climbed during the blend')
+    yaw_mode: str = spec('along', choices=('along', 'fixed'), what=(
+        "'along': the yaw follows the curve's tangent; 'fixed': the constant yaw"))
+    yaw: float = spec(0.0, when={'yaw_mode': 'fixed'}, what='the fixed yaw in rad')
+    initial_yaw: float = spec(0.0, what="yaw the start blends from, in rad (the payload's initial yaw)")
+    blend_time: float = spec(4.0, **_POS, what=(
+        'seconds of the smooth start from rest (speed, climb and yaw blended in)'))
+
+    def curve(self) -> dict:
+        return dict(origin=self.origin, height=self.height, yaw_mode=self.yaw_mode, yaw=self.yaw,
+                    initial_yaw=self.initial_yaw, blend_time=self.blend_time)
 
 
-def _circle(sec: Section):
-    from .curves import Circle
-    radius = sec.float('radius', 1.5, lo=0.0, lo_open=True, what='radius of the circle in m')
-    period = sec.float('period', 20.0, lo=0.0, lo_open=True, what='seconds per lap')
-    direction = sec.str('direction', 'ccw', choices=('ccw', 'cw'), what='ccw: counter-clockwise seen from above')
-    return Circle(radius, period, direction, **_curve_keys(sec)), (
-        f'slow it: a longer {sec.key("period")} (or a smaller {sec.key("radius")})')
+@dataclass(frozen=True)
+class Figure8Keys(CurveKeys):
+    """``type: figure8`` (``curves.Figure8``)."""
+
+    size: np.ndarray = spec([4.0, 2.0], shape=(2,), **_POS, what='extent [L_x, L_y] of the figure eight in m')
+    period: float = spec(20.0, **_POS, what='seconds per lap')
+
+    def build(self, sec: Section):
+        from .curves import Figure8
+        return Figure8(self.size, self.period, **self.curve()), (
+            f'slow it: a longer {sec.key("period")} (or a smaller {sec.key("size")})')
 
 
-def _waypoints(sec: Section):
-    from .polynomial_paths import PolynomialPath, waypoint_times
-    wps = sec.array('waypoints', np.zeros((0, 3)), shape=(None, 3),
-                    what='N >= 2 positions [x, y, z] in m, world frame, e.g. [[0, 0, 0], [2, 0, 0]]')
-    n = len(wps)
-    if n < 2:
-        raise sec.error('waypoints', f'needs at least 2 waypoints (a start and an end), got {n}; '
-                                     'e.g. [[0, 0, 0], [2, 0, 0]]')
-    mode = sec.str('yaw_mode', 'fixed', choices=('fixed', 'waypoints'),
-                   what="'fixed': one yaw for the whole path; 'waypoints': a yaw per waypoint (yaws)")
-    if mode == 'fixed':
-        yaws = np.full(n, sec.float('yaw', 0.0, what='yaw of the whole path in rad'))
-    else:
-        yaws = sec.array('yaws', np.zeros(0), shape=(None,), what='one yaw per waypoint in rad')
-        if len(yaws) != n:
-            raise sec.error('yaws', f'needs one yaw per waypoint ({n}), got {len(yaws)}')
-    for k in range(n - 1):
-        if np.array_equal(wps[k], wps[k + 1]) and yaws[k] == yaws[k + 1]:
-            raise sec.error('waypoints', f'waypoints {k + 1} and {k + 2} are the same point with the '
-                                         'same yaw; remove one of them')
-    timing = sec.str('timing', 'speed', choices=('speed', 'times'),
-                     what="'speed': times from a cruise speed; 'times': a plant time per waypoint")
-    if timing == 'speed':
-        speed = sec.float('speed', 0.5, lo=0.0, lo_open=True, what='cruise speed between waypoints in m/s')
-        rate = sec.float('yaw_rate', 0.5, lo=0.0, lo_open=True,
-                         what='yaw rate in rad/s that sets the time of a segment that mostly turns')
-        ramp = sec.float('ramp_time', 2.0, lo=0.0,
-                         what='extra seconds for the first and the last segment to start and to stop')
-        times = waypoint_times(wps, yaws, speed, rate, ramp)
-        fix = f'lower {sec.key("speed")} (or raise {sec.key("ramp_time")})'
-    else:
-        times = sec.array('times', np.zeros(0), shape=(None,), lo=0.0,
-                          what='plant time in s at each waypoint, strictly increasing')
-        if len(times) != n:
-            raise sec.error('times', f'needs one time per waypoint ({n}), got {len(times)}')
+@dataclass(frozen=True)
+class CircleKeys(CurveKeys):
+    """``type: circle`` (``curves.Circle``)."""
+
+    radius: float = spec(1.5, **_POS, what='radius of the circle in m')
+    period: float = spec(20.0, **_POS, what='seconds per lap')
+    direction: str = spec('ccw', choices=('ccw', 'cw'), what='ccw: counter-clockwise seen from above')
+
+    def build(self, sec: Section):
+        from .curves import Circle
+        return Circle(self.radius, self.period, self.direction, **self.curve()), (
+            f'slow it: a longer {sec.key("period")} (or a smaller {sec.key("radius")})')
+
+
+@dataclass(frozen=True)
+class FitKeys(PathKeys):
+    """The key of the fitted paths (waypoints, file)."""
+
+    max_deviation: float = spec(1.0, **_POS, what=(
+        'largest distance in m the fitted path may swing out from the straight line between two '
+        'of its points'))
+
+    def check_deviation(self, sec: Section, path, points, fix: str) -> None:
+        """Refuse a fit that swings out further than ``max_deviation`` from the straight lines
+        between its points (uneven times make a minimum-snap fit overshoot)."""
+        from .polynomial_paths import polyline_deviation
+        dev, t = polyline_deviation(path, points)
+        if dev > self.max_deviation:
+            src = getattr(path, 'source', '') or f'{sec.where}: {sec.path}'
+            key = sec.key('max_deviation')
+            raise ConfigError(f'{src}: {path.where(t)}: the fitted path swings {dev:.2f} m away from the '
+                              f'straight line between them (at t = {t:.2f} s), more than '
+                              f'{key} = {self.max_deviation:g} m; {fix}, or raise {key}')
+
+
+@dataclass(frozen=True)
+class WaypointKeys(FitKeys):
+    """``type: waypoints``: minimum snap through the waypoints, rest to rest
+    (``polynomial_paths.PolynomialPath``)."""
+
+    waypoints: np.ndarray = spec(np.zeros((0, 3)), shape=(None, 3), what=(
+        'N >= 2 positions [x, y, z] in m, world frame, e.g. [[0, 0, 0], [2, 0, 0]]'))
+    yaw_mode: str = spec('fixed', choices=('fixed', 'waypoints'), what=(
+        "'fixed': one yaw for the whole path; 'waypoints': a yaw per waypoint (yaws)"))
+    yaw: float = spec(0.0, when={'yaw_mode': 'fixed'}, what='yaw of the whole path in rad')
+    yaws: np.ndarray = spec(np.zeros(0), shape=(None,), when={'yaw_mode': 'waypoints'},
+                            what='one yaw per waypoint in rad')
+    timing: str = spec('speed', choices=('speed', 'times'), what=(
+        "'speed': times from a cruise speed; 'times': a plant time per waypoint"))
+    speed: float = spec(0.5, **_POS, when={'timing': 'speed'}, what='cruise speed between waypoints in m/s')
+    yaw_rate: float = spec(0.5, **_POS, when={'timing': 'speed'}, what=(
+        'yaw rate in rad/s that sets the time of a segment that mostly turns'))
+    ramp_time: float = spec(2.0, lo=0.0, when={'timing': 'speed'}, what=(
+        'extra seconds for the first and the last segment to start and to stop'))
+    times: np.ndarray = spec(np.zeros(0), shape=(None,), lo=0.0, when={'timing': 'times'},
+                             what='plant time in s at each waypoint, strictly increasing')
+
+    def yaw_per_point(self) -> np.ndarray:
+        return np.full(len(self.waypoints), self.yaw) if self.yaw_mode == 'fixed' else self.yaws
+
+    def check(self, sec: Section) -> None:
+        wps, n = self.waypoints, len(self.waypoints)
+        if n < 2:
+            raise sec.error('waypoints', f'needs at least 2 waypoints (a start and an end), got {n}; '
+                                         'e.g. [[0, 0, 0], [2, 0, 0]]')
+        if self.yaw_mode == 'waypoints' and len(self.yaws) != n:
+            raise sec.error('yaws', f'needs one yaw per waypoint ({n}), got {len(self.yaws)}')
+        yaws = self.yaw_per_point()
         for k in range(n - 1):
-            if not times[k + 1] > times[k]:
-                raise sec.error('times', f'times[{k + 1}] = {times[k + 1]:g} s is not after times[{k}] = '
-                                         f'{times[k]:g} s; the times must increase strictly')
-        fix = f'spread {sec.key("times")} further apart'
-    path = PolynomialPath.through(times, wps, yaws)
-    _check_deviation(sec, path, wps, f'space {sec.key("times")} in proportion to the distances' if timing == 'times'
-                     else 'add a waypoint at the corner')
-    return path, fix
+            if np.array_equal(wps[k], wps[k + 1]) and yaws[k] == yaws[k + 1]:
+                raise sec.error('waypoints', f'waypoints {k + 1} and {k + 2} are the same point with the '
+                                             'same yaw; remove one of them')
+        if self.timing == 'times':
+            times = self.times
+            if len(times) != n:
+                raise sec.error('times', f'needs one time per waypoint ({n}), got {len(times)}')
+            for k in range(n - 1):
+                if not times[k + 1] > times[k]:
+                    raise sec.error('times', f'times[{k + 1}] = {times[k + 1]:g} s is not after times[{k}] = '
+                                             f'{times[k]:g} s; the times must increase strictly')
+
+    def build(self, sec: Section):
+        from .polynomial_paths import PolynomialPath, waypoint_times
+        yaws = self.yaw_per_point()
+        if self.timing == 'speed':
+            times = waypoint_times(self.waypoints, yaws, self.speed, self.yaw_rate, self.ramp_time)
+            fix = f'lower {sec.key("speed")} (or raise {sec.key("ramp_time")})'
+            spread = 'add a waypoint at the corner'
+        else:
+            times = self.times
+            fix = f'spread {sec.key("times")} further apart'
+            spread = f'space {sec.key("times")} in proportion to the distances'
+        path = PolynomialPath.through(times, self.waypoints, yaws)
+        self.check_deviation(sec, path, self.waypoints, spread)
+        return path, fix
 
 
-def _check_deviation(sec: Section, path, points, fix: str) -> None:
-    """Refuse a fit that swings out further than ``max_deviation`` from the straight lines
-    between its points (uneven times make a minimum-snap fit overshoot)."""
-    from .polynomial_paths import polyline_deviation
-    limit = sec.float('max_deviation', 1.0, lo=0.0, lo_open=True,
-                      what='largest distance in m the fitted path may swing out from the straight '
-                           'line between two of its points')
-    dev, t = polyline_deviation(path, points)
-    if dev > limit:
-        src = getattr(path, 'source', '') or f'{sec.where}: {sec.path}'
-        raise ConfigError(f'{src}: {path.where(t)}: the fitted path swings {dev:.2f} m away from the '
-                          f'straight line between them (at t = {t:.2f} s), more than '
-                          f'{sec.key("max_deviation")} = {limit:g} m; {fix}, or raise {sec.key("max_deviation")}')
+def _file_has_no_yaw(values: dict) -> bool:
+    from .path_file import read_path_rows
+    return bool(values.get('file')) and not read_path_rows(values['file'])[2]
 
 
-def _file(sec: Section):
-    from .path_file import path_from_rows, read_path_rows
-    name = sec.file('file', '', what='CSV of t, x, y, z[, yaw] rows (a relative name: from the config file\'s folder)')
-    if not name:
-        raise sec.error('file', 'is missing; give the CSV of t, x, y, z[, yaw] rows, e.g. paths/square.csv')
-    data, rows, has_yaw = read_path_rows(name)
-    yaw = 0.0 if has_yaw else sec.float('yaw', 0.0, what='yaw of the whole path in rad (the file has no yaw column)')
-    path = path_from_rows(data, rows, has_yaw, yaw, name)
-    _check_deviation(sec, path, data[:, 1:4], 'space the times in proportion to the distances between the rows')
-    return path, 'space those rows further apart in time'
+@dataclass(frozen=True)
+class FileKeys(FitKeys):
+    """``type: file``: minimum snap through the rows of a CSV (``path_file.py``)."""
+
+    file: str = spec('', file=True, what=(
+        "CSV of t, x, y, z[, yaw] rows (a relative name: from the config file's folder)"))
+    yaw: float = spec(0.0, when=_file_has_no_yaw, what='yaw of the whole path in rad (the file has no yaw column)')
+
+    def check(self, sec: Section) -> None:
+        if not self.file:
+            raise sec.error('file', 'is missing; give the CSV of t, x, y, z[, yaw] rows, e.g. paths/square.csv')
+
+    def build(self, sec: Section):
+        from .path_file import path_from_rows, read_path_rows
+        data, rows, has_yaw = read_path_rows(self.file)
+        path = path_from_rows(data, rows, has_yaw, 0.0 if has_yaw else self.yaw, self.file)
+        self.check_deviation(sec, path, data[:, 1:4], 'space the times in proportion to the distances between the rows')
+        return path, 'space those rows further apart in time'
 
 
-_READERS = {'paper_sine': _paper_sine, 'hover': _hover, 'line': _line, 'figure8': _figure8,
-            'circle': _circle, 'waypoints': _waypoints, 'file': _file}
+_TYPES = {'paper_sine': PaperSineKeys, 'hover': HoverKeys, 'line': LineKeys, 'figure8': Figure8Keys,
+          'circle': CircleKeys, 'waypoints': WaypointKeys, 'file': FileKeys}

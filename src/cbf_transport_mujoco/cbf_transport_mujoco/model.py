@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cbf_transport_common.system import SystemParams
+from cbf_transport_common.schema import Schema, spec, validate
 from cbf_transport_common.validation import Section
 
 INTEGRATORS = ('RK4', 'implicitfast', 'implicit', 'Euler')
@@ -49,16 +50,8 @@ SOLVERS = ('Newton', 'CG', 'PGS')
 CONES = ('pyramidal', 'elliptic')
 
 
-class ParamError(ValueError):
-    """A bad :class:`MujocoParams` value: ``name`` is the attribute, ``problem`` what is wrong."""
-
-    def __init__(self, name: str, problem: str, value):
-        super().__init__(f'MujocoParams.{name}: {problem}, got {value!r}')
-        self.name, self.problem = name, problem
-
-
 @dataclass(frozen=True)
-class MujocoParams:
+class MujocoParams(Schema):
     """Settings of the MuJoCo plant (a ``mujoco`` section of a config file).
 
     The step is not here: it is the project plant's, ``simulator.control_rate`` and
@@ -99,46 +92,32 @@ class MujocoParams:
             default. Neither ``cone`` nor ``impratio`` acts on the cables (frictionless limits).
     """
 
-    integrator: str = 'RK4'
-    solver: str = 'Newton'
-    iterations: int = 100
-    tolerance: float = 1e-10
-    cable_timeconst: float = 0.0
-    cable_dampratio: float = 1.0
-    cable_impedance: tuple = (0.8, 0.99, 0.0)
-    cable_margin: float = 1e-9
-    contact_timeconst: float = 0.0
-    contact_dampratio: float = 1.0
-    contact_impedance: tuple = (0.9, 0.95, 0.001)
-    friction: float = 0.5
-    cone: str = 'pyramidal'
-    impratio: float = 1.0
+    integrator: str = spec('RK4', choices=INTEGRATORS, what="MuJoCo's integrator; RK4 agrees with the project's plant")
+    solver: str = spec('Newton', choices=SOLVERS, what='constraint solver')
+    iterations: int = spec(100, lo=1, what='solver iterations per evaluation')
+    tolerance: float = spec(1e-10, lo=0.0, lo_open=True, what='solver tolerance')
+    cable_timeconst: float = spec(0.0, lo=0.0, what='cable limit time constant in s; 0 = twice the step')
+    cable_dampratio: float = spec(1.0, lo=0.0, lo_open=True, what='cable limit damping ratio, 1 = critical')
+    cable_impedance: tuple = spec((0.8, 0.99, 0.0), shape=(3,), what=(
+        '[dmin, dmax, width] of the cable limits, width 0 = automatic'))
+    cable_margin: float = spec(1e-9, lo=0.0, what='cable limit margin in m')
+    contact_timeconst: float = spec(0.0, lo=0.0, what='contact time constant in s; 0 = twice the step')
+    contact_dampratio: float = spec(1.0, lo=0.0, lo_open=True, what='contact damping ratio, 1 = critical')
+    contact_impedance: tuple = spec((0.9, 0.95, 0.001), shape=(3,), what='[dmin, dmax, width] of the contacts')
+    friction: float = spec(0.5, lo=0.0, what='sliding friction coefficient')
+    cone: str = spec('pyramidal', choices=CONES, what='friction cone')
+    impratio: float = spec(1.0, lo=0.0, lo_open=True, what='frictional / normal impedance ratio')
 
     def __post_init__(self):
-        def bad(name, msg):
-            return ParamError(name, msg, getattr(self, name))
-        if self.integrator not in INTEGRATORS:
-            raise bad('integrator', f'must be one of {", ".join(INTEGRATORS)}')
-        if self.solver not in SOLVERS:
-            raise bad('solver', f'must be one of {", ".join(SOLVERS)}')
-        if self.cone not in CONES:
-            raise bad('cone', f'must be one of {", ".join(CONES)}')
-        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or self.iterations < 1:
-            raise bad('iterations', 'must be an integer >= 1')
-        for name in ('tolerance', 'cable_dampratio', 'contact_dampratio', 'impratio'):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise bad(name, 'must be a number > 0')
-        for name in ('cable_timeconst', 'contact_timeconst', 'cable_margin', 'friction'):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise bad(name, 'must be a number >= 0')
+        validate(self)       # the checks of a config file, for parameters built in code
+
+    def check(self, sec: Section) -> None:
+        """``[dmin, dmax, width]``: 0 < dmin <= dmax < 1 and width > 0 (cables: or 0, automatic)."""
         for name, auto in (('cable_impedance', True), ('contact_impedance', False)):
-            imp = tuple(getattr(self, name))
-            if len(imp) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in imp) \
-                    or not (0.0 < imp[0] <= imp[1] < 1.0 and (imp[2] > 0.0 or (auto and imp[2] == 0.0))):
-                raise bad(name, 'must be [dmin, dmax, width] with 0 < dmin <= dmax < 1, width > 0'
-                          + (' (or 0: automatic)' if auto else ''))
+            dmin, dmax, width = getattr(self, name)
+            if not (0.0 < dmin <= dmax < 1.0 and (width > 0.0 or (auto and width == 0.0))):
+                raise sec.error(name, 'must be [dmin, dmax, width] with 0 < dmin <= dmax < 1, width > 0'
+                                + (' (or 0: automatic)' if auto else '') + f', got {list(getattr(self, name))}')
 
     def cable_solref(self, h: float) -> tuple[float, float]:
         """``solref`` of the cable limits at the step ``h`` [s]."""
@@ -157,41 +136,6 @@ class MujocoParams:
         """MuJoCo's ``refsafe`` flag: on unless a time constant below ``2 h`` was asked for."""
         tc = min(self.cable_solref(h)[0], self.contact_solref(h)[0])
         return tc >= 2.0 * h * (1.0 - 1e-12)
-
-    @classmethod
-    def from_section(cls, sec: Section) -> 'MujocoParams':
-        """Read and check a ``mujoco`` section; errors name the file, the key and the fix."""
-        d = cls()
-        kw = dict(
-            integrator=sec.str('integrator', d.integrator, choices=INTEGRATORS,
-                               what="MuJoCo's integrator; RK4 agrees with the project's plant"),
-            solver=sec.str('solver', d.solver, choices=SOLVERS, what='constraint solver'),
-            iterations=sec.int('iterations', d.iterations, lo=1, what='solver iterations per evaluation'),
-            tolerance=sec.float('tolerance', d.tolerance, lo=0.0, lo_open=True, what='solver tolerance'),
-            cable_timeconst=sec.float('cable_timeconst', d.cable_timeconst, lo=0.0,
-                                      what='cable limit time constant in s; 0 = twice the step'),
-            cable_dampratio=sec.float('cable_dampratio', d.cable_dampratio, lo=0.0, lo_open=True,
-                                      what='cable limit damping ratio, 1 = critical'),
-            cable_impedance=tuple(sec.array('cable_impedance', list(d.cable_impedance), shape=(3,),
-                                            what='[dmin, dmax, width] of the cable limits, width 0 = automatic').tolist()),
-            cable_margin=sec.float('cable_margin', d.cable_margin, lo=0.0, what='cable limit margin in m'),
-            contact_timeconst=sec.float('contact_timeconst', d.contact_timeconst, lo=0.0,
-                                        what='contact time constant in s; 0 = twice the step'),
-            contact_dampratio=sec.float('contact_dampratio', d.contact_dampratio, lo=0.0, lo_open=True,
-                                        what='contact damping ratio, 1 = critical'),
-            contact_impedance=tuple(sec.array('contact_impedance', list(d.contact_impedance), shape=(3,),
-                                              what='[dmin, dmax, width] of the contacts').tolist()),
-            friction=sec.float('friction', d.friction, lo=0.0, what='sliding friction coefficient'),
-            cone=sec.str('cone', d.cone, choices=CONES, what='friction cone'),
-            impratio=sec.float('impratio', d.impratio, lo=0.0, lo_open=True,
-                               what='frictional / normal impedance ratio'),
-        )
-        try:
-            out = cls(**kw)
-        except ParamError as exc:          # a rule across the numbers of one key (e.g. dmin <= dmax)
-            raise sec.error(exc.name, exc.problem) from None
-        sec.finish()
-        return out
 
 
 def _f(x) -> str:

@@ -170,12 +170,10 @@ class PayloadCableModel:
         """Thrusts (N, 3) that hold the hanging 5.1-type geometry still with vertical cables.
 
         ``u_i = (m_i g + T_i) e3`` with the static tensions ``T`` solving ``sum T_i = m_L g`` and
-        ``sum rho_i x (T_i e3) = 0`` (minimum-norm solution, R = I). A helper for tests and
+        ``sum rho_i x (T_i e3) = 0`` (``SystemParams.hover_tensions``). A helper for tests and
         start-ups; ``state`` is accepted for symmetry and ignored.
         """
-        a = np.vstack([np.ones(self.n), self.rho[:, 1], -self.rho[:, 0]])
-        rhs = np.array([self.m_L * self.g, 0.0, 0.0])
-        t = np.linalg.lstsq(a, rhs, rcond=None)[0]
+        t = self.system.hover_tensions()
         u = np.zeros((self.n, 3))
         u[:, 2] = self.m * self.g + t
         return u

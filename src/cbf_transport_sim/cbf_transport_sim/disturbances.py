@@ -24,10 +24,14 @@ a step in one call when a model has it, and calls ``d(t)`` three times otherwise
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from cbf_transport_common.schema import Schema, section, spec
 from cbf_transport_common.validation import Section
+
+from .random_disturbances import RandomSettings
 
 
 class ZeroDisturbances:
@@ -109,24 +113,32 @@ class PaperDisturbances:
 PROFILES = ('paper', 'random', 'zero')
 
 
-def disturbances_from_section(sec: Section, n: int = 3):
-    """Read a ``disturbances`` config section, e.g. ``{enabled: true, profile: paper, scale: 1.0}``.
+@dataclass(frozen=True)
+class DisturbanceSettings(Schema):
+    """The ``disturbances`` section, e.g. ``{enabled: true, profile: paper, scale: 1.0}``.
 
-    Keys: ``enabled`` (bool, default true; false gives :class:`ZeroDisturbances` whatever the
-    rest says), ``profile`` (``paper`` | ``random`` | ``zero``, default ``paper``), ``scale``
-    (number >= 0, default 1.0); ``profile: random`` reads ``seed`` and the bounds of
-    ``random_disturbances.random_from_section``. Unknown keys are rejected. ``n`` is the number
-    of UAVs.
+    ``enabled`` false gives :class:`ZeroDisturbances` whatever the rest says; ``profile``:
+    ``paper`` (section 5.1), ``random`` (also reads the keys of
+    ``random_disturbances.RandomSettings``, in this section) or ``zero``; ``scale`` >= 0
+    multiplies every disturbance.
     """
-    enabled = sec.bool('enabled', True, what='false switches every disturbance off')
-    profile = sec.str('profile', 'paper', choices=PROFILES,
-                      what='paper = section 5.1 of the paper, random = seeded sines and gusts, zero = none')
-    scale = sec.float('scale', 1.0, lo=0.0, what='multiplies every disturbance; 1.0 = the paper')
-    rand = None
-    if profile == 'random':
-        from .random_disturbances import random_from_section
-        rand = random_from_section(sec, n, scale)
-    sec.finish()
-    if not enabled or profile == 'zero' or scale == 0.0:
-        return ZeroDisturbances(n)
-    return rand if rand is not None else PaperDisturbances(n, scale)
+
+    enabled: bool = spec(True, what='false switches every disturbance off')
+    profile: str = spec('paper', choices=PROFILES, what=(
+        'paper = section 5.1 of the paper, random = seeded sines and gusts, zero = none'))
+    scale: float = spec(1.0, lo=0.0, what='multiplies every disturbance; 1.0 = the paper')
+    random: RandomSettings = section(RandomSettings, inline=True, when={'profile': 'random'})
+
+    def build(self, n: int = 3):
+        """The disturbance model for ``n`` UAVs."""
+        if not self.enabled or self.profile == 'zero' or self.scale == 0.0:
+            return ZeroDisturbances(n)
+        if self.profile == 'random':
+            return self.random.build(n, self.scale)
+        return PaperDisturbances(n, self.scale)
+
+
+def disturbances_from_section(sec: Section, n: int = 3):
+    """The disturbance model of a ``disturbances`` config section (:class:`DisturbanceSettings`)
+    for ``n`` UAVs. Unknown keys are rejected."""
+    return DisturbanceSettings.from_section(sec).build(n)

@@ -7,22 +7,24 @@ payload pose is configurable here and the cables start vertical and at rest.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from cbf_transport_common.geometry import rot_z
+from cbf_transport_common.schema import Schema, spec
 from cbf_transport_common.system import SystemParams
-from cbf_transport_common.validation import Section
 
 from .dynamics import PlantState
 from .plant import initial_state_hanging
 
 
 @dataclass(frozen=True)
-class InitialConditions:
-    position: np.ndarray = field(default_factory=lambda: np.zeros(3))  # x_L(0) [m; world]
-    yaw: float = 0.0                                                    # yaw of R_L(0) [rad]
+class InitialConditions(Schema):
+    """``position`` x_L(0) [m; world] and ``yaw`` of R_L(0) [rad]; cables vertical, at rest."""
+
+    position: np.ndarray = spec([0.0, 0.0, 0.0], shape=(3,), what='payload position x_L(0) in m, world frame')
+    yaw: float = spec(0.0, lo=-np.pi, hi=np.pi, what='payload yaw at t = 0 in rad')
 
     def state(self, system: SystemParams) -> PlantState:
         return initial_state_hanging(system, self.position, rot_z(self.yaw))
@@ -33,11 +35,3 @@ class InitialConditions:
         tensions of the first step under it, instead of those of a team in free fall."""
         from .cable_model import PayloadCableModel
         return PayloadCableModel(system).hover_thrust()
-
-    @classmethod
-    def from_section(cls, sec: Section) -> 'InitialConditions':
-        out = cls(sec.array('position', [0.0, 0.0, 0.0], shape=(3,),
-                            what='payload position x_L(0) in m, world frame'),
-                  sec.float('yaw', 0.0, lo=-np.pi, hi=np.pi, what='payload yaw at t = 0 in rad'))
-        sec.finish()
-        return out

@@ -17,6 +17,7 @@ import numpy as np
 from cbf_transport_common.geometry import rotation_to_quaternion
 from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
+from cbf_transport_common.schema import Schema, spec, validate
 from cbf_transport_common.validation import Section
 
 from .cable_model import PayloadCableModel
@@ -31,7 +32,7 @@ class PlantDiverged(RuntimeError):
 
 
 @dataclass(frozen=True)
-class PlantParams:
+class PlantParams(Schema):
     """The ``simulator`` section of a config file.
 
     Attributes:
@@ -49,26 +50,23 @@ class PlantParams:
             Used by the node only.
     """
 
-    control_rate: float = 200.0
-    substeps: int = 5
-    mode: str = 'lockstep'
-    command_timeout: float = 0.5
-    max_thrust: float = 100.0
-    status_period: float = 0.05
+    control_rate: float = spec(200.0, lo=0.0, lo_open=True, what='control steps per second in Hz')
+    substeps: int = spec(5, lo=1, what='RK4 steps per control period, e.g. 5 at 200 Hz (1 ms steps)')
+    mode: str = spec('lockstep', choices=MODES, what=(
+        'lockstep: a step is integrated once every command arrived; realtime: wall-clock timer'))
+    command_timeout: float = spec(0.5, lo=0.0, lo_open=True, what=(
+        'seconds without a command before a UAV is stopped (realtime mode)'))
+    max_thrust: float = spec(100.0, lo=0.0, lo_open=True, what=(
+        'largest plausible |u_i| in N; larger commands are refused'))
+    status_period: float = spec(0.05, lo=0.0, lo_open=True, what=(
+        'plant seconds between /plant/status messages (changes go out at once)'))
 
     def __post_init__(self):
-        # the same checks as from_section, for parameters built in code
-        _check_rate(self.control_rate, lambda msg: ValueError(f'PlantParams.control_rate: {msg}'))
-        if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or self.substeps < 1:
-            raise ValueError(f'PlantParams.substeps: must be an integer >= 1, got {self.substeps!r}')
-        if self.mode not in MODES:
-            raise ValueError(f'PlantParams.mode: must be one of {", ".join(MODES)}, got {self.mode!r}')
-        if not (self.command_timeout > 0.0 and math.isfinite(self.command_timeout)):
-            raise ValueError(f'PlantParams.command_timeout: must be > 0 s, got {self.command_timeout!r}')
-        if not (self.max_thrust > 0.0 and math.isfinite(self.max_thrust)):
-            raise ValueError(f'PlantParams.max_thrust: must be > 0 N, got {self.max_thrust!r}')
-        if not (self.status_period > 0.0 and math.isfinite(self.status_period)):
-            raise ValueError(f'PlantParams.status_period: must be > 0 s, got {self.status_period!r}')
+        validate(self)       # the checks of a config file, for parameters built in code
+
+    def check(self, sec: Section) -> None:
+        """The control period must be a whole number of nanoseconds."""
+        _check_rate(self.control_rate, lambda msg: sec.error('control_rate', msg))
 
     @property
     def control_period_ns(self) -> int:
@@ -87,23 +85,6 @@ class PlantParams:
             return False
         # np.linalg.norm's own formula; a NaN or infinite entry makes it NaN or inf: not <= max_thrust
         return math.sqrt(float(u_i.dot(u_i))) <= self.max_thrust
-
-    @classmethod
-    def from_section(cls, sec: Section) -> 'PlantParams':
-        """Read and check the ``simulator`` section; errors name the file, the key and the fix."""
-        d = cls()
-        rate = sec.float('control_rate', d.control_rate, lo=0.0, lo_open=True, what='control steps per second in Hz')
-        _check_rate(rate, lambda msg: sec.error('control_rate', msg))
-        sub = sec.int('substeps', d.substeps, lo=1, what='RK4 steps per control period, e.g. 5 at 200 Hz (1 ms steps)')
-        mode = sec.str('mode', d.mode, choices=MODES)
-        timeout = sec.float('command_timeout', d.command_timeout, lo=0.0, lo_open=True,
-                            what='seconds without a command before a UAV is stopped (realtime mode)')
-        max_thrust = sec.float('max_thrust', d.max_thrust, lo=0.0, lo_open=True,
-                               what='largest plausible |u_i| in N; larger commands are refused')
-        status = sec.float('status_period', d.status_period, lo=0.0, lo_open=True,
-                           what='plant seconds between /plant/status messages (changes go out at once)')
-        sec.finish()
-        return cls(rate, sub, mode, timeout, max_thrust, status)
 
 
 def _check_rate(rate: float, err) -> None:

@@ -31,11 +31,14 @@ so the profile is a pure function of ``seed`` and the keys, whatever the order o
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
+from cbf_transport_common.schema import Schema, spec
 from cbf_transport_common.validation import Section
 
 _SQRT3 = math.sqrt(3.0)
@@ -138,34 +141,38 @@ class RandomDisturbances:
         return f'RandomDisturbances(n={self.n}, seed={self.seed}, scale={self.scale})'
 
 
-def random_from_section(sec: Section, n: int, scale: float) -> RandomDisturbances:
-    """Read the keys of ``profile: random`` from the ``disturbances`` section (see the module
-    docstring for their meaning); defaults give about the paper's magnitudes."""
-    dflt = {k: p.default for k, p in inspect.signature(RandomDisturbances).parameters.items()}
-    seed = sec.int('seed', 0, lo=0, what='seed of the random profile; each seed gives its own profile')
-    kw = {}
-    for key, what in (('payload_force', 'bound of the payload force from biases and sines, in N'),
-                      ('payload_moment', 'bound of the payload moment from biases and sines, in N m'),
-                      ('uav_force', "bound of each UAV's force from biases and sines, in N")):
-        kw[key] = sec.float(key, dflt[key], lo=0.0, what=what)
-    kw['sines'] = sec.int('sines', dflt['sines'], lo=0, hi=32, what='sines per component')
-    kw['frequency_min'] = sec.float('frequency_min', dflt['frequency_min'], lo=0.0,
-                                    what='lowest sine frequency in rad/s')
-    kw['frequency_max'] = sec.float('frequency_max', dflt['frequency_max'], lo=0.0,
-                                    what='highest sine frequency in rad/s')
-    if kw['frequency_max'] < kw['frequency_min']:
-        raise sec.error('frequency_max', f'must be >= frequency_min ({kw["frequency_min"]}), got '
-                                         f'{kw["frequency_max"]}')
-    kw['gust_rate'] = sec.float('gust_rate', dflt['gust_rate'], lo=0.0, what='gusts per second (0: none)')
-    kw['gust_force'] = sec.float('gust_force', dflt['gust_force'], lo=0.0,
-                                 what='largest peak force of a gust on the payload, in N')
-    kw['gust_uav_force'] = sec.float('gust_uav_force', dflt['gust_uav_force'], lo=0.0,
-                                     what='largest peak force of a gust on each UAV, in N')
-    kw['gust_duration_min'] = sec.float('gust_duration_min', dflt['gust_duration_min'], lo=0.0, lo_open=True,
-                                        what='shortest gust in s')
-    kw['gust_duration_max'] = sec.float('gust_duration_max', dflt['gust_duration_max'], lo=0.0, lo_open=True,
-                                        what='longest gust in s')
-    if kw['gust_duration_max'] < kw['gust_duration_min']:
-        raise sec.error('gust_duration_max', f'must be >= gust_duration_min ({kw["gust_duration_min"]}), '
-                                             f'got {kw["gust_duration_max"]}')
-    return RandomDisturbances(n, seed=seed, scale=scale, **kw)
+_D = {k: p.default for k, p in inspect.signature(RandomDisturbances).parameters.items()}
+
+
+@dataclass(frozen=True)
+class RandomSettings(Schema):
+    """The keys of ``profile: random`` in the ``disturbances`` section (see the module docstring
+    for their meaning); the defaults give about the paper's magnitudes."""
+
+    seed: int = spec(0, lo=0, what='seed of the random profile; each seed gives its own profile')
+    payload_force: float = spec(_D['payload_force'], lo=0.0, what=(
+        'bound of the payload force from biases and sines, in N'))
+    payload_moment: float = spec(_D['payload_moment'], lo=0.0, what=(
+        'bound of the payload moment from biases and sines, in N m'))
+    uav_force: float = spec(_D['uav_force'], lo=0.0, what="bound of each UAV's force from biases and sines, in N")
+    sines: int = spec(_D['sines'], lo=0, hi=32, what='sines per component')
+    frequency_min: float = spec(_D['frequency_min'], lo=0.0, what='lowest sine frequency in rad/s')
+    frequency_max: float = spec(_D['frequency_max'], lo=0.0, what='highest sine frequency in rad/s')
+    gust_rate: float = spec(_D['gust_rate'], lo=0.0, what='gusts per second (0: none)')
+    gust_force: float = spec(_D['gust_force'], lo=0.0, what='largest peak force of a gust on the payload, in N')
+    gust_uav_force: float = spec(_D['gust_uav_force'], lo=0.0, what='largest peak force of a gust on each UAV, in N')
+    gust_duration_min: float = spec(_D['gust_duration_min'], lo=0.0, lo_open=True, what='shortest gust in s')
+    gust_duration_max: float = spec(_D['gust_duration_max'], lo=0.0, lo_open=True, what='longest gust in s')
+
+    def check(self, sec: Section) -> None:
+        if self.frequency_max < self.frequency_min:
+            raise sec.error('frequency_max', f'must be >= frequency_min ({self.frequency_min}), got '
+                                             f'{self.frequency_max}')
+        if self.gust_duration_max < self.gust_duration_min:
+            raise sec.error('gust_duration_max', f'must be >= gust_duration_min ({self.gust_duration_min}), '
+                                                 f'got {self.gust_duration_max}')
+
+    def build(self, n: int, scale: float) -> RandomDisturbances:
+        """The profile for ``n`` UAVs, times ``scale``."""
+        kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return RandomDisturbances(n, scale=scale, **kw)
