@@ -33,14 +33,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-import yaml
-
 from cbf_transport_common.graph import FaultSettings, GraphParams
 from cbf_transport_common.mismatch import ModelMismatch, system_section
 from cbf_transport_common.paramfile import merge, set_dotted, trace_to_params
 from cbf_transport_common.schema import Schema, read, section, spec
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
+from cbf_transport_common.yamlfile import load_text, load_value
+
+from .scenario_rules import RULES, WARNINGS
 
 
 @dataclass(frozen=True)
@@ -158,7 +159,7 @@ class FaultParams(FaultSettings):
 
 def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
     """The reader of every section after ``system``, in reading order (``objects`` holds what
-    was read before: the trajectory is checked against the system and controller limits)."""
+    was read before: the trajectory, last, is checked against the system and controller limits)."""
     from cbf_transport_control.params import ControllerParams
     from cbf_transport_control.trajectories import trajectory_from_section
     from cbf_transport_sim.disturbances import disturbances_from_section
@@ -173,11 +174,11 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
         'simulator': PlantParams.from_section,
         'mujoco': _mujoco_section,
         'controller': ControllerParams.from_section,
-        'trajectory': lambda s: trajectory_from_section(s, objects['system'], objects['controller']),
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
         'visualizer': VisualizerParams.from_section,
         'mismatch': ModelMismatch.from_section,
+        'trajectory': lambda s: trajectory_from_section(s, objects['system'], objects['controller']),
     }
 
 
@@ -253,38 +254,33 @@ class ScenarioConfig:
 
 
 def parse_set(assignments: list[str]) -> dict:
-    """``['controller.cbf.alpha=4', 'run.duration=5']`` -> nested overrides (YAML values)."""
+    """``['controller.cbf.alpha=4', 'run.duration=5']`` -> nested overrides (values read as in a
+    scenario file: ``yamlfile.load_value``)."""
     out: dict = {}
     for a in assignments or []:
         if '=' not in a:
             raise ConfigError(f'--set {a!r}: expected KEY=VALUE, e.g. --set controller.cbf.enabled=false')
         key, raw = a.split('=', 1)
         try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError as exc:
+            value = load_value(raw)
+        except ConfigError as exc:
             raise ConfigError(f'--set {a!r}: the value is not valid YAML ({exc})') from None
         set_dotted(out, key.strip(), value)
     return out
 
 
 def load_yaml(path: str | Path, _chain: tuple = ()) -> dict:
-    """The mapping of a scenario file. A file may start from another: ``base: paper.yaml`` (a
-    path relative to the file's folder) loads that one first and merges this file over it,
-    section into section and key into key (``paramfile.merge``), except that a section whose
-    ``type`` differs from the base's replaces it whole (a figure-8 trajectory does not inherit
-    the paper sine's keys)."""
+    """The mapping of a scenario file, read by ``yamlfile.load_text`` (YAML 1.2 scalars, no
+    duplicate keys). A file may start from another: ``base: paper.yaml`` (a path relative to the
+    file's folder) loads that one first and merges this file over it, section into section and
+    key into key (``paramfile.merge``), except that a section whose ``type`` differs from the
+    base's replaces it whole (a figure-8 trajectory does not inherit the paper sine's keys)."""
     path = Path(path)
     if not path.is_file():
         via = f' (the base of {_chain[-1]})' if _chain else ''
         raise ConfigError(f'{path}{via}: no such config file; pass an existing file, e.g. config/paper.yaml')
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
-        problem = getattr(exc, 'problem', None) or str(exc)
-        raise ConfigError(f'{path}: not valid YAML{where}: {problem}; fix the syntax '
-                          '(indentation, a missing colon or quote)') from None
+        data = load_text(path.read_text(), str(path))
     except UnicodeDecodeError:
         raise ConfigError(f'{path}: not a text file; a config is a YAML file') from None
     if data is None:
@@ -292,12 +288,12 @@ def load_yaml(path: str | Path, _chain: tuple = ()) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: the top level must be a mapping of sections '
                           f'(run, system, simulator, ...), got {type(data).__name__}')
-    base = data.pop('base', None)
-    if base is None:
+    if 'base' not in data:
         return data
+    base = data.pop('base')
     if not isinstance(base, str) or not base.strip():
         raise ConfigError(f'{path}: base: must name another scenario file (e.g. base: paper.yaml), '
-                          f'got {base!r}')
+                          f'got {"nothing" if base is None else repr(base)}; or remove the line')
     bpath = (path.parent / base).resolve()
     if bpath in _chain or bpath == path.resolve():
         raise ConfigError(f'{path}: base: {base} makes a cycle ({" -> ".join(str(c) for c in _chain + (path,))}); '
@@ -310,9 +306,22 @@ def load_yaml(path: str | Path, _chain: tuple = ()) -> dict:
     return merge(under, data)
 
 
+def load_scenario(path: str | Path) -> dict:
+    """:func:`load_yaml`, refusing a file that says nothing (empty, only comments, only empty
+    sections): every value would be a default, which is no scenario anyone wrote."""
+    data = load_yaml(path)
+    sections = {'system', *_readers(3, {})}
+    if all(k in sections and v in (None, {}, []) for k, v in data.items()):
+        raise ConfigError(f'{path}: the file says nothing (it is empty, holds only comments or only '
+                          'empty sections); a scenario gives at least the sections it changes '
+                          '(run, system, trajectory, controller, ...): start from config/paper.yaml '
+                          '(copy it, or write `base: paper.yaml` and the keys that differ)')
+    return data
+
+
 def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConfig:
     """Read and check a scenario file (plus ``overrides``, applied on top of its contents)."""
-    return config_from_data(merge(load_yaml(path), overrides or {}), str(path))
+    return config_from_data(merge(load_scenario(path), overrides or {}), str(path))
 
 
 def config_from_data(data: dict, where: str) -> ScenarioConfig:
@@ -323,6 +332,9 @@ def config_from_data(data: dict, where: str) -> ScenarioConfig:
     sys_sec = top.sub('system')
     objects['system'] = SystemParams.from_section(sys_sec)
     for name, reader in _readers(objects['system'].n, objects).items():
+        if name == 'trajectory':    # its path check assumes that the rules across sections hold
+            for rule in RULES:
+                rule(objects, where)
         objects[name] = reader(top.sub(name))
     for name in objects:   # one trace for the whole file: split it by section
         params[name] = trace_to_params([p for p in top.trace if p.key.startswith(name + '.')])
@@ -334,20 +346,8 @@ def config_from_data(data: dict, where: str) -> ScenarioConfig:
         sec = Section(system_section(objects['controller_system']), where, 'system')
         SystemParams.from_section(sec)
         params['controller_system'] = trace_to_params(sec.trace)
-    f = objects['faults']
-    if objects['simulator'].mode == 'lockstep' and (f.link_delay > 0 or f.link_drop > 0):
-        raise ConfigError(f'{where}: faults.link_delay / faults.link_drop emulate a real-time link; '
-                          'with simulator.mode: lockstep they would only stall the steps: set '
-                          'simulator.mode: realtime (or --realtime), or remove them')
-    if objects['launch'].visualizer and objects['run'].viz_rate <= 0:
-        raise ConfigError(f'{where}: launch.visualizer needs run.viz_rate > 0 (the plant sends the '
-                          'visualiser nothing with 0): set run.viz_rate, e.g. 30, or drop the visualiser')
-    holds, lhs, rhs = objects['system'].cone_condition()
     cfg = ScenarioConfig(where, data, objects, params)
-    cfg.warnings = [] if holds else [
-        f'{where}: system.cone_half_angle: eq. (28) does not hold: l tan(theta_c) = {lhs:.4f} m '
-        f'>= (B - s)/2 = {rhs:.4f} m, so keeping every cable in the cone no longer guarantees '
-        'D > 0 between neighbouring UAVs; reduce cone_half_angle or cable_length']
+    cfg.warnings = [w for w in (warn(objects, where) for warn in WARNINGS) if w]
     note = getattr(objects['trajectory'], 'feasibility_note', None)
     if note:
         cfg.warnings.append(note)

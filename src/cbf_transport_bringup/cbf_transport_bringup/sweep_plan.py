@@ -32,12 +32,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from cbf_transport_common.paramfile import merge
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_common.yamlfile import load_value
 
-from .config import config_from_data, load_yaml
+from .config import config_from_data, load_scenario
 
 CBF_KEY = 'controller.cbf.enabled'
 SEED_KEYS = ('disturbances.seed', 'mismatch.seed')
@@ -52,8 +52,8 @@ class SweepError(ConfigError):
 # -- options ----------------------------------------------------------------------------------
 def _yaml_value(raw: str, where: str):
     try:
-        return yaml.safe_load(raw)
-    except yaml.YAMLError:
+        return load_value(raw)
+    except ConfigError:
         raise SweepError(f'{where}: the value {raw!r} is not valid YAML') from None
 
 
@@ -237,7 +237,7 @@ def make_plan(config: str | Path, grid: list[str] = (), sample: list[str] = (), 
     ``window_start`` sets ``run.window_start`` (RMS and max errors are taken after it) for every
     run; by default the config's, or 0 when a run is not longer than that."""
     where = str(config)
-    data = merge(load_yaml(config), sets or {})
+    data = merge(load_scenario(config), sets or {})
     axes = [Axis.parse(g) for g in grid]
     dists = [Distribution.parse(s) for s in sample]
     keys = [a.key for a in axes] + [d.key for d in dists]

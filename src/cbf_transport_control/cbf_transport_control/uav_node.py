@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from dataclasses import dataclass
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -36,20 +37,22 @@ from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.graph import GraphParams, expected_subscribers
 from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos, spin_node
+from cbf_transport_common.schema import Schema, spec
 from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.sync import StepSync
 from cbf_transport_common.system import SystemParams
-from cbf_transport_common.validation import ConfigError, Section
+from cbf_transport_common.validation import ConfigError
 from cbf_transport_msgs.msg import AllocatorCommand, SafetyStatus, TeamState, ThrustCommand
 
 from .params import ControllerParams
 from .uav_controller import UavController
 
 
-def read_uav(sec: Section) -> int:
-    i = sec.int('index', 1, lo=1, what="this UAV's 1-based index; its topics are /uav<index>/...")
-    sec.finish()
-    return i
+@dataclass(frozen=True)
+class UavKeys(Schema):
+    """The ``uav`` section of a UAV node's parameters."""
+
+    index: int = spec(1, lo=1, what="this UAV's 1-based index; its topics are /uav<index>/...")
 
 
 class UavNode(Node):
@@ -58,7 +61,7 @@ class UavNode(Node):
         self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, ControllerParams.from_section, 'controller')
         self.graph = declare_config(self, GraphParams.from_section, 'graph')
-        self.index = i = declare_config(self, read_uav, 'uav')
+        self.index = i = declare_config(self, UavKeys.from_section, 'uav').index
         if i > self.system.n:
             raise ConfigError(f'node {self.get_fully_qualified_name()}: uav.index {i} > the '
                               f'{self.system.n} UAVs of system.attachment_points')
