@@ -12,14 +12,14 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rosutil import wait_for
+from rosutil import CONFIG, wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def start_launcher(tmp_path, *args, config: dict | None = None):
     cfg = tmp_path / 'scenario.yaml'
-    cfg.write_text(yaml.safe_dump(config or {}))
+    cfg.write_text(yaml.safe_dump({'base': str(CONFIG / 'paper.yaml'), **(config or {})}))
     log = open(tmp_path / 'launcher.log', 'w')
     proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_bringup.launcher', '--config', str(cfg),
                              '--out', str(tmp_path / 'out'), '--quiet', *args],

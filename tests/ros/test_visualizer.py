@@ -17,6 +17,8 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bringup'))
 from test_foxglove_layout import LAYOUT, referenced_paths, split_path  # noqa: E402
 
+from rosutil import CONFIG  # noqa: E402
+
 from cbf_transport_bringup import bag  # noqa: E402
 from cbf_transport_bringup.flight import flight_from_bag  # noqa: E402
 from cbf_transport_common import topics as T  # noqa: E402
@@ -29,7 +31,7 @@ DURATION = 1.0
 def viz_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('viz')
     cfg = tmp / 'scenario.yaml'
-    cfg.write_text(yaml.safe_dump({}))
+    cfg.write_text(yaml.safe_dump({'base': str(CONFIG / 'paper.yaml')}))
     res = subprocess.run([sys.executable, '-u', '-m', 'cbf_transport_bringup.launcher', '--config',
                           str(cfg), '--out', str(tmp / 'out'), '--quiet', '--viz',
                           '--duration', str(DURATION)],

@@ -172,14 +172,14 @@ def control_rate_holds_the_loops(o, where):
         loops.append((c.payload.k_R / j, c.payload.k_Omega / j,
                       f'the attitude loop (k_R, k_Omega over J = {j:.3g} kg m^2)'))
     period = p.control_period_ns * 1e-9
-    for k_p, k_d, what in loops:
-        r = sl.sampled_radius(k_p, k_d, period)
-        if r >= 1.0:
-            need = 1.0 / sl.max_sampling_period(k_p, k_d)
-            raise _err(where, 'simulator.control_rate', (
-                f'{p.control_rate:g} Hz: {what} sampled every {period * 1e3:.4g} ms is unstable '
-                f'(spectral radius {r:.3g} of the sampled loop, >= 1); it needs more than {need:.3g} Hz: '
-                'raise control_rate (a divisor of 1e9, e.g. 10, 20, 50 Hz), or lower those gains'))
+    unstable = [(1.0 / sl.max_sampling_period(k_p, k_d), sl.sampled_radius(k_p, k_d, period), what)
+                for k_p, k_d, what in loops if sl.sampled_radius(k_p, k_d, period) >= 1.0]
+    if unstable:
+        need, r, what = max(unstable)
+        raise _err(where, 'simulator.control_rate', (
+            f'{p.control_rate:g} Hz: {what} sampled every {period * 1e3:.4g} ms is unstable '
+            f'(spectral radius {r:.4g} of the sampled loop, >= 1); it needs more than {need:.3g} Hz: '
+            'raise control_rate (a divisor of 1e9, e.g. 10, 20, 50 Hz), or lower those gains'))
 
 
 def preflight_measures_enough_steps(o, where):

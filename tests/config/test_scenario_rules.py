@@ -1,0 +1,114 @@
+"""Values that make another value impossible: each rule across sections refuses its file with
+the file, the key, the numbers and the fix (before, each of these files loaded and started a
+run that could not work, or was refused by the path check with a fix that could not help)."""
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from cbf_transport_bringup import scenario_rules as rules
+from cbf_transport_bringup.config import load_config
+from cbf_transport_common.validation import ConfigError
+from rosutil import CONFIG
+
+PAPER = CONFIG / 'paper.yaml'
+
+
+def scenario(tmp_path, **sections):
+    path = tmp_path / 'rule.yaml'
+    path.write_text(yaml.safe_dump({'base': str(PAPER), **sections}))
+    return path
+
+
+CASES = [
+    ('hover above z_max', {'controller': {'thrust_limits': {'z_max': 18.0}}},
+     ['controller.thrust_limits.z_max: 18 N: the team cannot even hover', 'UAV 1 needs u_z = 18.64 N',
+      'raise z_max above 19.14 N']),
+    ('hover below z_min', {'controller': {'thrust_limits': {'z_min': 15.0}}},
+     ['controller.thrust_limits.z_min: 15 N: the team cannot hover', 'UAV 2 needs only u_z = 14.22 N', 'lower z_min below 13.72 N']),
+    ('tension floor', {'controller': {'split': {'tension_min': 5.0, 'mode': 'constrained'}}},
+     ['controller.split.tension_min: 5 N', '[8.83, 4.41, 4.41] N', 'lower it below 4.41 N']),
+    ('max_thrust below hover', {'simulator': {'max_thrust': 15.0}},
+     ['simulator.max_thrust: 15 N: the plant would refuse the hover thrust of UAV 1 (18.64 N)']),
+    ('max_thrust below the limits', {'simulator': {'max_thrust': 40.0}},
+     ['simulator.max_thrust: 40 N: the thrust limits let a UAV command up to |u| = 53.15 N',
+      'raise max_thrust to at least 53.15 N']),
+    ('cone margin', {'controller': {'split': {'cone_margin': 0.2}}},
+     ['controller.split.cone_margin: 0.2 rad is not smaller than system.cone_half_angle']),
+    ('kill after the end', {'faults': {'kill': ['uav2:25.0']}},
+     ['faults.kill: uav2:25 comes at or after the end of the run (run.duration = 20 s)']),
+    ('command timeout', {'simulator': {'mode': 'realtime', 'command_timeout': 0.004}, 'launch': {'preflight': 'off'}},
+     ['simulator.command_timeout: 0.004 s is not longer than one control period (0.005 s']),
+    ('sampled loop', {'simulator': {'control_rate': 5.0, 'substeps': 200}},
+     ['simulator.control_rate: 5 Hz: the attitude loop', 'sampled every 200 ms is unstable',
+      'it needs more than 5.13 Hz']),
+    ('rk4 step', {'simulator': {'control_rate': 10.0, 'substeps': 1}},
+     ['simulator.substeps: 1 at 10 Hz gives an RK4 step of 100 ms', 'use substeps >= 3']),
+    ('preflight', {'simulator': {'mode': 'realtime', 'control_rate': 10.0, 'substeps': 100},
+                   'launch': {'preflight_duration': 1.0}},
+     ['launch.preflight_duration: 1 s at 10 Hz measures the pace over 8 steps', 'at least 2.67 s']),
+    ('centre of mass outside', {'system': {'attachment_points': [[0.4, 0.0, 0.2], [0.3, 0.3, 0.2], [0.3, -0.3, 0.2]]}},
+     ['system.attachment_points', 'centre of mass', 'not inside the polygon', 'some cable would have to push']),
+]
+
+
+@pytest.mark.parametrize('name, sections, words', CASES, ids=[c[0] for c in CASES])
+def test_an_impossible_combination_is_refused(tmp_path, name, sections, words):
+    path = scenario(tmp_path, **sections)
+    with pytest.raises(ConfigError) as e:
+        load_config(path)
+    msg = str(e.value)
+    assert msg.startswith(str(path)), msg
+    for w in words:
+        assert w in msg, f'{w!r} not in: {msg}'
+
+
+def test_every_rule_is_exercised_and_the_example_files_pass():
+    exercised = {'hover_within_thrust_limits', 'tension_floor_below_the_hover_share', 'plant_accepts_the_commands',
+                 'cone_margin_inside_the_cone', 'kills_happen_during_the_run', 'command_timeout_longer_than_a_period',
+                 'control_rate_holds_the_loops', 'rk4_step_resolves_the_motion', 'preflight_measures_enough_steps',
+                 'link_faults_need_realtime', 'visualizer_needs_viz_rate'}     # the last two: test_bad_configs etc.
+    assert {r.__name__ for r in rules.RULES} == exercised
+    for f in sorted(CONFIG.glob('*.yaml')):
+        load_config(f)
+
+
+def test_the_limits_sit_where_they_say(tmp_path):
+    """Just inside each limit loads: the rules refuse exactly what they name."""
+    hover = {'type': 'hover'}          # at rest: the path check asks no more than the rules
+    load_config(scenario(tmp_path, controller={'thrust_limits': {'z_max': 19.2}}, trajectory=hover))
+    load_config(scenario(tmp_path, controller={'thrust_limits': {'z_min': 13.7}}, trajectory=hover))
+    load_config(scenario(tmp_path, controller={'split': {'tension_min': 4.4}}, trajectory=hover))
+    load_config(scenario(tmp_path, simulator={'max_thrust': 53.2}))
+    load_config(scenario(tmp_path, simulator={'control_rate': 10.0, 'substeps': 3}))
+    load_config(scenario(tmp_path, simulator={'control_rate': 8.0, 'substeps': 125}))
+
+
+def test_a_run_that_ends_before_its_metrics_window_warns(tmp_path):
+    cfg = load_config(scenario(tmp_path, run={'duration': 3.0}))
+    assert any('run.window_start = 5 s is not before the end of the run' in w for w in cfg.warnings)
+
+
+def test_the_sampled_loop_rule_predicts_where_the_closed_loop_breaks(tmp_path):
+    """The refusal is physics: the paper scenario in process holds at 8 Hz (allowed) and
+    diverges at 5 Hz (refused: the attitude and cable loops sampled every 200 ms)."""
+    from cbf_transport_bringup.reference_run import run
+    from cbf_transport_sim.plant import PlantParams
+    cfg = load_config(scenario(tmp_path, simulator={'control_rate': 8.0, 'substeps': 125},
+                               trajectory={'start': 'smooth'}))
+    ok = run(cfg, duration=8.0)
+    assert not ok.diverged and ok.metrics(5.0)['position_rms'] < 0.05
+    cfg.objects['simulator'] = PlantParams(control_rate=5.0, substeps=200)    # what the rule refuses
+    bad = run(cfg, duration=8.0)
+    assert bad.diverged, bad.reason
+
+
+def test_fastest_motion_of_the_paper_scenario():
+    cfg = load_config(PAPER)
+    w, what = rules.fastest_motions(cfg.objects)[0]
+    assert 'attitude loop' in what and math.isclose(w, (0.8 / 0.078 + math.sqrt((0.8 / 0.078) ** 2 - 4 * 1.5 / 0.078)) / 2,
+                                                    rel_tol=1e-9)
+    assert cfg['simulator'].step_seconds * w < 0.01        # the 1 ms step is far inside the limit
+    assert np.isfinite(w)
