@@ -47,8 +47,8 @@ CASES = [
     ('rk4 step', {'simulator': {'control_rate': 10.0, 'substeps': 1}},
      ['simulator.substeps: 1 at 10 Hz gives an RK4 step of 100 ms', 'use substeps >= 3']),
     ('preflight', {'simulator': {'mode': 'realtime', 'control_rate': 10.0, 'substeps': 100},
-                   'launch': {'preflight_duration': 1.0}},
-     ['launch.preflight_duration: 1 s at 10 Hz measures the pace over 8 steps', 'at least 2.67 s']),
+                   'launch': {'preflight_duration': 0.4}},
+     ['launch.preflight_duration: 0.4 s at 10 Hz measures the pace over 3 steps', 'at least 0.533 s']),
     ('centre of mass outside', {'system': {'attachment_points': [[0.4, 0.0, 0.2], [0.3, 0.3, 0.2], [0.3, -0.3, 0.2]]}},
      ['system.attachment_points', 'centre of mass', 'not inside the polygon', 'some cable would have to push']),
 ]

@@ -1,7 +1,9 @@
 """The scenario file: one YAML file in ``config/`` describes a whole run.
 
-Sections and who reads them (each by its own ``from_section``, so the launcher checks the whole
-file before any node starts and every error names the file, the key and the fix):
+Sections and who reads them (each by its schema, a dataclass read by ``schema.read``, so the
+launcher checks the whole file before any node starts and every error names the file, the key
+and the fix; then the rules across sections of ``scenario_rules.py``; the file itself is read
+by ``yamlfile.load_text``: YAML 1.2 scalars, no duplicate keys):
 
 =============== ===================================== =========================================
 section         reader                                nodes that get it as ROS parameters
@@ -11,10 +13,11 @@ section         reader                                nodes that get it as ROS p
                                                       through ``mismatch``
 ``mismatch``    ``ModelMismatch``                     allocator, UAV nodes (as their ``system``)
 ``initial``     ``InitialConditions``                 simulator
-``disturbances````disturbances_from_section``         simulator
+``disturbances````DisturbanceSettings``               simulator
 ``simulator``   ``PlantParams``                       simulator
 ``mujoco``      ``MujocoParams`` (MuJoCo plant)       simulator (only the MuJoCo plant reads it)
-``trajectory``  ``trajectory_from_section``           allocator
+``trajectory``  ``trajectory_from_section`` (a       allocator
+                schema per ``type``; read last)
 ``controller``  ``ControllerParams``                  allocator, UAV nodes
 ``launch``      :class:`LaunchParams` (here)          launcher
 ``faults``      :class:`FaultParams` (here)           launcher (kills); ``graph.*`` of every node

@@ -18,8 +18,9 @@ import numpy as np
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_sim import step_limits as sl
 
-#: A real-time preflight measures its pace over at least this many control steps.
-PREFLIGHT_MIN_STEPS = 20
+#: A real-time preflight measures its pace over at least this many control steps (after the
+#: start-up share ``preflight.SKIP`` it leaves out); fewer give no pace, or one step's noise.
+PREFLIGHT_MIN_STEPS = 4
 
 
 def _err(where: str, key: str, msg: str) -> ConfigError:
@@ -190,7 +191,7 @@ def preflight_measures_enough_steps(o, where):
         need = PREFLIGHT_MIN_STEPS / (p.control_rate * (1.0 - SKIP))
         raise _err(where, 'launch.preflight_duration', (
             f'{lau.preflight_duration:g} s at {p.control_rate:g} Hz measures the pace over '
-            f'{steps:.0f} steps, fewer than {PREFLIGHT_MIN_STEPS}: the measured pace would be noise; '
+            f'{steps:.3g} steps, fewer than {PREFLIGHT_MIN_STEPS}: there is no pace to measure; '
             f'raise preflight_duration to at least {need:.3g} s, or set launch.preflight: off'))
 
 

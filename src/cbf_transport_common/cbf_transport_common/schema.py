@@ -47,7 +47,6 @@ import numpy as np
 from .validation import Section
 
 
-
 class _Required:
     def __repr__(self) -> str:
         return 'REQUIRED'
