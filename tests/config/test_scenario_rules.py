@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 import yaml
+from rosutil import CONFIG
 
 from cbf_transport_bringup import scenario_rules as rules
 from cbf_transport_bringup.config import load_config
 from cbf_transport_common.validation import ConfigError
-from rosutil import CONFIG
 
 PAPER = CONFIG / 'paper.yaml'
 

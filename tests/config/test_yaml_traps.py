@@ -7,10 +7,10 @@ import subprocess
 import sys
 
 import pytest
+from rosutil import CONFIG
 
 from cbf_transport_bringup.config import load_config, load_yaml, parse_set
 from cbf_transport_common.validation import ConfigError
-from rosutil import CONFIG
 
 PAPER = CONFIG / 'paper.yaml'
 

@@ -4,6 +4,7 @@ and the node's object equal to the one the launcher read from the file."""
 
 import pytest
 from rclpy.parameter import Parameter
+from rosutil import CONFIG
 
 from cbf_transport_bringup.config import load_config
 from cbf_transport_common.ros import declare_config
@@ -11,7 +12,6 @@ from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_control.params import ControllerParams
 from cbf_transport_sim.plant import PlantParams
-from rosutil import CONFIG
 
 pytestmark = pytest.mark.ros
 

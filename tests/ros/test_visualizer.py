@@ -15,9 +15,8 @@ import pytest
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bringup'))
-from test_foxglove_layout import LAYOUT, referenced_paths, split_path  # noqa: E402
-
 from rosutil import CONFIG  # noqa: E402
+from test_foxglove_layout import LAYOUT, referenced_paths, split_path  # noqa: E402
 
 from cbf_transport_bringup import bag  # noqa: E402
 from cbf_transport_bringup.flight import flight_from_bag  # noqa: E402

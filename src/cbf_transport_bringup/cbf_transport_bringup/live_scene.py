@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cbf_transport_common.schema import Schema, spec
 from cbf_transport_common.separation import separations
 from cbf_transport_common.states import RELEASED, TeamState
 from cbf_transport_common.system import SystemParams
-from cbf_transport_common.schema import Schema, spec
 
 from . import markers as mk
 

@@ -41,8 +41,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cbf_transport_common.system import SystemParams
 from cbf_transport_common.schema import Schema, spec, validate
+from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import Section
 
 INTEGRATORS = ('RK4', 'implicitfast', 'implicit', 'Euler')

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cbf_transport_common.geometry import rotation_to_quaternion
+from cbf_transport_common.schema import Schema, spec, validate
 from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
-from cbf_transport_common.schema import Schema, spec, validate
 from cbf_transport_common.validation import Section
 
 from .cable_model import PayloadCableModel
