@@ -1,13 +1,21 @@
 """The in-process reference run: the control core and the plant stepped in a plain Python loop.
 
-Exactly the order of one lockstep control step of docs/architecture.md, on the same objects the
-nodes use, so that the run agrees with the distributed graph to round-off::
+Exactly the order of one lockstep control step of docs/architecture.md, through the same
+compiled kernels the nodes' classes call, so that the run agrees with the distributed graph to
+round-off::
 
-    team = TeamState(t_k, k, *plant.observe(), feedback)               # 1. plant publishes t_k
-    commands, status = allocator.step(team)                            # 2.
-    thrust_i, safety_i = uav_i.step(payload, cables[i], commands[i])   # 3. every UAV
+    plant.observe_into(obs[k])                                         # 1. plant publishes t_k
+    allocator.step_arrays(t_k, obs[k], feedback, status[k], cmds[k])   # 2.
+    uav_team.step_arrays(t_k, obs[k], cmds[k], out[k])                 # 3. every UAV
     plant.step(thrusts)                                                # 4. t_k -> t_{k+1}
-    feedback = [UavFeedback.of(thrust_i) ...]                          #    what the plant applied
+    feedback[i] = what the plant applied of out[k, i]
+
+``Allocator.step(TeamState)`` and ``UavController.step(states)`` (what the nodes call) pack the
+message objects into these buffers and run the same kernels; ``tests/control/test_fast_loop.py``
+runs that object-by-object loop against this one. Every step writes rows of preallocated
+arrays (the observation, the allocator's status and commands, each UAV's output); the
+separations D are computed from the recorded positions after the run. Another plant with the
+rigid plant's interface (``observe_into`` included: the MuJoCo plant) runs the same loop.
 
 As the simulator node does, a command that is not finite or exceeds ``simulator.max_thrust`` is
 not integrated: the UAV's last accepted command is held instead (zeros before the first), the
@@ -32,11 +40,15 @@ from pathlib import Path
 
 import numpy as np
 
-from cbf_transport_common.separation import separations
-from cbf_transport_common.states import SafetyStatus, TeamState, UavFeedback
+from cbf_transport_common import observation
+from cbf_transport_common.separation import separation_arrays
+from cbf_transport_common.states import SafetyStatus
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_control import allocator_kernels as AK
+from cbf_transport_control import uav_kernels as UK
 from cbf_transport_control.allocator import Allocator
-from cbf_transport_control.uav_controller import UavController
+from cbf_transport_control.jit import kernel
+from cbf_transport_control.uav_controller import UavController, UavTeam
 from cbf_transport_sim.plant import Plant, PlantDiverged
 
 from .flight import Flight
@@ -44,6 +56,7 @@ from .metrics import _fmt, flight_metrics, metrics_table
 
 MAX_POSITION_ERROR = 20.0    # [m] beyond this the run is declared diverged
 MAX_RATE = 50.0              # [rad/s] payload or cable angular velocity beyond this: diverged
+CPU_EVERY = 10               # the CPU time of the allocator and the UAVs is measured every 10th step
 
 
 def load(config: str | Path, overrides: dict | None = None):
@@ -76,9 +89,10 @@ class ReferenceResult(Flight):
     stage_slack: np.ndarray = None         # (K,) that step had a tension <= 0 at some RK stage
     refused: np.ndarray = None             # (K,) some UAV's command was refused
     allocator_time: np.ndarray = None      # (K,) [s] wall time of Allocator.step
-    uav_time: np.ndarray = None            # (K, N) [s] wall time of UavController.step
-    allocator_cpu: np.ndarray = None       # (K,) [s] CPU time of this thread in Allocator.step
-    uav_cpu: np.ndarray = None             # (K, N) [s] CPU time in UavController.step
+    uav_time: np.ndarray = None            # (K, N) [s] wall time of the UAVs' step (the team's, per UAV)
+    allocator_cpu: np.ndarray = None       # (K,) [s] CPU time of this thread in the allocator's step
+    uav_cpu: np.ndarray = None             # (K, N) [s] CPU time in the UAV's step (both measured every
+    #                                        CPU_EVERY-th step, NaN in the others: the clock costs 1 us)
     diverged: bool = False
     reason: str = ''
     rejected: int = 0
@@ -95,7 +109,8 @@ class ReferenceResult(Flight):
         K = len(self.t)
 
         def stat(a, f):
-            return float(f(a) * 1e6) if K else 0.0
+            a = a[np.isfinite(a)]
+            return float(f(a) * 1e6) if a.size else 0.0
         m.update({
             'variant': self.variant, 'start': self.start, 'diverged': bool(self.diverged),
             'reason': self.reason, 'rejected_commands': int(self.rejected),
@@ -141,128 +156,152 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
                                               cfg['initial'].state(system), cfg['initial'].thrust(system))
     model = cfg.objects.get('controller_system', system)    # the controllers' model (mismatch)
     alloc = Allocator(model, ctrl, traj)
-    uavs = [UavController(i + 1, model, ctrl) for i in range(system.n)]
+    team = UavTeam([UavController(i + 1, model, ctrl) for i in range(system.n)])
     n = system.n
+    L = observation.layout(n)
     steps = int(round(T / (plant_params.control_period_ns * 1e-9)))
-    pairs_idx = [(i + 1, j + 1) for i in range(n) for j in range(i + 1, n)]
-    rec: dict[str, list] = {k: [] for k in (
-        't', 'x', 'v', 'R', 'Omega', 'x_ref', 'v_ref', 'R_ref', 'q', 'omega', 'xi', 'tension', 'cslack', 'h', 'D',
-        'thrust', 'mu_d', 'qp_status', 'qp_time', 'cbf_active', 'relaxation', 'split_status',
-        'held', 'stage', 'slack', 't_alloc', 't_uav', 'c_alloc', 'c_uav', 'refused')}
-    cos_tc = math.cos(system.cone_half_angle)
-    held = np.zeros((n, 3))
+    # one row per step: the observation, the allocator's status and commands, every UAV's output
+    obs = np.zeros((steps, L.size))
+    aout = np.zeros((steps, AK.S_SIZE))
+    cmds = np.zeros((steps, n, AK.C_SIZE))
+    uout = np.zeros((steps, n, UK.O_SIZE))
+    stamps = np.zeros(steps, dtype=np.int64)
+    t_alloc, c_alloc = np.zeros(steps), np.full(steps, math.nan)
+    t_uav, c_uav = np.zeros((steps, n)), np.full((steps, n), math.nan)
+    stage, stage_slack, refused = np.zeros(steps), np.zeros(steps, dtype=bool), np.zeros(steps, dtype=bool)
+    held = np.zeros((n, 3))                 # the thrust the plant integrates (the last accepted)
+    fb = np.zeros((n, AK.F_SIZE))           # what the plant applied of each UAV's last command
     rejected = 0
-    feedback = [UavFeedback(i + 1, False, 0, np.zeros(3), False) for i in range(n)]
+    observe = plant.observe_into
+    max_thrust = float(plant_params.max_thrust)
+    offsets = np.array([UK.O_U, UK.O_D, UK.O_ACTIVE, AK.F_VALID, AK.F_D, AK.F_ACTIVE], dtype=np.int64)
+    clock, cpu = time.perf_counter, time.thread_time
     diverged, reason = False, ''
     pending = sorted(live, key=lambda p: p[0])
     answers = []
-    wall0 = time.perf_counter()
+    K = 0
+    wall0 = clock()
     for k in range(steps):
-        payload, cables = plant.observe()
-        while pending and pending[0][0] <= payload.t:
+        o = observe(obs[k])
+        stamp = stamps[k] = plant.stamp_ns
+        while pending and pending[0][0] <= stamp * 1e-9:
             answers.append(alloc.replace_reference(pending.pop(0)[1]))
-        Q = np.array([c.direction for c in cables])
-        W = np.array([c.angular_velocity for c in cables])
-        if not (np.all(np.isfinite(payload.position)) and np.all(np.isfinite(Q)) and np.all(np.isfinite(W))):
-            diverged, reason = True, f'non-finite state at t = {payload.t:.3f} s'
+        if not _state_finite(o, n):
+            diverged, reason = True, f'non-finite state at t = {stamp * 1e-9:.3f} s'
             break
-        c0 = time.thread_time()
-        t0 = time.perf_counter()
-        commands, status = alloc.step(TeamState(payload.stamp_ns, k, payload, cables, feedback))
-        t1 = time.perf_counter()
-        c1 = time.thread_time()
-        outs, tu, cu = [], [], []
-        for i in range(n):
-            ca = time.thread_time()
-            a = time.perf_counter()
-            outs.append(uavs[i].step(payload, cables[i], commands[i]))
-            tu.append(time.perf_counter() - a)
-            cu.append(time.thread_time() - ca)
-        prev_thrusts = [o[0] for o in outs]
-        prev_safety = [o[1] for o in outs]
-        u = np.array([th.thrust for th in prev_thrusts])
-        refused = False
-        for i in range(n):
-            if plant_params.thrust_acceptable(u[i]):
-                held[i] = u[i]
-                feedback[i] = UavFeedback.of(prev_thrusts[i])
-            else:
-                rejected += 1
-                refused = True
-        rec['refused'].append(refused)
-        ep = float(np.linalg.norm(payload.position - status.reference_position))
-        pairs = separations(np.array([c.uav_position for c in cables]), plant.attachment_points_world(),
-                            system.uav_size, system.uav_thickness)
-        rec['t'].append(payload.t)
-        rec['x'].append(payload.position)
-        rec['v'].append(payload.velocity)
-        rec['R'].append(payload.rotation)
-        rec['Omega'].append(payload.angular_velocity)
-        rec['x_ref'].append(status.reference_position)
-        rec['v_ref'].append(status.reference_velocity)
-        rec['R_ref'].append(status.reference_rotation)
-        rec['q'].append(Q)
-        rec['omega'].append(W)
-        rec['tension'].append([c.tension for c in cables])
-        rec['cslack'].append([c.slack for c in cables])
-        rec['xi'].append([c.uav_position for c in cables])
-        rec['h'].append(Q[:, 2] - cos_tc)
-        dmap = {tuple(sorted((pi, pj))): d for pi, pj, d, _ in pairs}
-        rec['D'].append([dmap[p] for p in pairs_idx])
-        rec['thrust'].append(u)
-        rec['mu_d'].append([c.desired_cable_force for c in commands])
-        rec['qp_status'].append([s.qp_status for s in prev_safety])
-        rec['qp_time'].append([s.solve_time for s in prev_safety])
-        rec['cbf_active'].append([s.constraint_active and s.qp_status != SafetyStatus.QP_DISABLED
-                                  for s in prev_safety])
-        rec['relaxation'].append([s.relaxation for s in prev_safety])
-        rec['split_status'].append(status.split_status)
-        rec['held'].append(status.estimates_held)
-        rec['t_alloc'].append(t1 - t0)
-        rec['t_uav'].append(tu)
-        rec['c_alloc'].append(c1 - c0)
-        rec['c_uav'].append(cu)
-        if ep > MAX_POSITION_ERROR or np.max(np.abs(W)) > MAX_RATE or \
-                np.max(np.abs(payload.angular_velocity)) > MAX_RATE:
-            diverged, reason = True, (f'state blew up at t = {payload.t:.3f} s (position error {ep:.1f} m, '
-                                      f'max |omega_i| {np.max(np.abs(W)):.1f} rad/s)')
-            rec['stage'].append(math.nan)
-            rec['slack'].append(False)
+        K = k + 1
+        sampled = k % CPU_EVERY == 0
+        c0 = cpu() if sampled else 0.0
+        t0 = clock()
+        alloc.step_arrays(stamp, o, fb, aout[k], cmds[k])
+        t_alloc[k] = clock() - t0
+        if sampled:
+            c_alloc[k] = cpu() - c0
+        out = uout[k]
+        c0 = cpu() if sampled else 0.0
+        t0 = clock()
+        team.step_arrays(stamp, o, cmds[k], out)
+        t_uav[k] = (clock() - t0) / n
+        if sampled:
+            c_uav[k] = (cpu() - c0) / n
+        r = _apply_commands(out, n, max_thrust, held, fb, offsets)
+        if r:
+            rejected += r
+            refused[k] = True
+        ep, w_max, om_max = _divergence(o, aout[k], n)
+        if ep > MAX_POSITION_ERROR or w_max > MAX_RATE or om_max > MAX_RATE:
+            diverged, reason = True, (f'state blew up at t = {stamp * 1e-9:.3f} s (position error {ep:.1f} m, '
+                                      f'max |omega_i| {w_max:.1f} rad/s)')
+            stage[k] = math.nan
             break
         try:
             plant.step(held)
         except (PlantDiverged, ValueError) as exc:
-            diverged, reason = True, f'plant diverged at t = {payload.t:.3f} s: {exc}'
-            rec['stage'].append(math.nan)
-            rec['slack'].append(True)
+            diverged, reason = True, f'plant diverged at t = {stamp * 1e-9:.3f} s: {exc}'
+            stage[k] = math.nan
+            stage_slack[k] = True
             break
-        rec['stage'].append(plant.last_min_tension)
-        rec['slack'].append(plant.last_slack)
+        stage[k] = plant.last_min_tension
+        stage_slack[k] = plant.last_slack
         if progress and k % 400 == 0:
-            print(f'[reference] t = {payload.t:5.1f} s', file=sys.stderr, flush=True)
-    wall = time.perf_counter() - wall0
-    K = len(rec['t'])
-
-    def arr(name, shape):
-        return np.array(rec[name], dtype=float).reshape((K,) + shape) if K else np.zeros((0,) + shape)
-
+            print(f'[reference] t = {stamp * 1e-9:5.1f} s', file=sys.stderr, flush=True)
+    wall = clock() - wall0
+    f = observation.fields(obs[:K], n)
+    U, A, C = uout[:K], aout[:K], cmds[:K]
+    status = U[:, :, UK.O_STATUS].astype(int)
+    D, _, _, _ = separation_arrays(f['uav_position'], f['attachment_points'], system.uav_size,
+                                   system.uav_thickness)
     return ReferenceResult(
-        t=arr('t', ()), x=arr('x', (3,)), v=arr('v', (3,)), R=arr('R', (3, 3)), Omega=arr('Omega', (3,)),
-        x_ref=arr('x_ref', (3,)), v_ref=arr('v_ref', (3,)), R_ref=arr('R_ref', (3, 3)),
-        q=arr('q', (n, 3)), omega=arr('omega', (n, 3)), uav_position=arr('xi', (n, 3)),
-        tension=arr('tension', (n,)), slack=np.array(rec['cslack'], dtype=bool).reshape(K, n), h=arr('h', (n,)),
-        D=arr('D', (len(pairs_idx),)), pairs=pairs_idx, thrust=arr('thrust', (n, 3)), mu_d=arr('mu_d', (n, 3)),
-        qp_status=np.array(rec['qp_status'], dtype=int).reshape(K, n),
-        qp_time=arr('qp_time', (n,)), cbf_active=np.array(rec['cbf_active'], dtype=bool).reshape(K, n),
-        relaxation=arr('relaxation', (n,)), split_status=np.array(rec['split_status'], dtype=int),
-        estimates_held=np.array(rec['held'], dtype=bool), stage_min_tension=arr('stage', ()),
-        stage_slack=np.array(rec['slack'], dtype=bool), refused=np.array(rec['refused'], dtype=bool),
-        allocator_time=arr('t_alloc', ()),
-        uav_time=arr('t_uav', (n,)), allocator_cpu=arr('c_alloc', ()), uav_cpu=arr('c_uav', (n,)),
+        t=stamps[:K] * 1e-9, x=f['x'].copy(), v=f['v'].copy(), R=f['R'].copy(), Omega=f['Omega'].copy(),
+        x_ref=A[:, AK.R_X:AK.R_X + 3].copy(), v_ref=A[:, AK.R_V:AK.R_V + 3].copy(),
+        R_ref=A[:, AK.R_R:AK.R_R + 9].reshape(K, 3, 3).copy(),
+        q=f['q'].copy(), omega=f['omega'].copy(), uav_position=f['uav_position'].copy(),
+        tension=f['tension'].copy(), slack=f['slack'], h=f['q'][:, :, 2] - math.cos(system.cone_half_angle),
+        D=D.reshape(K, n * (n - 1) // 2), pairs=[(i + 1, j + 1) for i in range(n) for j in range(i + 1, n)],
+        thrust=U[:, :, UK.O_U:UK.O_U + 3].copy(), mu_d=C[:, :, AK.C_MU:AK.C_MU + 3].copy(), qp_status=status,
+        qp_time=U[:, :, UK.O_TSOLVE].copy(),
+        cbf_active=(U[:, :, UK.O_ACTIVE] != 0.0) & (status != SafetyStatus.QP_DISABLED),
+        relaxation=U[:, :, UK.O_SLACK].copy(), split_status=A[:, AK.S_SPLIT].astype(int),
+        estimates_held=A[:, AK.S_HELD] != 0.0, stage_min_tension=stage[:K].copy(),
+        stage_slack=stage_slack[:K].copy(), refused=refused[:K].copy(), allocator_time=t_alloc[:K].copy(),
+        uav_time=t_uav[:K].copy(), allocator_cpu=c_alloc[:K].copy(), uav_cpu=c_uav[:K].copy(),
         diverged=diverged, reason=reason, rejected=rejected,
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
         label=f'{ctrl.variant} CBF {"on" if ctrl.cbf.enabled else "off"}', source=str(cfg.path),
         wall_time=wall, path_answers=answers)
+
+
+@kernel
+def _apply_commands(out, n, max_thrust, held, fb, offsets):
+    """What the simulator node does with the UAVs' commands (``PlantParams.thrust_acceptable``: a
+    finite ``u_i`` with ``|u_i| <= max_thrust``): an acceptable one becomes UAV i's held thrust
+    and its estimate and CBF flag the feedback (``fb``, (N, ``allocator_kernels.F_SIZE``)); the
+    others are refused. ``out`` (N, ``uav_kernels.O_SIZE``); ``offsets``: O_U, O_D, O_ACTIVE,
+    F_VALID, F_D, F_ACTIVE. Returns the number refused."""
+    o_u, o_d, o_active, f_valid, f_d, f_active = (offsets[0], offsets[1], offsets[2], offsets[3], offsets[4],
+                                                  offsets[5])
+    refused = 0
+    for i in range(n):
+        ux, uy, uz = out[i, o_u], out[i, o_u + 1], out[i, o_u + 2]
+        if math.sqrt(ux * ux + uy * uy + uz * uz) <= max_thrust:
+            held[i, 0], held[i, 1], held[i, 2] = ux, uy, uz
+            fb[i, f_valid] = 1.0
+            for j in range(3):
+                fb[i, f_d + j] = out[i, o_d + j]
+            fb[i, f_active] = out[i, o_active]
+        else:
+            refused += 1
+    return refused
+
+
+@kernel
+def _state_finite(o, n):
+    """The payload position and every cable direction and angular velocity are finite."""
+    for k in range(3):
+        if not math.isfinite(o[k]):
+            return False
+    for k in range(18, 18 + 6 * n):
+        if not math.isfinite(o[k]):
+            return False
+    return True
+
+
+@kernel
+def _divergence(o, status, n):
+    """``(|x_L - x^d|, max |omega_i| entry, max |Omega_L| entry)`` of one step."""
+    e = 0.0
+    for k in range(3):
+        d = o[k] - status[k]
+        e += d * d
+    w = 0.0
+    for k in range(18 + 3 * n, 18 + 6 * n):
+        if abs(o[k]) > w:
+            w = abs(o[k])
+    om = 0.0
+    for k in range(15, 18):
+        if abs(o[k]) > om:
+            om = abs(o[k])
+    return math.sqrt(e), w, om
 
 
 # -- printing ------------------------------------------------------------------------------------

@@ -53,40 +53,57 @@ def project_to_so3(r: np.ndarray) -> np.ndarray:
     return u @ np.diag([1.0, 1.0, d]) @ vt
 
 
+def _nonzero(s: float) -> float:
+    """``s``, or NaN for 0: a degenerate input gives NaN entries, as numpy's 0/0, not an exception."""
+    return s if s != 0.0 else math.nan
+
+
 def rotation_to_quaternion(r: np.ndarray) -> np.ndarray:
-    """Rotation matrix -> unit quaternion ``[x, y, z, w]`` with ``w >= 0`` (Shepperd's method)."""
-    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    """Rotation matrix -> unit quaternion ``[x, y, z, w]`` with ``w >= 0`` (Shepperd's method).
+
+    Scalar arithmetic on Python floats (numpy's fixed cost per call on 3 x 3 matrices dominated;
+    the norm is the sequential sum of squares, as ``np.linalg.norm`` computes it)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = np.asarray(r, dtype=float).ravel().tolist()
+    tr = r00 + r11 + r22
     if tr > 0.0:
-        s = math.sqrt(tr + 1.0) * 2.0
-        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s]
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2.0
-        q = [0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
-    elif r[1, 1] > r[2, 2]:
-        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2.0
-        q = [(r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
+        s = _nonzero(math.sqrt(tr + 1.0) * 2.0)
+        x, y, z, w = (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s
+    elif r00 > r11 and r00 > r22:
+        s = _nonzero(math.sqrt(1.0 + r00 - r11 - r22) * 2.0)
+        x, y, z, w = 0.25 * s, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s
+    elif r11 > r22:
+        s = _nonzero(math.sqrt(1.0 + r11 - r00 - r22) * 2.0)
+        x, y, z, w = (r01 + r10) / s, 0.25 * s, (r12 + r21) / s, (r02 - r20) / s
     else:
-        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2.0
-        q = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s, (r[1, 0] - r[0, 1]) / s]
-    quat = np.array(q)
-    quat /= np.linalg.norm(quat)
-    return -quat if quat[3] < 0.0 else quat
+        s = _nonzero(math.sqrt(1.0 + r22 - r00 - r11) * 2.0)
+        x, y, z, w = (r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s
+    nq = _nonzero(math.sqrt(x * x + y * y + z * z + w * w))
+    x, y, z, w = x / nq, y / nq, z / nq, w / nq
+    return np.array([-x, -y, -z, -w] if w < 0.0 else [x, y, z, w])
 
 
 def quaternion_to_rotation(quat: np.ndarray) -> np.ndarray:
-    """Unit quaternion ``[x, y, z, w]`` -> rotation matrix (normalises the input first)."""
-    x, y, z, w = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    """Unit quaternion ``[x, y, z, w]`` -> rotation matrix (normalises the input first; scalar
+    arithmetic as in :func:`rotation_to_quaternion`)."""
+    x, y, z, w = np.asarray(quat, dtype=float).reshape(4).tolist()
+    nq = _nonzero(math.sqrt(x * x + y * y + z * z + w * w))
+    x, y, z, w = x / nq, y / nq, z / nq, w / nq
+    return np.array((
+        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+    )).reshape(3, 3)
+
+
+def rot_z_rows(yaw: float) -> tuple[float, ...]:
+    """The entries of :func:`rot_z` (row-major, 9 floats)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 
 
 def rot_z(yaw: float) -> np.ndarray:
     """Rotation about e3 by ``yaw`` [rad]."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.array(rot_z_rows(yaw)).reshape(3, 3)
 
 
 def roll_pitch_yaw(r: np.ndarray) -> np.ndarray:

@@ -40,9 +40,53 @@ UAV_UAV = 0
 CABLE_UAV = 1
 
 
+def separation_arrays(uav_positions: np.ndarray, attachment_points_world: np.ndarray, s: float,
+                      w: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """D for every unordered pair of UAVs (section 4.1), vectorised over any leading axes.
+
+    Args:
+        uav_positions: x_i (..., N, 3) [m; world, e3 up].
+        attachment_points_world: the lower cable ends ``x_L + R_L rho_i`` (..., N, 3) [m; world].
+        s: UAV size (diameter) [m].
+        w: UAV thickness [m].
+
+    Returns:
+        ``(D, kind, first, second)``, each (..., P) with P = N (N - 1) / 2 pairs in the order
+        (1,2), (1,3), ..., (N-1,N): D [m] (< 0 is a collision), the kind (:data:`UAV_UAV` or
+        :data:`CABLE_UAV`) and the pair's 1-based indices as :func:`separations` reports them.
+    """
+    x = np.asarray(uav_positions, dtype=float)
+    a = np.asarray(attachment_points_world, dtype=float)
+    if x.ndim < 2 or x.shape[-1] != 3 or a.shape != x.shape:
+        raise ValueError(f'separations: uav_positions and attachment_points_world must both be (N, 3); '
+                         f'got {x.shape} and {a.shape}')
+    iu, ju = np.triu_indices(x.shape[-2], 1)
+    xi, xj = x[..., iu, :], x[..., ju, :]
+    dz = xi[..., 2] - xj[..., 2]
+    uav_uav = np.abs(dz) < w
+    d_uu = np.hypot(xi[..., 0] - xj[..., 0], xi[..., 1] - xj[..., 1]) - s
+    up = dz > 0.0                                   # i is the higher UAV
+    hi = np.where(up, iu, ju)
+    lo = np.where(up, ju, iu)
+    x_hi = np.take_along_axis(x, _index(hi, x), axis=-2)
+    x_lo = np.take_along_axis(x, _index(lo, x), axis=-2)
+    p = cable_points_at_height(np.take_along_axis(a, _index(hi, a), axis=-2), x_hi, x_lo[..., 2])
+    d_cu = np.hypot(p[..., 0] - x_lo[..., 0], p[..., 1] - x_lo[..., 1]) - 0.5 * s
+    D = np.where(uav_uav, d_uu, d_cu)
+    kind = np.where(uav_uav, UAV_UAV, CABLE_UAV)
+    first = np.where(uav_uav, iu, hi) + 1
+    second = np.where(uav_uav, ju, lo) + 1
+    return D, kind, first, second
+
+
+def _index(pairs: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """Indices (P,) or (..., P) broadcast for ``take_along_axis`` on ``like`` (..., N, 3)."""
+    return np.broadcast_to(pairs[..., None], like.shape[:-2] + (pairs.shape[-1], 3))
+
+
 def separations(uav_positions: np.ndarray, attachment_points_world: np.ndarray, s: float,
                 w: float) -> list[tuple[int, int, float, int]]:
-    """D for every unordered pair of UAVs (section 4.1).
+    """D for every unordered pair of UAVs at one step (:func:`separation_arrays`).
 
     Args:
         uav_positions: x_i (N, 3) [m; world, e3 up].
@@ -61,31 +105,29 @@ def separations(uav_positions: np.ndarray, attachment_points_world: np.ndarray, 
     if x.ndim != 2 or x.shape[1] != 3 or a.shape != x.shape:
         raise ValueError(f'separations: uav_positions and attachment_points_world must both be (N, 3); '
                          f'got {x.shape} and {a.shape}')
-    n = x.shape[0]
-    out: list[tuple[int, int, float, int]] = []
-    for i in range(n):
-        for j in range(i + 1, n):
-            dz = x[i, 2] - x[j, 2]
-            if abs(dz) < w:
-                d = math.hypot(x[i, 0] - x[j, 0], x[i, 1] - x[j, 1]) - s
-                out.append((i + 1, j + 1, d, UAV_UAV))
-            else:
-                hi, lo = (i, j) if dz > 0.0 else (j, i)
-                p = cable_point_at_height(a[hi], x[hi], x[lo, 2])
-                d = math.hypot(p[0] - x[lo, 0], p[1] - x[lo, 1]) - 0.5 * s
-                out.append((hi + 1, lo + 1, d, CABLE_UAV))
-    return out
+    D, kind, first, second = separation_arrays(x, a, s, w)
+    return list(zip(first.tolist(), second.tolist(), D.tolist(), kind.tolist()))
+
+
+def cable_points_at_height(bottom: np.ndarray, top: np.ndarray, z) -> np.ndarray:
+    """The points of the straight cables ``bottom -> top`` (..., 3) at the heights ``z`` (...),
+    clamped to the cable (the end nearer in height when ``z`` is outside the cable's height
+    range; ``bottom`` for a level cable)."""
+    bottom = np.asarray(bottom, dtype=float)
+    top = np.asarray(top, dtype=float)
+    dz = top[..., 2] - bottom[..., 2]
+    level = dz == 0.0
+    with np.errstate(divide='ignore', invalid='ignore'):
+        tau = (np.asarray(z, dtype=float) - bottom[..., 2]) / np.where(level, 1.0, dz)
+    tau = np.where(tau > 0.0, tau, 0.0)
+    tau = np.where(tau < 1.0, tau, 1.0)
+    p = bottom + tau[..., None] * (top - bottom)
+    return np.where(level[..., None], bottom, p)
 
 
 def cable_point_at_height(bottom: np.ndarray, top: np.ndarray, z: float) -> np.ndarray:
-    """The point of the straight cable ``bottom -> top`` at height ``z``, clamped to the cable
-    (the end nearer in height when ``z`` is outside the cable's height range; ``bottom`` for a
-    level cable)."""
-    dz = float(top[2] - bottom[2])
-    if dz == 0.0:
-        return np.array(bottom, dtype=float)
-    tau = min(1.0, max(0.0, (z - float(bottom[2])) / dz))
-    return bottom + tau * (top - bottom)
+    """:func:`cable_points_at_height` of one cable (3,) at one height."""
+    return cable_points_at_height(bottom, top, float(z))
 
 
 def min_separation(pairs: list[tuple[int, int, float, int]]) -> float:

@@ -68,6 +68,7 @@ import scipy.sparse as sp
 
 from cbf_transport_common.geometry import hat
 
+from . import allocator_kernels as AK
 from .params import QpParams
 
 SPLIT_MIN_NORM = 0
@@ -75,6 +76,10 @@ SPLIT_CONSTRAINED = 1
 SPLIT_CONSTRAINED_ACTIVE = 2
 SPLIT_FALLBACK = 3
 SPLIT_DEGRADED = 4
+
+
+def _t(v) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
 
 
 def polygon_tangent(cone_half_angle: float, facets: int) -> float:
@@ -234,19 +239,26 @@ class MinNormSplit:
         if self.n < 3:
             raise ValueError(f'need at least 3 cables, got {self.n}')
         self.P = wrench_matrix(self.rho)
-        self.Pplus = self.P.T @ np.linalg.inv(self.P @ self.P.T)
+        self.Pplus = np.ascontiguousarray(self.P.T @ np.linalg.inv(self.P @ self.P.T))
         self._w = np.zeros(6)
+        self._nu = np.zeros(3 * self.n)
+        self._mu = np.zeros(3 * self.n)
+
+    def solve(self, R: np.ndarray, F_d: np.ndarray, M_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``nu`` (3N,) [body] and ``mu`` (N, 3) [world] (``allocator_kernels.min_norm_split``, which
+        the allocator's step runs); keeps ``w`` in ``self._w``."""
+        R = np.asarray(R, dtype=float)
+        AK.min_norm_split(self.Pplus, (_t(R[0]), _t(R[1]), _t(R[2])), _t(F_d), _t(M_d), self._w, self._nu,
+                          self._mu)
+        return self._nu.copy(), self._mu.reshape(self.n, 3).copy()
 
     def body(self, R: np.ndarray, F_d: np.ndarray, M_d: np.ndarray) -> np.ndarray:
-        """``nu`` (3N,) and keeps ``w`` in ``self._w``."""
-        self._w[:3] = R.T @ F_d
-        self._w[3:] = M_d
-        return self.Pplus @ self._w
+        """``nu`` (3N,) of :meth:`solve`."""
+        return self.solve(R, F_d, M_d)[0]
 
     def __call__(self, R: np.ndarray, F_d: np.ndarray, M_d: np.ndarray) -> SplitResult:
         t0 = time.perf_counter()
-        nu = self.body(R, F_d, M_d)
-        mu = nu.reshape(self.n, 3) @ R.T
+        mu = self.solve(R, F_d, M_d)[1]
         return SplitResult(mu, SPLIT_MIN_NORM, 0.0, False, time.perf_counter() - t0)
 
 
@@ -359,8 +371,7 @@ class ConstrainedSplit:
 
     def __call__(self, R: np.ndarray, F_d: np.ndarray, M_d: np.ndarray) -> SplitResult:
         t0 = time.perf_counter()
-        nu_mn = self.mn.body(R, F_d, M_d)
-        mu_mn = nu_mn.reshape(self.n, 3) @ R.T
+        nu_mn, mu_mn = self.mn.solve(R, F_d, M_d)
         if self.feasible(mu_mn):
             self._last_active = []
             return SplitResult(mu_mn, SPLIT_CONSTRAINED, 0.0, False, time.perf_counter() - t0)

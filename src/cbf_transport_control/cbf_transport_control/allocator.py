@@ -36,20 +36,28 @@ attitude is uncontrollable: every step is degraded (below) over the remaining UA
 Degraded inputs (a wrong number of cable states, or any non-finite number): every UAV is asked
 for its hover share of the payload weight, vertical (``mu_i^d = m_L g / N e3``), with zero
 predicted accelerations and ``hold_estimates``; status SPLIT_DEGRADED.
+
+Steps 1-6 run in the compiled kernels of ``allocator_kernels.py`` on flat buffers (one call with
+the minimum-norm split; the constrained split runs in Python between two calls).
+:meth:`Allocator.step_arrays` is the step on the team observation
+(``cbf_transport_common.observation``) and the feedback rows; :meth:`Allocator.step` packs a
+``TeamState`` into them and unpacks the result into the message objects.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from cbf_transport_common.geometry import hat, rotation_to_quaternion
-from cbf_transport_common.states import ACTIVE, AllocatorCommand, PathAnswer, PathRequest, TeamState
+from cbf_transport_common.geometry import rotation_to_quaternion
+from cbf_transport_common.observation import layout, pack
+from cbf_transport_common.states import (ACTIVE, AllocatorCommand, PathAnswer, PathRequest, TeamState,
+                                         stamp_to_seconds)
 from cbf_transport_common.system import SystemParams
 
+from . import allocator_kernels as K
 from .allocation import (SPLIT_CONSTRAINED, SPLIT_CONSTRAINED_ACTIVE, SPLIT_DEGRADED,
                          SPLIT_FALLBACK, SPLIT_MIN_NORM, ConstrainedSplit, MinNormSplit)
 from .live_reference import as_switcher
@@ -80,7 +88,7 @@ class AllocatorStatusData:
     desired_moment: np.ndarray           # M^d [N m; body]
     wrench_residual: float               # |P nu - [R^T F^d; M^d]| [N, N m]
     split_status: int                    # SPLIT_*
-    solve_time: float                    # wall time of the split [s]
+    solve_time: float                    # wall time of the constrained split [s] (0 for the min-norm split)
     payload_force_disturbance_estimate: np.ndarray   # Delta-bar_xL [N; world]
     payload_moment_disturbance_estimate: np.ndarray  # Delta-bar_RL [N m; body]
     estimates_held: bool
@@ -100,19 +108,24 @@ class Allocator:
         self.p = params
         self.traj = as_switcher(trajectory, FeasibilityLimits.from_params(system, params))
         self.last_stamp_ns: int | None = None    # the last step computed
-        self.n = system.n
+        self.n = n = system.n
         self.rho = np.array(system.attachment_points, dtype=float)
         self.m_L = float(system.payload_mass)
-        self.J = np.array(system.payload_inertia, dtype=float)
-        self.J_inv = np.linalg.inv(self.J)
-        self.g_e3 = np.array([0.0, 0.0, system.gravity])
         self.ctrl = PayloadController(system, params)
         self.split = self._make_split(self.rho)
-        self._zeros = np.zeros((self.n, 3))
-        self.active = list(range(1, self.n + 1))
+        self.active = list(range(1, n + 1))
         self.full_split = self.split
-        # [hat(rho_1) ... hat(rho_N)] (3 x 3N): sum_i rho_i x v_i = Hrho @ v.ravel()
-        self.Hrho = np.hstack([hat(r) for r in self.rho])
+        self.PA = np.zeros(K.A_SIZE)
+        self.ctrl.constants(self.PA)
+        self.rho_flat = np.ascontiguousarray(self.rho.ravel())
+        self.mask = np.ones(n)                    # 1 for the UAVs the split is over
+        self.L = layout(n)
+        self.work = np.zeros(K.work_size(n))
+        # step()'s buffers: the observation, the feedback rows, the status, the commands
+        self._obs = np.zeros(self.L.size)
+        self._fb = np.zeros((n, K.F_SIZE))
+        self._aout = np.zeros(K.S_SIZE)
+        self._cmds = np.zeros((n, K.C_SIZE))
 
     def _make_split(self, rho: np.ndarray):
         """The split of ``controller.split.mode`` over the attachment points ``rho`` (M, 3)."""
@@ -129,6 +142,8 @@ class Allocator:
         if active == self.active:
             return len(active) >= 3
         self.active = active
+        self.mask[:] = 0.0
+        self.mask[[i - 1 for i in active]] = 1.0
         if len(active) == self.n:
             self.split = self.full_split
         elif len(active) >= 3:
@@ -141,76 +156,103 @@ class Allocator:
         with the reason (the reference is unchanged)."""
         return self.traj.submit(request, self.last_stamp_ns)
 
+    # ------------------------------------------------------------------------------------
+    def step_arrays(self, stamp: int, obs: np.ndarray, fb: np.ndarray, aout: np.ndarray,
+                    cmds: np.ndarray) -> bool:
+        """One step at ``stamp`` [ns] on the team observation ``obs`` and the feedback rows ``fb``
+        ((N, ``allocator_kernels.F_SIZE``)); writes the status row ``aout`` (``S_*``, the
+        reference in its first ``R_SIZE`` entries) and the command row of every active UAV into
+        ``cmds`` ((N, ``C_SIZE``)). Returns False for a degraded step."""
+        self.last_stamp_ns = stamp
+        self.traj.at_into(stamp_to_seconds(stamp), aout[:K.R_SIZE])
+        L, n = self.L, self.n
+        est_xL, est_RL = self.ctrl.est_xL, self.ctrl.est_RL
+        while True:
+            if len(self.active) < 3:
+                return self._degraded_arrays(aout, cmds)
+            split = self.split
+            if type(split) is MinNormSplit:
+                code = K.alloc_step_min_norm(self.PA, self.rho_flat, split.Pplus, n, obs, L.TENSION, L.STATUS, fb,
+                                             self.mask, aout, est_xL.value, est_xL.si, est_RL.value, est_RL.si,
+                                             stamp, self.work, split._w, split._nu, split._mu, cmds)
+            else:
+                code = K.alloc_begin(self.PA, self.rho_flat, n, obs, L.TENSION, L.STATUS, fb, self.mask, aout,
+                                     est_xL.value, est_RL.value, self.work)
+            if code != K.CABLE_LOST:
+                break
+            status = obs[L.STATUS:L.STATUS + n]
+            self.set_active([i for i in self.active if status[i - 1] == ACTIVE])
+        if code == K.NOT_FINITE:
+            return self._degraded_arrays(aout, cmds)
+        if type(split) is MinNormSplit:
+            aout[K.S_SPLIT] = SPLIT_MIN_NORM
+            return True
+        w = self.work
+        res = split(obs[6:15].reshape(3, 3), w[K.K_FREST:K.K_FREST + 3], w[K.K_MREST:K.K_MREST + 3])
+        mu_d = w[K.K_DPAR + 3 * n:K.K_DPAR + 6 * n].reshape(n, 3)
+        mu_d[:] = 0.0
+        mu_d[[i - 1 for i in self.active]] = res.mu
+        aout[[K.S_RESIDUAL, K.S_SPLIT, K.S_SPLIT_TIME]] = res.residual, res.status, res.solve_time
+        K.alloc_end(self.PA, self.rho_flat, n, obs, L.TENSION, fb, self.mask, bool(res.active), aout,
+                    est_xL.value, est_xL.si, est_RL.value, est_RL.si, stamp, w, cmds)
+        return True
+
+    def _degraded_arrays(self, aout: np.ndarray, cmds: np.ndarray) -> bool:
+        t0 = time.perf_counter()
+        k = max(len(self.active), 1)
+        share = self.m_L * self.sys.gravity / k
+        aout[K.R_SIZE:] = 0.0
+        aout[K.S_F + 2] = share * k
+        aout[K.S_SPLIT] = SPLIT_DEGRADED
+        aout[K.S_DXL:K.S_DXL + 3] = self.ctrl.est_xL.value
+        aout[K.S_DRL:K.S_DRL + 3] = self.ctrl.est_RL.value
+        aout[K.S_HELD] = 1.0
+        for i in self.active:
+            cmds[i - 1] = 0.0
+            cmds[i - 1, K.C_MU + 2] = share
+            cmds[i - 1, K.C_HOLD] = 1.0
+        aout[K.S_SPLIT_TIME] = time.perf_counter() - t0
+        return False
+
     def step(self, team: TeamState) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
         payload, cables = team.payload, team.cables
         stamp = payload.stamp_ns
-        self.last_stamp_ns = stamp
-        ref = self.traj.at(payload.t)
         n = self.n
-        lost = {c.uav_index for c in cables if c.status != ACTIVE}
-        if lost - (set(range(1, n + 1)) - set(self.active)):
-            self.set_active([i for i in self.active if i not in lost])
-        D = self._zeros.copy()
-        fresh = [f for f in team.feedback if f.command_valid and f.uav_index in self.active]
-        for f in fresh:
-            D[f.uav_index - 1] = f.disturbance_estimate
-        x, v, R, Om = payload.position, payload.velocity, payload.rotation, payload.angular_velocity
-        if len(cables) != n or len(self.active) < 3:
-            return self._degraded(stamp, ref)
-        Q = np.array([c.direction for c in cables])                   # (N, 3)
-        W = np.array([c.angular_velocity for c in cables])
-        if not math.isfinite(float(D.sum() + x.sum() + v.sum() + R.sum() + Om.sum() + Q.sum() + W.sum())):
-            return self._degraded(stamp, ref)
-        Dpar = Q * np.einsum('ij,ij->i', Q, D)[:, None]               # q q^T Delta-bar_xi
-        par_F = Dpar.sum(axis=0)
-        par_M = self.Hrho @ (Dpar @ R).ravel()                        # sum hat(rho_i) R^T D^par
-        F, M, err = self.ctrl.wrench(x, v, R, Om, ref, par_F, par_M)
-        full = len(self.active) == n
-        if full:
-            res = self.split(R, F, M)
-            mu_d = res.mu
+        aout, cmds = self._aout, self._cmds
+        if len(cables) != n:
+            lost = {c.uav_index for c in cables if c.status != ACTIVE}
+            if lost - (set(range(1, n + 1)) - set(self.active)):
+                self.set_active([i for i in self.active if i not in lost])
+            self.last_stamp_ns = stamp
+            self.traj.at_into(payload.t, aout[:K.R_SIZE])
+            self._degraded_arrays(aout, cmds)
         else:
-            lost = [j for j in range(n) if j + 1 not in self.active]
-            f_lost = np.array([cables[j].tension * Q[j] for j in lost])
-            f_lost = np.where(np.isfinite(f_lost), f_lost, 0.0)
-            F_rest = F - f_lost.sum(axis=0)
-            M_rest = M - sum(np.cross(self.rho[j], R.T @ f) for j, f in zip(lost, f_lost))
-            res = self.split(R, F_rest, M_rest)
-            mu_d = np.zeros((n, 3))
-            mu_d[[i - 1 for i in self.active]] = res.mu
-        # predicted accelerations (explicit, from mu_i = q_i q_i^T mu_i^d and the estimates)
-        mu = Q * np.einsum('ij,ij->i', Q, mu_d)[:, None]
-        if not full:
-            for j, f in zip(lost, f_lost):
-                mu[j] = f
-        f_c = mu + Dpar
-        D_xL = self.ctrl.est_xL.value
-        D_RL = self.ctrl.est_RL.value
-        xdd = (D_xL + f_c.sum(axis=0)) / self.m_L - self.g_e3
-        JO = self.J @ Om
-        Md = D_RL + self.Hrho @ (f_c @ R).ravel() - np.array([
-            Om[1] * JO[2] - Om[2] * JO[1], Om[2] * JO[0] - Om[0] * JO[2], Om[0] * JO[1] - Om[1] * JO[0]])
-        Omd = self.J_inv @ Md
-        held = False
-        if self.p.estimators.hold_on_constraint:
-            held = res.active or self.ctrl.limited or any(f.constraint_active for f in fresh)
-        status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, F, M, res.residual, res.status,
-                                     res.solve_time, D_xL.copy(), D_RL.copy(), held,
-                                     list(self.active))
-        self.ctrl.update_estimates(stamp, err, held)
-        cmds = [AllocatorCommand(stamp, i, mu_d[i - 1].copy(), xdd, Omd, err.e_x, err.e_v, err.e_R,
-                                 err.e_Omega, held) for i in self.active]
-        return cmds, status
+            obs = pack(payload, cables, self._obs)
+            fb = self._fb
+            fb[:] = 0.0
+            for f in team.feedback:
+                if f.command_valid and 1 <= f.uav_index <= n:
+                    r = fb[f.uav_index - 1]
+                    r[K.F_VALID] = 1.0
+                    r[K.F_D:K.F_D + 3] = f.disturbance_estimate
+                    r[K.F_ACTIVE] = 1.0 if f.constraint_active else 0.0
+            self.step_arrays(stamp, obs, fb, aout, cmds)
+        return self.commands_of(stamp, cmds), self.status_of(stamp, aout)
 
-    def _degraded(self, stamp: int, ref) -> tuple[list[AllocatorCommand], AllocatorStatusData]:
-        t0 = time.perf_counter()
-        k = max(len(self.active), 1)
-        share = np.array([0.0, 0.0, self.m_L * self.sys.gravity / k])
-        z = np.zeros(3)
-        cmds = [AllocatorCommand(stamp, i, share.copy(), z.copy(), z.copy(), z.copy(), z.copy(),
-                                 z.copy(), z.copy(), True) for i in self.active]
-        status = AllocatorStatusData(stamp, ref.x, ref.v, ref.R, share * k, z.copy(), 0.0,
-                                     SPLIT_DEGRADED, time.perf_counter() - t0,
-                                     self.ctrl.est_xL.value.copy(), self.ctrl.est_RL.value.copy(),
-                                     True, list(self.active))
-        return cmds, status
+    def commands_of(self, stamp: int, cmds: np.ndarray) -> list[AllocatorCommand]:
+        """The command rows of the active UAVs as ``AllocatorCommand`` objects."""
+        out = []
+        for i in self.active:
+            c = cmds[i - 1]
+            out.append(AllocatorCommand(stamp, i, c[0:3].copy(), c[3:6].copy(), c[6:9].copy(), c[9:12].copy(),
+                                        c[12:15].copy(), c[15:18].copy(), c[18:21].copy(), bool(c[K.C_HOLD])))
+        return out
+
+    def status_of(self, stamp: int, aout: np.ndarray) -> AllocatorStatusData:
+        """The status row as an ``AllocatorStatusData``."""
+        a = aout
+        return AllocatorStatusData(stamp, a[K.R_X:K.R_X + 3].copy(), a[K.R_V:K.R_V + 3].copy(),
+                                   a[K.R_R:K.R_R + 9].reshape(3, 3).copy(), a[K.S_F:K.S_F + 3].copy(),
+                                   a[K.S_M:K.S_M + 3].copy(), float(a[K.S_RESIDUAL]), int(a[K.S_SPLIT]),
+                                   float(a[K.S_SPLIT_TIME]), a[K.S_DXL:K.S_DXL + 3].copy(),
+                                   a[K.S_DRL:K.S_DRL + 3].copy(), bool(a[K.S_HELD]), list(self.active))

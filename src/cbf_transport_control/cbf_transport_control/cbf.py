@@ -48,8 +48,9 @@ axis, so the second-order condition cannot be met there by any input.
   The tilt barrier needs ``q_z > 0``; below the horizontal the caller falls back to the HOCBF row.
 * ``tau`` is the braking horizon: the tilt predicted ``tau`` seconds ahead must stay in the cone.
 
-The row functions compute in Python floats (they run in every UAV step) and return ``a`` as a
-(3,) array; the ``*_psi`` / ``*_condition`` helpers are references for the tests.
+The rows are computed by the compiled kernels of ``uav_kernels.py`` (the UAV's step calls them
+there); the functions here return ``a`` as a (3,) array. ``barrier``, ``barrier_rate``,
+``tilt_state``, ``tilt_barrier`` and ``tilt_rate_condition`` are references for the tests.
 """
 
 from __future__ import annotations
@@ -57,6 +58,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from . import uav_kernels as K
 
 
 def barrier(q, cos_theta_c: float) -> float:
@@ -69,29 +72,26 @@ def barrier_rate(q, omega) -> float:
     return float(omega[0] * q[1] - omega[1] * q[0])
 
 
+def _bound_is_tight(bound: str) -> bool:
+    if bound not in ('paper', 'tight'):
+        raise ValueError(f"bound must be 'paper' or 'tight', got {bound!r}")
+    return bound == 'tight'
+
+
+def _floats(v) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
+
+
 def hocbf_row(q, omega, m: float, l: float, alpha: float, beta: float, cos_theta_c: float,
               delta: float, bound: str = 'paper') -> tuple[np.ndarray, float, float]:
     """The HOCBF row of eq. (35) (docs/paper/notes.md' derivation): ``a . u~ <= b0 - bnd``.
 
     ``q``, ``omega``: sequences of 3 floats. Returns ``(a (3,), b0, bnd)``;
-    ``psi_2 = b0 - a . (u~ + Delta)``.
+    ``psi_2 = b0 - a . (u~ + Delta)``. (``uav_kernels.hocbf_row``, which the UAV's step runs.)
     """
-    qx, qy, qz = float(q[0]), float(q[1]), float(q[2])
-    wx, wy, wz = float(omega[0]), float(omega[1]), float(omega[2])
-    ml = m * l
-    a = np.array([qx * qz / ml, qy * qz / ml, (qz * qz - 1.0) / ml])
-    h = qz - cos_theta_c
-    hd = wx * qy - wy * qx
-    # e3 . hat(omega)^2 q = w_z (omega . q) - q_z |omega|^2
-    w2q_z = wz * (wx * qx + wy * qy + wz * qz) - qz * (wx * wx + wy * wy + wz * wz)
-    b0 = w2q_z + (alpha + beta) * hd + alpha * beta * h
-    if bound == 'paper':
-        bnd = 2.0 * delta / ml
-    elif bound == 'tight':
-        bnd = math.sqrt(max(1.0 - qz * qz, 0.0)) * delta / ml
-    else:
-        raise ValueError(f"bound must be 'paper' or 'tight', got {bound!r}")
-    return a, b0, bnd
+    a, b0, bnd = K.hocbf_row(_floats(q), _floats(omega), float(m), float(l), float(alpha), float(beta),
+                             float(cos_theta_c), float(delta), _bound_is_tight(bound))
+    return np.array(a), float(b0), float(bnd)
 
 
 def _cross(a, b) -> np.ndarray:
@@ -119,28 +119,11 @@ def tilt_row(q, omega, m: float, l: float, tau: float, gamma: float, sin_theta_c
     """The tilt barrier's row ``a . u~ <= b0 - bnd`` (``B' + gamma B = b0 - a . (u~ + Delta)``).
 
     ``q``, ``omega``: sequences of 3 floats. Returns ``(a (3,), b0, bnd)``.
+    (``uav_kernels.tilt_row``, which the UAV's step runs.)
     """
-    qx, qy, qz = float(q[0]), float(q[1]), float(q[2])
-    wx, wy, wz = float(omega[0]), float(omega[1]), float(omega[2])
-    ml = m * l
-    rdx = wy * qz - wz * qy                     # r' = [omega x q]_xy
-    rdy = wz * qx - wx * qz
-    px, py = qx + tau * rdx, qy + tau * rdy
-    qp = qx * px + qy * py                      # q . [p; 0]
-    k = 2.0 * tau / ml
-    a = np.array([(px - qx * qp) * k, (py - qy * qp) * k, -qz * qp * k])
-    wq = wx * qx + wy * qy + wz * qz
-    ww = wx * wx + wy * wy + wz * wz
-    w2qx, w2qy = wx * wq - qx * ww, wy * wq - qy * ww     # [hat(omega)^2 q]_xy
-    b0 = (-2.0 * (px * rdx + py * rdy) - 2.0 * tau * (px * w2qx + py * w2qy)
-          + gamma * (sin_theta_c * sin_theta_c - px * px - py * py))
-    if bound == 'tight':
-        bnd = math.sqrt(float(a @ a)) * delta
-    elif bound == 'paper':
-        bnd = 2.0 * k * math.hypot(px, py) * delta
-    else:
-        raise ValueError(f"bound must be 'paper' or 'tight', got {bound!r}")
-    return a, b0, bnd
+    a, b0, bnd = K.tilt_row(_floats(q), _floats(omega), float(m), float(l), float(tau), float(gamma),
+                            float(sin_theta_c), float(delta), _bound_is_tight(bound))
+    return np.array(a), float(b0), float(bnd)
 
 
 def tilt_rate_condition(q, omega, omega_dot, tau: float, gamma: float, sin_theta_c: float) -> float:

@@ -28,36 +28,32 @@ import math
 
 import numpy as np
 
+from . import allocator_kernels as AK
+from . import uav_kernels as UK
+
+
+def _t(v) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
+
 
 def rate_xL(gamma: float, m_L: float, e_x: np.ndarray, e_v: np.ndarray, c_x: float) -> np.ndarray:
-    """Eq. (25) [N/s; world]."""
-    return (e_v + c_x * e_x) * (gamma / m_L)
+    """Eq. (25) [N/s; world] (``allocator_kernels.rate_xL``, which the allocator's step runs)."""
+    return np.array(AK.rate_xL(float(gamma), float(m_L), _t(e_x), _t(e_v), float(c_x)))
 
 
 def rate_RL(gamma: float, e_R: np.ndarray, e_Omega: np.ndarray, c_R: float) -> np.ndarray:
-    """Eq. (26) [N m/s; body]."""
-    return (e_Omega + c_R * e_R) * gamma
-
-
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _dot(a, b) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    """Eq. (26) [N m/s; body] (``allocator_kernels.rate_RL``)."""
+    return np.array(AK.rate_RL(float(gamma), _t(e_R), _t(e_Omega), float(c_R)))
 
 
 def rate_xi(gamma: float, m_L: float, m_i: float, l_i: float, q, R, rho, e_x, e_v, e_R, e_Omega,
             e_q, e_omega, c_x: float, c_R: float, c_q: float) -> tuple[float, float, float]:
     """Eq. (27) [N/s; world]: ``gamma q q^T ((e_v + c_x e_x) / m_L - R hat(rho) (e_Omega + c_R e_R))
-    - gamma / (m_i l_i) hat(q) (e_omega + c_q e_q)``. Written in floats on 3-sequences (``R`` by
-    rows), as the UAV's step calls it once per control period."""
-    t = _cross(rho, (e_Omega[0] + c_R * e_R[0], e_Omega[1] + c_R * e_R[1], e_Omega[2] + c_R * e_R[2]))
-    lin = tuple((e_v[j] + c_x * e_x[j]) / m_L - _dot(R[j], t) for j in range(3))
-    ql = gamma * _dot(q, lin)
-    r2 = _cross(q, tuple(e_omega[j] + c_q * e_q[j] for j in range(3)))
-    k2 = gamma / (m_i * l_i)
-    return tuple(q[j] * ql - r2[j] * k2 for j in range(3))
+    - gamma / (m_i l_i) hat(q) (e_omega + c_q e_q)`` on 3-sequences (``R`` by rows)
+    (``uav_kernels.rate_xi``, which the UAV's step runs)."""
+    return UK.rate_xi(float(gamma), float(m_L), float(m_i), float(l_i), _t(q), _t(R[0]), _t(R[1]), _t(R[2]),
+                      _t(rho), _t(e_x), _t(e_v), _t(e_R), _t(e_Omega), _t(e_q), _t(e_omega), float(c_x),
+                      float(c_R), float(c_q))
 
 
 class EulerEstimate:
@@ -66,34 +62,29 @@ class EulerEstimate:
     Parameters:
         dim: size of the estimate (3).
         max_norm: radius of the clamp (``None`` or ``inf``: no clamp).
+
+    The value is ``value`` (float64, updated in place) and its last stamp is in ``si`` (int64:
+    has one, the stamp [ns]); ``allocator_kernels.euler_advance`` advances them (here and inside
+    the allocator's step, which is given these buffers).
     """
 
     def __init__(self, dim: int = 3, max_norm: float | None = None):
         self.value = np.zeros(dim)
         self.max_norm = None if max_norm is None or not math.isfinite(max_norm) else float(max_norm)
-        self._last_ns: int | None = None
+        self.si = np.zeros(2, dtype=np.int64)
 
     def reset(self, value: np.ndarray | None = None) -> None:
-        self.value = np.zeros_like(self.value) if value is None else np.array(value, dtype=float)
-        self._last_ns = None
+        self.value[:] = 0.0 if value is None else np.asarray(value, dtype=float)
+        self.si[:] = 0
 
     def interval(self, stamp_ns: int) -> float:
         """``t_k - t_{k-1}`` [s] (0 at the first call or for a repeated/older stamp)."""
-        if self._last_ns is None or stamp_ns <= self._last_ns:
+        if not self.si[0] or stamp_ns <= int(self.si[1]):
             return 0.0
-        return (stamp_ns - self._last_ns) * 1e-9
+        return (stamp_ns - int(self.si[1])) * 1e-9
 
     def advance(self, stamp_ns: int, rate: np.ndarray, hold: bool) -> np.ndarray:
         """Return ``D_{k+1}`` (and store it) from ``D_k``, the rate of step k and the interval."""
-        h = self.interval(stamp_ns)
-        if self._last_ns is None or stamp_ns > self._last_ns:
-            self._last_ns = stamp_ns
-        if hold or h == 0.0 or not np.all(np.isfinite(rate)):
-            return self.value
-        new = self.value + rate * h
-        if self.max_norm is not None:
-            n = math.sqrt(float(new @ new))
-            if n > self.max_norm:
-                new *= self.max_norm / n
-        self.value = new
-        return new
+        AK.euler_advance(self.value, self.si, int(stamp_ns), np.asarray(rate, dtype=float), bool(hold),
+                         math.inf if self.max_norm is None else self.max_norm)
+        return self.value.copy()

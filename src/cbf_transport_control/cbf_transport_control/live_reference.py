@@ -42,7 +42,7 @@ from cbf_transport_common.states import PathAnswer, PathRequest, stamp_to_second
 
 from .path_feasibility import FEASIBILITY_MODES, MAX_SCALE, FeasibilityLimits, check, required_scale
 from .polynomial_paths import PolynomialPath, splice
-from .reference import samples_of
+from .reference import reference_into, samples_of
 
 MAX_SEGMENTS = 1000
 MAX_COEFFS = 16               # degree 15
@@ -186,6 +186,10 @@ class ReferenceSwitcher:
 
     def at(self, t: float):
         return self.reference.at(t)
+
+    def at_into(self, t: float, out) -> None:
+        """``reference.reference_into`` of the current reference."""
+        reference_into(self.reference, t, out)
 
     def samples(self, ts):
         """``reference.samples_of`` of the current reference."""

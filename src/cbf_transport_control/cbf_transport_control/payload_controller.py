@@ -16,32 +16,41 @@ Why these signs: with ``u_i^par`` of eq. (11) the payload obeys exactly (docs/pa
 ``J Omega' + Omega x J Omega = Delta_RL + sum hat(rho_i) R^T (mu_i + Delta_xi^par)``; with
 ``mu_i = mu_i^d`` and perfect estimates the errors obey ``e_x'' = -k_x e_x - k_v e_v`` and Lee's
 attitude error dynamics.
+
+The allocator's step runs these equations in ``allocator_kernels.payload_wrench`` (with
+``pd_feedback`` and ``attitude_errors``); :class:`PayloadController` holds what they need (the
+payload estimators, the cap of the bounded PD) and :meth:`PayloadController.wrench` calls the same
+kernel on its own (for tests and tools).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import math
-
 import numpy as np
 
-from cbf_transport_common.geometry import vee
 from cbf_transport_common.system import SystemParams
 
+from . import allocator_kernels as K
 from .allocation import polygon_tangent
-from .estimators import EulerEstimate, rate_RL, rate_xL
+from .estimators import EulerEstimate
 from .params import ControllerParams, cone_half_angle_for_split
 from .trajectories import Reference
+
+
+def _t(v) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
+
+
+def _rows(m) -> tuple:
+    return _t(m[0]), _t(m[1]), _t(m[2])
 
 
 def attitude_errors(R: np.ndarray, Omega: np.ndarray, Rd: np.ndarray, Omega_d: np.ndarray,
                     Omega_d_dot: np.ndarray):
     """``e_R``, ``e_Omega``, ``Omega_b^d``, ``Omega_b^d'`` (all body frame; see module docstring)."""
-    RtRd = R.T @ Rd
-    e_R = 0.5 * vee(Rd.T @ R - RtRd)
-    wd = RtRd @ Omega_d
-    return e_R, Omega - wd, wd, RtRd @ Omega_d_dot
+    return tuple(np.array(v) for v in K.attitude_errors(_rows(R), _t(Omega), _rows(Rd), _t(Omega_d),
+                                                        _t(Omega_d_dot)))
 
 
 @dataclass
@@ -55,15 +64,12 @@ class PayloadErrors:
 
 
 class PayloadController:
-    """Eqs. (12)-(13) with the payload estimators of eqs. (25)-(26) as state."""
+    """Eqs. (12)-(13) with the payload estimators of eqs. (25)-(26) as state (``est_xL``,
+    ``est_RL``) and ``a_cap`` [m/s^2], the horizontal cap of the bounded PD."""
 
     def __init__(self, system: SystemParams, params: ControllerParams):
         self.sys = system
         self.p = params
-        self.m_L = system.payload_mass
-        self.J = np.array(system.payload_inertia, dtype=float)
-        self.rho = np.array(system.attachment_points, dtype=float)
-        self.g_e3 = np.array([0.0, 0.0, system.gravity])
         lim = params.payload_limits
         sp = params.split
         tan_in = polygon_tangent(cone_half_angle_for_split(system.cone_half_angle, sp), sp.facets)
@@ -72,71 +78,38 @@ class PayloadController:
         clamp = e.clamp
         self.est_xL = EulerEstimate(3, e.max_xL if clamp else None)
         self.est_RL = EulerEstimate(3, e.max_RL if clamp else None)
-        self.limited = False     # the bounded PD changed the feedback this step (anti-windup)
+        self.limited = False     # the bounded PD changed the feedback in the last wrench()
 
-    def errors(self, x, v, R, Omega, ref: Reference) -> tuple[PayloadErrors, np.ndarray, np.ndarray]:
-        e_R, e_W, wd, wd_dot = attitude_errors(R, Omega, ref.R, ref.Omega, ref.Omega_dot)
-        return PayloadErrors(x - ref.x, v - ref.v, e_R, e_W), wd, wd_dot
+    def constants(self, PA: np.ndarray) -> None:
+        """Write the payload controller's entries of the allocator kernels' ``PA``."""
+        sys, p = self.sys, self.p
+        g, lim, e = p.payload, p.payload_limits, p.estimators
+        PA[K.A_ML], PA[K.A_G] = sys.payload_mass, sys.gravity
+        J = np.array(sys.payload_inertia, dtype=float).reshape(3, 3)
+        PA[K.A_J:K.A_J + 9] = J.ravel()
+        PA[K.A_JINV:K.A_JINV + 9] = np.linalg.inv(J).ravel()
+        PA[[K.A_KX, K.A_KV, K.A_KR, K.A_KW]] = g.k_x, g.k_v, g.k_R, g.k_Omega
+        PA[[K.A_LIMITS, K.A_APPROACH, K.A_VMAX, K.A_MINFRAC, K.A_CAP]] = (
+            lim.enabled, lim.approach_accel, lim.max_approach_speed, lim.min_fraction, self.a_cap)
+        PA[[K.A_EST, K.A_GXL, K.A_GRL, K.A_CX, K.A_CR]] = e.enabled, e.gamma_xL, e.gamma_RL, e.c_x, e.c_R
+        PA[K.A_MAXXL] = self.est_xL.max_norm if self.est_xL.max_norm is not None else np.inf
+        PA[K.A_MAXRL] = self.est_RL.max_norm if self.est_RL.max_norm is not None else np.inf
+        PA[K.A_HOLD_ON_CONSTRAINT] = e.hold_on_constraint
 
     def wrench(self, x, v, R, Omega, ref: Reference, par_force_sum: np.ndarray,
                par_moment_sum: np.ndarray):
-        """F^d [N; world], M^d [N m; body] and the errors.
+        """F^d [N; world], M^d [N m; body] and the errors (the allocator kernel's
+        ``payload_wrench`` with the current estimates).
 
         ``par_force_sum = sum_i Delta-bar_xi^par`` [world] and ``par_moment_sum = sum_i hat(rho_i)
         R^T Delta-bar_xi^par`` [body] come from the UAVs' estimates (the allocator computes them).
         """
-        g = self.p.payload
-        err, wd, wd_dot = self.errors(x, v, R, Omega, ref)
-        F = (self.m_L * (self.feedback(err.e_x, err.e_v, ref.a) + ref.a + self.g_e3)
-             - self.est_xL.value - par_force_sum)
-        Jw = self.J @ wd
-        wxJw = np.array([wd[1] * Jw[2] - wd[2] * Jw[1], wd[2] * Jw[0] - wd[0] * Jw[2],
-                         wd[0] * Jw[1] - wd[1] * Jw[0]])             # hat(Omega_b^d) J Omega_b^d
-        M = (-self.est_RL.value - g.k_R * err.e_R - g.k_Omega * err.e_Omega + wxJw
-             + self.J @ wd_dot - par_moment_sum)
-        return F, M, err
-
-    def feedback(self, e_x: np.ndarray, e_v: np.ndarray, a_d: np.ndarray) -> np.ndarray:
-        """The PD part of eq. (12) per unit mass [m/s^2]: ``-k_x e_x - k_v e_v``, or its bounded
-        form (``params.PayloadLimits``) in the robust variant."""
-        g = self.p.payload
-        lim = self.p.payload_limits
-        self.limited = False
-        if not lim.enabled:
-            return -g.k_x * e_x - g.k_v * e_v
-        # desired approach velocity -y(e_x): linear (k_x / k_v) e_x near the reference, the
-        # braking curve sqrt(2 A (|e| - d/2)) beyond d = A / (k_x / k_v)^2, at most V
-        pg = g.k_x / g.k_v
-        ne = math.sqrt(float(e_x @ e_x))
-        d_lin = lim.approach_accel / (pg * pg)
-        if ne > d_lin:
-            speed = math.sqrt(2.0 * lim.approach_accel * (ne - 0.5 * d_lin))
-            y = e_x * (min(speed, lim.max_approach_speed) / ne)
-            self.limited = True
-        else:
-            y = e_x * pg
-            if pg * ne > lim.max_approach_speed:
-                y *= lim.max_approach_speed / (pg * ne)
-                self.limited = True
-        a = -g.k_v * (e_v + y)
-        # keep the total horizontal demand |a_d,xy + s a_xy| inside the cap (largest s in [0, 1])
-        cap = self.a_cap
-        dx, dy = float(a_d[0]), float(a_d[1])
-        fx, fy = float(a[0]), float(a[1])
-        ff = fx * fx + fy * fy
-        if ff > 0.0 and (dx + fx) ** 2 + (dy + fy) ** 2 > cap * cap:
-            df = dx * fx + dy * fy
-            disc = df * df - ff * (dx * dx + dy * dy - cap * cap)
-            s = (-df + math.sqrt(disc)) / ff if disc > 0.0 else 0.0
-            s = min(max(s, lim.min_fraction * cap / math.sqrt(ff)), 1.0)
-            a[:2] *= s
-            self.limited = True
-        return a
-
-    def update_estimates(self, stamp_ns: int, err: PayloadErrors, hold: bool) -> None:
-        """Eqs. (25)-(26): advance the payload estimates to the value of the next step."""
-        e = self.p.estimators
-        if not e.enabled:
-            return
-        self.est_xL.advance(stamp_ns, rate_xL(e.gamma_xL, self.m_L, err.e_x, err.e_v, e.c_x), hold)
-        self.est_RL.advance(stamp_ns, rate_RL(e.gamma_RL, err.e_R, err.e_Omega, e.c_R), hold)
+        PA = np.zeros(K.A_SIZE)
+        self.constants(PA)
+        ref_buf = np.concatenate((ref.x, ref.v, ref.a, np.ravel(ref.R), ref.Omega, ref.Omega_dot)).astype(float)
+        F, M, e_x, e_v, e_R, e_W, limited = K.payload_wrench(
+            PA, _t(x), _t(v), _rows(R), _t(Omega), ref_buf, _t(self.est_xL.value), _t(self.est_RL.value),
+            _t(par_force_sum), _t(par_moment_sum))
+        self.limited = bool(limited)
+        err = PayloadErrors(np.array(e_x), np.array(e_v), np.array(e_R), np.array(e_W))
+        return np.array(F), np.array(M), err

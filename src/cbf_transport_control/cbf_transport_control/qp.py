@@ -164,6 +164,17 @@ class CbfQp:
         self.solver.setup(P, self._q, A, self._l, self._u, verbose=False, eps_abs=qp.eps_abs,
                           eps_rel=qp.eps_rel, polishing=False, warm_starting=True,
                           max_iter=qp.max_iter)
+        # the solver object behind osqp.OSQP: its update/solve are the same calls without the
+        # wrapper's bookkeeping (which costs about 40 us of the 65 us of a solve); the wrapper
+        # clips the bounds to +-OSQP_INFTY before passing them on, so the bounds are kept clipped
+        self._ext = getattr(self.solver, '_solver', None)
+        if not all(hasattr(self._ext, f) for f in ('update_data_vec', 'update_data_mat', 'solve', 'info', 'solution')):
+            raise RuntimeError(f'osqp {getattr(osqp, "__version__", "?")}: osqp.OSQP has no _solver with '
+                               'update_data_vec/update_data_mat/solve; install the version pinned in '
+                               'ros2_ws/requirements.lock')
+        self._inf = float(self.solver.constant('OSQP_INFTY'))
+        np.maximum(self._l, -self._inf, out=self._l)
+        np.minimum(self._u, self._inf, out=self._u)
         self.solves = 0
 
     def solve(self, u_nom: np.ndarray, a: np.ndarray, b: float, lo: np.ndarray | None = None,
@@ -175,29 +186,33 @@ class CbfQp:
                 np.all(u_nom >= lo) and np.all(u_nom <= hi))):
             return QpResult(u_nom.copy(), 0.0, SafetyStatus.QP_SOLVED, 0.0, 0, False)
         t0 = time.perf_counter()
+        inf = self._inf
         self._Ax[self._a_pos] = a
         self._q[:3] = -2.0 * u_nom
-        self._u[0] = b
+        self._u[0] = min(b, inf)
         if self.limits:
-            self._l[1:4] = lo
-            self._u[1:4] = hi
-        self.solver.update(q=self._q, l=self._l, u=self._u, Ax=self._Ax)
-        res = self.solver.solve(raise_error=False)
+            np.maximum(lo, -inf, out=self._l[1:4])
+            np.minimum(hi, inf, out=self._u[1:4])
+        ext = self._ext
+        ext.update_data_vec(q=self._q, l=self._l, u=self._u)
+        ext.update_data_mat(P_x=None, P_i=None, A_x=self._Ax, A_i=None)
+        ext.solve()
+        info = ext.info
+        st, iters = info.status_val, int(info.iter)
+        x = ext.solution.x
         dt = time.perf_counter() - t0
         self.solves += 1
-        st = res.info.status_val
-        x = res.x
         if st in (_SOLVED, _INACCURATE) and x is not None and np.all(np.isfinite(x)):
             u = np.array(x[:3], dtype=float)
             if self.limits:
                 np.clip(u, lo, hi, out=u)
             s = max(float(x[3]), 0.0) if self.relaxation else 0.0
             status = SafetyStatus.QP_SOLVED if st == _SOLVED else SafetyStatus.QP_SOLVED_INACCURATE
-            return QpResult(u, s, status, dt, int(res.info.iter), True)
+            return QpResult(u, s, status, dt, iters, True)
         status = SafetyStatus.QP_INFEASIBLE_FALLBACK if st in _INFEASIBLE else SafetyStatus.QP_ERROR_FALLBACK
         u = self.fallback(u_nom, a, b, lo, hi)
         s = max(float(a @ u) - b, 0.0) if self.relaxation else 0.0
-        return QpResult(u, s, status, dt, int(res.info.iter), True)
+        return QpResult(u, s, status, dt, iters, True)
 
     def fallback(self, u_nom, a, b, lo, hi) -> np.ndarray:
         """Closed-form half-space projection (or the nominal), clipped into the box; finite."""

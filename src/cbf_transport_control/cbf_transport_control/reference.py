@@ -57,6 +57,22 @@ def yaw_reference(t: float, x, v, a, j, yaw: float, yaw_rate: float, yaw_acc: fl
                      np.array([0.0, 0.0, yaw_acc]), yaw, yaw_rate, yaw_acc)
 
 
+def pack_reference(r: Reference, out: np.ndarray) -> None:
+    """``x, v, a, R`` (row-major), ``Omega, Omega_dot`` of ``r`` into ``out`` (24,): the reference as
+    the allocator's kernels read it (``allocator_kernels.R_*``)."""
+    np.concatenate((r.x, r.v, r.a, np.ravel(r.R), r.Omega, r.Omega_dot), out=out)
+
+
+def reference_into(traj, t: float, out: np.ndarray) -> None:
+    """:func:`pack_reference` of ``traj.at(t)``, by ``traj.at_into(t, out)`` when the trajectory
+    has it (the same numbers without building the Reference)."""
+    at_into = getattr(traj, 'at_into', None)
+    if at_into is not None:
+        at_into(t, out)
+    else:
+        pack_reference(traj.at(t), out)
+
+
 def smoothstep5(u: float) -> tuple[float, float, float]:
     """Quintic smoothstep ``6u^5 - 15u^4 + 10u^3`` on [0, 1] (0 before, 1 after) and its first
     two derivatives with respect to ``u``; first and second derivatives vanish at both ends."""

@@ -39,6 +39,8 @@ import numpy as np
 
 from cbf_transport_common.validation import ConfigError, Section
 
+from cbf_transport_common.geometry import rot_z_rows
+
 from .reference import Reference, blend_yaw, smooth_start_warp, tangent_yaw, yaw_reference  # noqa: F401 (Reference: re-exported)
 
 _yaw_reference = yaw_reference
@@ -89,7 +91,9 @@ class PaperSine:
             return t, 1.0, 0.0, 0.0
         return smooth_start_warp(t, self.blend_time)
 
-    def at(self, t: float) -> Reference:
+    def motion(self, t: float):
+        """``(x, v, a, j, yaw, yaw_rate, yaw_acc)`` at ``t``: three lists of 3 floats (x is a tuple)
+        and three floats."""
         s, s1, s2, s3 = self.warp(t)
         p, d1, d2, d3 = self._path(s)
         v = [d1[k] * s1 for k in range(3)]
@@ -97,9 +101,17 @@ class PaperSine:
         j = [d3[k] * (s1 ** 3) + d2[k] * (3.0 * s1 * s2) + d1[k] * s3 for k in range(3)]
         py, py1, py2 = self._path_yaw(d1, d2, d3)
         if self.start == 'paper':
-            return _yaw_reference(t, p, v, a, j, py, py1, py2)
+            return p, v, a, j, py, py1, py2
         yaw, rate, acc = blend_yaw(t, self.blend_time, self.initial_yaw, (py, py1, py2), s1, s2)
-        return _yaw_reference(t, p, v, a, j, yaw, rate, acc)
+        return p, v, a, j, yaw, rate, acc
+
+    def at(self, t: float) -> Reference:
+        return _yaw_reference(t, *self.motion(t))
+
+    def at_into(self, t: float, out) -> None:
+        """``reference.pack_reference(self.at(t), out)`` without building the Reference."""
+        p, v, a, _, yaw, rate, acc = self.motion(t)
+        out[:] = (*p, *v, *a, *rot_z_rows(yaw), 0.0, 0.0, rate, 0.0, 0.0, acc)
 
 
 class Hover:

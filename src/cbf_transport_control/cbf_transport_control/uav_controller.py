@@ -52,19 +52,9 @@ from cbf_transport_common.states import (AllocatorCommand, CableState, PayloadSt
                                          SafetyStatus, ThrustCommand)
 from cbf_transport_common.system import SystemParams
 
-from . import cbf as cbfmod
-from .estimators import rate_xi
+from . import uav_kernels as K
 from .params import ControllerParams
 from .qp import CbfQp
-
-
-def _cross(a, b):
-    """Cross product of two float triples (a tuple; numpy's cross costs ~10 us on 3-vectors)."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _dot(a, b) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 class QdDifferentiator:
@@ -79,16 +69,24 @@ class QdDifferentiator:
     ``z''`` through the third derivative and bias it by about ``w^3 |u'| dt^2``; with a
     second-order filter ``w^2 (u - z) - 2 zeta w z'`` carries the staircase directly. Lag
     ``(2 zeta + 1) / w``.
+
+    The state is in ``s`` (z, z', z'', the last input: float64 (12,)) and ``si`` (int64: has it
+    run, its last stamp [ns]); ``uav_kernels.qd_advance`` advances it (here and inside the UAV's
+    step, which is given these buffers and :meth:`transition_for`).
     """
 
-    def __init__(self, bandwidth: float, damping: float):
+    def __init__(self, bandwidth: float, damping: float, s: np.ndarray | None = None,
+                 si: np.ndarray | None = None):
         self.w = float(bandwidth)
         self.zeta = float(damping)
+        self._phi: dict[int, np.ndarray] = {}
+        self._phi_unused = np.zeros(15)
+        self.s = np.zeros(12) if s is None else s
+        self.si = np.zeros(2, dtype=np.int64) if si is None else si
         self.reset()
-        self._phi: dict[int, tuple] = {}
 
-    def _transition(self, dt_ns: int) -> tuple:
-        """Rows of exp(A dt) for the state (z, z', z'', u(t_{k-1}), du/dt) -> (z, z', z'')."""
+    def _transition(self, dt_ns: int) -> np.ndarray:
+        """Rows 0-2 of exp(A dt) for the state (z, z', z'', u(t_{k-1}), du/dt), row-major (15,)."""
         phi = self._phi.get(dt_ns)
         if phi is None:
             from scipy.linalg import expm
@@ -97,38 +95,30 @@ class QdDifferentiator:
             A[0, 1] = A[1, 2] = 1.0
             A[2, :4] = [-w ** 3, -c * w * w, -c * w, w ** 3]
             A[3, 4] = 1.0
-            m = expm(A * (dt_ns * 1e-9))
-            phi = tuple(tuple(float(x) for x in m[r]) for r in range(3))
+            phi = np.ascontiguousarray(expm(A * (dt_ns * 1e-9))[:3].ravel())
             if len(self._phi) > 64:
                 self._phi.clear()
             self._phi[dt_ns] = phi
         return phi
 
+    def transition_for(self, stamp_ns: int) -> np.ndarray:
+        """The transition :func:`uav_kernels.qd_advance` needs to advance to ``stamp_ns``."""
+        si = self.si
+        if si[0]:
+            dt = stamp_ns - int(si[1])
+            if 0 < dt <= 1_000_000_000:
+                return self._transition(dt)
+        return self._phi_unused
+
     def reset(self) -> None:
-        self.z: list[float] | None = None
-        self.zd = [0.0, 0.0, 0.0]
-        self.zdd = [0.0, 0.0, 0.0]
-        self.u_prev = [0.0, 0.0, 0.0]
-        self._last_ns: int | None = None
+        self.s[:] = 0.0
+        self.si[:] = 0
 
     def update(self, stamp_ns: int, u) -> tuple[list[float], list[float]]:
         """Advance to ``stamp_ns``, the input ramping to ``u`` (3 floats); return ``(z', z'')``."""
-        if self.z is None or self._last_ns is None or stamp_ns - self._last_ns > 1_000_000_000:
-            self.z = [float(u[0]), float(u[1]), float(u[2])]
-            self.zd = [0.0, 0.0, 0.0]
-            self.zdd = [0.0, 0.0, 0.0]
-        elif stamp_ns > self._last_ns:
-            dt = (stamp_ns - self._last_ns) * 1e-9
-            p0, p1, p2 = self._transition(stamp_ns - self._last_ns)
-            z, zd, zdd, up = self.z, self.zd, self.zdd, self.u_prev
-            for j in range(3):
-                s = (z[j], zd[j], zdd[j], up[j], (u[j] - up[j]) / dt)
-                z[j] = p0[0] * s[0] + p0[1] * s[1] + p0[2] * s[2] + p0[3] * s[3] + p0[4] * s[4]
-                zd[j] = p1[0] * s[0] + p1[1] * s[1] + p1[2] * s[2] + p1[3] * s[3] + p1[4] * s[4]
-                zdd[j] = p2[0] * s[0] + p2[1] * s[1] + p2[2] * s[2] + p2[3] * s[3] + p2[4] * s[4]
-        self.u_prev = [float(u[0]), float(u[1]), float(u[2])]
-        self._last_ns = stamp_ns
-        return self.zd, self.zdd
+        K.qd_advance(self.s, self.si, int(stamp_ns), (float(u[0]), float(u[1]), float(u[2])),
+                     self.transition_for(stamp_ns))
+        return self.s[3:6].tolist(), self.s[6:9].tolist()
 
 
 HOLD_DAMPING = 1.5     # [1/s] velocity damping of the hold input (UavController.hold)
@@ -137,8 +127,10 @@ HOLD_DAMPING = 1.5     # [1/s] velocity damping of the hold input (UavController
 class UavController:
     """UAV ``index`` (1-based): :meth:`step` maps one step's inputs to (ThrustCommand, SafetyStatus).
 
-    The step computes in Python floats (3-vectors as tuples): numpy's per-call overhead on
-    3-vectors would dominate its cost; OSQP gets numpy arrays only when it is called.
+    The step runs in the compiled kernels of ``uav_kernels.py`` on flat buffers; OSQP is called
+    in between when the nominal input violates the row or the box. :meth:`step_arrays` is the
+    same step on the team observation and the allocator's command row (the in-process run
+    calls it without building message objects).
     """
 
     def __init__(self, index: int, system: SystemParams, params: ControllerParams):
@@ -157,6 +149,8 @@ class UavController:
         self.cos_tc = math.cos(system.cone_half_angle)
         self.sin_tc = math.sin(system.cone_half_angle)
         c = params.cbf
+        if c.bound not in ('paper', 'tight'):
+            raise ValueError(f"bound must be 'paper' or 'tight', got {c.bound!r}")
         lim = params.thrust_limits
         self.limits = lim.enabled
         self.u_min = (-lim.xy_max, -lim.xy_max, lim.z_min)
@@ -166,135 +160,121 @@ class UavController:
         self.diff = QdDifferentiator(params.qd_filter.bandwidth, params.qd_filter.damping)
         e = params.estimators
         self.est_max = e.max_xi if e.clamp else math.inf
-        self.D = (0.0, 0.0, 0.0)            # Delta-bar_xi used at this step
-        self._est_last_ns: int | None = None
-        self.q_d = (0.0, 0.0, 1.0)
         share = (self.m + system.payload_mass / system.n) * self.g
         u_safe = np.array([0.0, 0.0, share])
         if self.limits:
             u_safe = np.clip(u_safe, self.u_min, self.u_max)
         self.u_safe = u_safe
+        self.P = self._constants()
+        self.buf = np.zeros(K.B_SIZE)              # uav_kernels.B_*: state, transition, work area
+        self.buf[K.B_ST + 5] = 1.0                 # q^d = e3 until the first |mu^d| > 0
+        self.buf[K.B_PHI_DT] = -1.0                # no transition yet
+        self.ibuf = np.zeros(4, dtype=np.int64)    # the estimate's and the differentiator's stamps
+        self._views()
+        self._out = np.zeros(K.O_SIZE)
+        self._obs = np.zeros(24)                   # one UAV's team observation (N = 1) for step()
+        self._cmd = np.zeros(K.C_SIZE)
         self.keep_last = False              # store intermediate values in self.last (tests)
         self.last: dict = {}
 
+    def _views(self) -> None:
+        self.st = self.buf[K.B_ST:K.B_DS]          # Delta-bar_xi used at this step, the held q^d
+        self.work = self.buf[K.B_WORK:]
+        self.diff.s = self.buf[K.B_DS:K.B_PHI]
+        self.diff.si = self.ibuf[2:4]
+
+    def adopt(self, P: np.ndarray, buf: np.ndarray, ibuf: np.ndarray) -> None:
+        """Move this controller's constants and state into the given rows (a ``UavTeam``'s)."""
+        P[:], buf[:], ibuf[:] = self.P, self.buf, self.ibuf
+        self.P, self.buf, self.ibuf = P, buf, ibuf
+        self._views()
+
+    def set_transition(self, stamp: int) -> None:
+        """Put the differentiator's transition to ``stamp`` into ``buf`` (``uav_kernels.NEEDS_PHI``)."""
+        dt = stamp - int(self.ibuf[3])
+        self.buf[K.B_PHI:K.B_PHI_DT] = self.diff._transition(dt)
+        self.buf[K.B_PHI_DT] = dt
+
+    def solve_qp(self, obs: np.ndarray, n: int, i: int, cmd: np.ndarray, stamp: int, out: np.ndarray) -> None:
+        """The QP of a step that ``uav_kernels.uav_begin`` left at NEEDS_QP, then its end."""
+        work, lim = self.work, self.limits
+        res = self.qp.solve(work[K.W_UN:K.W_UN + 3], work[K.W_A:K.W_A + 3], float(work[K.W_B]),
+                            work[K.W_LO:K.W_LO + 3] if lim else None, work[K.W_HI:K.W_HI + 3] if lim else None)
+        work[K.W_UT:K.W_UT + 3] = res.u
+        work[K.W_SLACK] = res.slack
+        work[K.W_STATUS] = res.status
+        work[K.W_TSOLVE] = res.solve_time
+        K.uav_end(self.P, self.buf, self.ibuf, obs, n, i, cmd, stamp, out)
+
+    def _constants(self) -> np.ndarray:
+        """``P`` of ``uav_kernels`` (see its ``P_*`` offsets)."""
+        c, e, p = self.p.cbf, self.p.estimators, self.p
+        P = np.zeros(K.P_SIZE)
+        P[[K.P_M, K.P_L, K.P_ML]] = self.m, self.l, self.ml
+        P[K.P_RHO:K.P_RHO + 3] = self.rho
+        P[[K.P_G, K.P_ML_PAYLOAD, K.P_COS, K.P_SIN]] = self.g, self.m_L, self.cos_tc, self.sin_tc
+        P[[K.P_KQ, K.P_KW]] = p.cable.k_q, p.cable.k_omega
+        P[[K.P_CBF, K.P_TILT, K.P_ALPHA, K.P_BETA]] = c.enabled, c.barrier == 'tilt', c.alpha, c.beta
+        P[[K.P_TAU, K.P_GAMMA, K.P_DELTA, K.P_TIGHT]] = c.tilt_horizon, c.tilt_rate, c.delta, c.bound == 'tight'
+        P[K.P_LIMITS] = self.limits
+        P[K.P_UMIN:K.P_UMIN + 3] = self.u_min
+        P[K.P_UMAX:K.P_UMAX + 3] = self.u_max
+        P[K.P_SKIP] = self.qp.skip
+        P[[K.P_EST, K.P_GAMMA_XI, K.P_CX, K.P_CR, K.P_CQ]] = e.enabled, e.gamma_xi, e.c_x, e.c_R, e.c_q
+        P[[K.P_EST_MAX, K.P_HOLD_ON_CONSTRAINT]] = self.est_max, e.hold_on_constraint
+        P[K.P_USAFE:K.P_USAFE + 3] = self.u_safe
+        return P
+
+    @property
+    def D(self) -> tuple[float, float, float]:
+        """Delta-bar_xi, the estimate the next step uses [N; world]."""
+        return tuple(self.st[0:3].tolist())
+
+    @property
+    def q_d(self) -> tuple[float, float, float]:
+        """The last desired cable direction q^d."""
+        return tuple(self.st[3:6].tolist())
+
     # ------------------------------------------------------------------------------------
+    def step_arrays(self, stamp: int, obs: np.ndarray, n: int, i: int, cmd: np.ndarray,
+                    out: np.ndarray) -> None:
+        """One step on flat buffers: ``obs`` the team observation of ``n`` UAVs (this UAV is
+        ``i``, 0-based, in it), ``cmd`` the allocator's command row (``uav_kernels.C_*``);
+        writes ``out`` (``uav_kernels.O_*``)."""
+        code = K.uav_begin(self.P, self.buf, self.ibuf, obs, n, i, cmd, stamp, out)
+        if code == K.NEEDS_PHI:
+            self.set_transition(stamp)
+            code = K.uav_begin(self.P, self.buf, self.ibuf, obs, n, i, cmd, stamp, out)
+        if code == K.NEEDS_QP:
+            self.solve_qp(obs, n, i, cmd, stamp, out)
+
     def step(self, payload: PayloadState, cable: CableState, cmd: AllocatorCommand
              ) -> tuple[ThrustCommand, SafetyStatus]:
         stamp = cmd.stamp_ns
-        q = cable.direction.tolist()
-        om = cable.angular_velocity.tolist()
-        R = payload.rotation.tolist()
-        Om = payload.angular_velocity.tolist()
-        mu_d = cmd.desired_cable_force.tolist()
-        xdd = cmd.payload_acceleration.tolist()
-        Omd = cmd.payload_angular_acceleration.tolist()
-        e_x = cmd.position_error.tolist()
-        e_v = cmd.velocity_error.tolist()
-        e_R = cmd.attitude_error.tolist()
-        e_W = cmd.angular_velocity_error.tolist()
-        if not math.isfinite(sum(q) + sum(om) + sum(R[0]) + sum(R[1]) + sum(R[2]) + sum(Om) + sum(mu_d)
-                             + sum(xdd) + sum(Omd) + sum(e_x) + sum(e_v) + sum(e_R) + sum(e_W)):
-            return self._safe_hold(stamp, q, om)
-        p = self.p
-        m, ml = self.m, self.ml
-        # 1-2: a_i, mu_i, u_par (eqs. 10, 18, 11)
-        rho = self.rho
-        w1 = _cross(Om, rho)
-        w2v = _cross(Om, w1)
-        w3 = _cross(rho, Omd)
-        v = (w2v[0] - w3[0], w2v[1] - w3[1], w2v[2] - w3[2])
-        a_i = (xdd[0] + _dot(R[0], v), xdd[1] + _dot(R[1], v), xdd[2] + self.g + _dot(R[2], v))
-        qmu = _dot(q, mu_d)
-        qa = _dot(q, a_i)
-        ww = _dot(om, om)
-        cpar = qmu - ml * ww + m * qa
-        # u_known = u_par + u_ff = q (qmu - m l |w|^2 + m qa) + m (a_i - q qa)
-        uk = tuple(q[j] * cpar + m * (a_i[j] - q[j] * qa) for j in range(3))
-        # 3-5: q^d and its derivatives
-        nmu = math.sqrt(_dot(mu_d, mu_d))
-        if nmu > 1e-6:
-            self.q_d = (mu_d[0] / nmu, mu_d[1] / nmu, mu_d[2] / nmu)
-        qd = self.q_d
-        qd_dot, qd_ddot = self.diff.update(stamp, qd)
-        w_d = _cross(qd, qd_dot)
-        w_d_dot = _cross(qd, qd_ddot)
-        # 6: errors and the nominal input (eq. 23)
-        e_q = _cross(qd, q)
-        qwd = _dot(q, w_d)
-        e_w = tuple(om[j] - (w_d[j] - q[j] * qwd) for j in range(3))
-        q_dot = _cross(om, q)
-        qwdd = _dot(q, w_d_dot)
-        kq, kw = p.cable.k_q, p.cable.k_omega
-        X = tuple(-kq * e_q[j] - kw * e_w[j] - qwd * q_dot[j] + (w_d_dot[j] - q[j] * qwdd)
-                  for j in range(3))
-        qX = _cross(q, X)
-        D = self.D
-        qD = _dot(q, D)
-        un = tuple(-ml * qX[j] - (D[j] - q[j] * qD) for j in range(3))
-        # 7: safety filter
-        c = p.cbf
-        a_np, b0, bnd = self._row(q, om)
-        b = b0 - bnd
-        a_row = a_np.tolist()
-        slack = 0.0
-        t_solve = 0.0
-        if self.limits:
-            lo = tuple(self.u_min[j] - uk[j] for j in range(3))
-            hi = tuple(self.u_max[j] - uk[j] for j in range(3))
-        if c.enabled:
-            inside = _dot(a_row, un) <= b and (not self.limits or all(
-                lo[j] <= un[j] <= hi[j] for j in range(3)))
-            if inside and self.qp.skip:
-                ut = un
-                status = SafetyStatus.QP_SOLVED
-            else:
-                res = self.qp.solve(np.array(un), a_np, b, np.array(lo) if self.limits else None,
-                                    np.array(hi) if self.limits else None)
-                ut, slack, status, t_solve = res.u.tolist(), res.slack, res.status, res.solve_time
-        else:
-            ut = tuple(min(max(un[j], lo[j]), hi[j]) for j in range(3)) if self.limits else un
-            status = SafetyStatus.QP_DISABLED
-        u = [uk[0] + ut[0], uk[1] + ut[1], uk[2] + ut[2]]
-        if not math.isfinite(u[0] + u[1] + u[2]):
-            return self._safe_hold(stamp, q, om)
-        dx, dy, dz = ut[0] - un[0], ut[1] - un[1], ut[2] - un[2]
-        corr = math.sqrt(dx * dx + dy * dy + dz * dz)
-        active = corr > 1e-9
-        # 9: eq. (27) -- the estimate of the next step
-        e = p.estimators
-        D_next = D
-        last = self._est_last_ns
-        h_est = (stamp - last) * 1e-9 if last is not None and stamp > last else 0.0
-        if last is None or stamp > last:
-            self._est_last_ns = stamp
-        if e.enabled and h_est > 0.0 and not (cmd.hold_estimates or (e.hold_on_constraint and active)):
-            r = rate_xi(e.gamma_xi, self.m_L, self.m, self.l, q, R, rho, e_x, e_v, e_R, e_W, e_q, e_w,
-                        e.c_x, e.c_R, e.c_q)
-            Dn = [D[j] + h_est * r[j] for j in range(3)]
-            nD = math.sqrt(_dot(Dn, Dn))
-            if nD > self.est_max:
-                Dn = [x * (self.est_max / nD) for x in Dn]
-            if math.isfinite(nD):
-                D_next = tuple(Dn)
-        self.D = D_next
-        h = q[2] - self.cos_tc
-        hdot = om[0] * q[1] - om[1] * q[0]
-        if self.keep_last:
-            self.last = dict(u_nom=np.array(un), u_tilde=np.array(ut), u_known=np.array(uk),
-                             q_d=np.array(qd), omega_d=np.array(w_d), omega_d_dot=np.array(w_d_dot),
-                             e_q=np.array(e_q), e_omega=np.array(e_w), a_i=np.array(a_i),
-                             row=(a_np, b0, bnd), D_used=np.array(D))
-        thrust = ThrustCommand(stamp, self.index, np.array(u), np.array(D_next), bool(active))
-        safety = SafetyStatus(stamp, self.index, h, hdot, b - _dot(a_row, ut), slack,
-                              active, status, t_solve, corr)
-        return thrust, safety
+        np.concatenate((np.ravel(payload.rotation), payload.angular_velocity, cable.direction,
+                        cable.angular_velocity), out=self._obs[6:24])
+        c = self._cmd
+        np.concatenate((cmd.desired_cable_force, cmd.payload_acceleration, cmd.payload_angular_acceleration,
+                        cmd.position_error, cmd.velocity_error, cmd.attitude_error, cmd.angular_velocity_error),
+                       out=c[:K.C_HOLD])
+        c[K.C_HOLD] = 1.0 if cmd.hold_estimates else 0.0
+        out = self._out
+        self.step_arrays(stamp, self._obs, 1, 0, c, out)
+        status = int(out[K.O_STATUS])
+        if self.keep_last and status != SafetyStatus.QP_SAFE_HOLD:
+            w = self.work
 
-    def _row(self, q, om):
-        c = self.p.cbf
-        if c.barrier == 'tilt' and q[2] > 0.0:
-            return cbfmod.tilt_row(q, om, self.m, self.l, c.tilt_horizon, c.tilt_rate, self.sin_tc,
-                                   c.delta, c.bound)
-        return cbfmod.hocbf_row(q, om, self.m, self.l, c.alpha, c.beta, self.cos_tc, c.delta, c.bound)
+            def v(k):
+                return w[k:k + 3].copy()
+            self.last = dict(u_nom=v(K.W_UN), u_tilde=v(K.W_UT), u_known=v(K.W_UK), q_d=v(K.W_QD),
+                             omega_d=v(K.W_WD), omega_d_dot=v(K.W_WDD), e_q=v(K.W_EQ), e_omega=v(K.W_EW),
+                             a_i=v(K.W_AI), row=(v(K.W_A), float(w[K.W_B0]), float(w[K.W_BND])),
+                             D_used=v(K.W_DUSED))
+        active = bool(out[K.O_ACTIVE])
+        thrust = ThrustCommand(stamp, self.index, out[K.O_U:K.O_U + 3].copy(), out[K.O_D:K.O_D + 3].copy(), active)
+        safety = SafetyStatus(stamp, self.index, float(out[K.O_H]), float(out[K.O_HDOT]), float(out[K.O_MARGIN]),
+                              float(out[K.O_SLACK]), active, status, float(out[K.O_TSOLVE]), float(out[K.O_CORR]))
+        return thrust, safety
 
     def hold(self, stamp: int, cable: CableState) -> tuple[ThrustCommand, SafetyStatus]:
         """The hold-on-current-geometry input for stale inputs (see the module docstring)."""
@@ -309,7 +289,7 @@ class UavController:
             u = np.clip(u, self.u_min, self.u_max)
         h = float(q[2]) - self.cos_tc
         hd = float(om[0] * q[1] - om[1] * q[0])
-        thrust = ThrustCommand(stamp, self.index, u, np.array(self.D), True)
+        thrust = ThrustCommand(stamp, self.index, u, self.st[0:3].copy(), True)
         safety = SafetyStatus(stamp, self.index, h, hd, 0.0, 0.0, True, SafetyStatus.QP_SAFE_HOLD, 0.0, 0.0)
         return thrust, safety
 
@@ -321,9 +301,41 @@ class UavController:
             h, hd = -2.0, 0.0
         h = h if math.isfinite(h) else -2.0
         hd = hd if math.isfinite(hd) else 0.0
-        thrust = ThrustCommand(stamp, self.index, self.u_safe.copy(), np.array(self.D), True)
+        thrust = ThrustCommand(stamp, self.index, self.u_safe.copy(), self.st[0:3].copy(), True)
         safety = SafetyStatus(stamp, self.index, h, hd, 0.0, 0.0, True, SafetyStatus.QP_SAFE_HOLD, 0.0, 0.0)
         return thrust, safety
 
 
-__all__ = ['UavController', 'QdDifferentiator']
+class UavTeam:
+    """Every UAV's :meth:`UavController.step_arrays` of one step in one compiled call
+    (``uav_kernels.uav_team_begin``), the QPs in between as each UAV needs them: the same
+    kernels on the same buffers (the controllers' constants and state move into rows of the
+    team's arrays), for the in-process run."""
+
+    def __init__(self, uavs: list[UavController]):
+        self.uavs = list(uavs)
+        n = self.n = len(self.uavs)
+        self.P = np.zeros((n, K.P_SIZE))
+        self.buf = np.zeros((n, K.B_SIZE))
+        self.ibuf = np.zeros((n, 4), dtype=np.int64)
+        self.codes = np.zeros(n, dtype=np.int64)
+        for i, u in enumerate(self.uavs):
+            u.adopt(self.P[i], self.buf[i], self.ibuf[i])
+
+    def step_arrays(self, stamp: int, obs: np.ndarray, cmds: np.ndarray, outs: np.ndarray) -> None:
+        """Every UAV's step: ``cmds`` (N, ``C_SIZE``) the allocator's rows, ``outs`` (N, ``O_SIZE``)."""
+        n = self.n
+        mask = K.uav_team_begin(self.P, self.buf, self.ibuf, obs, n, cmds, stamp, outs, self.codes)
+        if mask:
+            for i in range(n):
+                if mask >> i & 1:
+                    u, cmd, out = self.uavs[i], cmds[i], outs[i]
+                    code = int(self.codes[i])
+                    if code == K.NEEDS_PHI:
+                        u.set_transition(stamp)
+                        code = K.uav_begin(u.P, u.buf, u.ibuf, obs, n, i, cmd, stamp, out)
+                    if code == K.NEEDS_QP:
+                        u.solve_qp(obs, n, i, cmd, stamp, out)
+
+
+__all__ = ['UavController', 'UavTeam', 'QdDifferentiator']

@@ -50,6 +50,7 @@ import math
 import mujoco
 import numpy as np
 
+from cbf_transport_common.observation import pack
 from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
 from cbf_transport_sim.cable_model import PayloadCableModel
@@ -438,6 +439,12 @@ class MujocoPlant:
                              vi[i].copy(), float(self._tension[i]), bool(att[i] and not self._tension[i] > 0.0),
                              ACTIVE if att[i] else RELEASED) for i in range(self.n)]
         return payload, cables
+
+    def observe_into(self, out: np.ndarray) -> np.ndarray:
+        """:meth:`observe` as one flat row (``cbf_transport_common.observation``, with the
+        attachment points) written into ``out``, as ``Plant.observe_into``. Returns ``out``."""
+        payload, cables = self.observe()
+        return pack(payload, cables, out, self.attachment_points_world())
 
     def contact_summary(self) -> str:
         """One line for ``/plant/status``: how many control periods had a contact, the first

@@ -63,6 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cbf_transport_common.states import ACTIVE, RELEASED
 
 try:
     if os.environ.get('CBF_PLANT_JIT', '1').strip() in ('0', 'false', 'no', 'off'):
@@ -425,6 +426,24 @@ def _kinematics(y, P, n, out):
         out[j] = y[3] + (r00 * c0 + r01 * c1 + r02 * c2) + li * (w1 * q2 - w2 * q1)
         out[j + 1] = y[4] + (r10 * c0 + r11 * c1 + r12 * c2) + li * (w2 * q0 - w0 * q2)
         out[j + 2] = y[5] + (r20 * c0 + r21 * c1 + r22 * c2) + li * (w0 * q1 - w1 * q0)
+
+
+@_kernel
+def _observe(y, u, d, P, n, dy, T, out, o_att, o_tension, o_slack, o_status):
+    """The plant's part of one observation row (``cbf_transport_common.observation``): the flat
+    state ``y`` (its first 18 + 6N entries), the attachment points, UAV positions and velocities
+    (:func:`_kinematics`) from ``o_att``, the tensions under the thrust ``u`` and the disturbance
+    sample ``d`` (:func:`_derivative`) at ``o_tension``, slack (1 for an attached cable with
+    tension <= 0) at ``o_slack`` and the status (``states.ACTIVE``, ``RELEASED``) at ``o_status``."""
+    for j in range(18 + 6 * n):
+        out[j] = y[j]
+    _kinematics(y, P, n, out[o_att:o_att + 9 * n])
+    _derivative(y, u, d, 0, P, n, dy, T)
+    for i in range(n):
+        attached = P[_P0 + _PK * i + 8] > 0.0
+        out[o_tension + i] = T[i]
+        out[o_slack + i] = 1.0 if (T[i] <= 0.0 and attached) else 0.0
+        out[o_status + i] = ACTIVE if attached else RELEASED
 
 
 # --- conversions between the public arrays and the kernels' flat buffers -----------------------

@@ -14,12 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cbf_transport_common.geometry import rotation_to_quaternion
+from cbf_transport_common.geometry import quaternion_to_rotation, rotation_to_quaternion
+from cbf_transport_common.observation import layout
 from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import Section
 
 from .cable_model import PayloadCableModel
+from . import dynamics as _dyn
 from .dynamics import PlantState
 from .integrator import DisturbanceFn, RK4Integrator, sample_flat
 
@@ -266,6 +268,20 @@ class Plant:
                              ACTIVE if attached[i] else RELEASED)
                   for i in range(n)]
         return payload, cables
+
+    def observe_into(self, out: np.ndarray) -> np.ndarray:
+        """:meth:`observe` as one flat row (``cbf_transport_common.observation``: the same numbers,
+        plus the attachment points) written into ``out`` (float64, C-contiguous), without building
+        state objects. Returns ``out``."""
+        y, n, m = self._y, self.n, self.model
+        L = layout(n)
+        d = sample_flat(self.disturbances, (self.t,))
+        _dyn._observe(y, _dyn._flat(self.last_thrust), d, m._P, n, m._dy, m._T, out, L.ATT, L.TENSION, L.SLACK,
+                      L.STATUS)
+        quat = rotation_to_quaternion(y[6:15])
+        out[6:15] = quaternion_to_rotation(quat).ravel()
+        out[L.QUAT:L.size] = quat
+        return out
 
     def uav_positions(self) -> np.ndarray:
         """x_i (N, 3) at the current state [m; world]."""
