@@ -1,6 +1,8 @@
 """The fixed-step plant (``plant.py``), its config section and the disturbance profiles.
 
 What is checked, with the tolerance of each check:
+- observe_into() is observe() (and the attachment points) as one flat row, bitwise, a released
+  cable included;
 - observe(): x_i = x_L + R rho_i + l_i q_i with the decoded (quaternion round-trip) R (1e-12),
   v_i = v_L + R (Omega x rho_i) + l_i omega_i x q_i (1e-12), the decoded R within 1e-14 of the
   plant's, stamps / indices / lengths exact, tension = the model's tension under the last thrust;
@@ -76,6 +78,30 @@ def test_observe_is_consistent(system, model):
         assert abs(np.linalg.norm(c.direction) - 1.0) < 1e-12
         assert abs(c.direction @ c.angular_velocity) < 1e-12
         assert isinstance(c.tension, float) and c.tension == tension[i]
+
+
+def test_observe_into_is_observe_as_one_row(system, model):
+    from cbf_transport_common.observation import fields, layout
+    four = SystemParams(attachment_points=((0.4, 0.3, 0.2), (-0.4, 0.3, 0.2), (-0.4, -0.3, 0.2), (0.4, -0.3, 0.2)),
+                        uav_mass=(1.0,) * 4, cable_length=(1.0,) * 4)
+    plant = Plant(four, PaperDisturbances(4), 5_000_000, 5, initial_state_hanging(four),
+                  initial_thrust=PayloadCableModel(four).hover_thrust())
+    for k in range(30):
+        if k == 10:
+            plant.release(2)
+        plant.step(PayloadCableModel(four).hover_thrust() * (1.0 + 0.3 * math.sin(k)))
+    row = plant.observe_into(np.full(layout(4).size, np.nan))
+    f = {k: v[0] for k, v in fields(row[None, :], 4).items()}
+    payload, cables = plant.observe()
+    for name, want in (('x', payload.position), ('v', payload.velocity), ('R', payload.rotation),
+                       ('Omega', payload.angular_velocity), ('orientation', payload.orientation),
+                       ('q', [c.direction for c in cables]), ('omega', [c.angular_velocity for c in cables]),
+                       ('uav_position', [c.uav_position for c in cables]),
+                       ('uav_velocity', [c.uav_velocity for c in cables]), ('tension', [c.tension for c in cables]),
+                       ('slack', [c.slack for c in cables]), ('status', [c.status for c in cables]),
+                       ('attachment_points', plant.attachment_points_world())):
+        np.testing.assert_array_equal(f[name], np.asarray(want), err_msg=name)
+    assert f['status'][1] != 0 and f['tension'][1] == 0.0 and np.all(f['tension'][[0, 2, 3]] > 0.0)
 
 
 def test_observe_before_the_first_step(system, model):
