@@ -2,9 +2,10 @@
 
 Prints a table and writes JSON (``--json PATH``); ``--report PATH`` reprints a saved run.
 
-1. **In-process reference run** (``reference_run``, no ROS): wall time and real-time factor of
-   the 20 s scenario at 200 Hz; cost per control step of the plant, the allocator and one UAV
-   controller (median, p99), and the whole step against the plant's.
+1. **In-process reference run** (``reference_run``, no ROS): wall time (and its set-up) and the
+   loop's real-time factor for the 20 s scenario at 200 Hz; cost per control step of the plant,
+   the allocator and one UAV controller (median, p99), and the loop's step (its time / steps)
+   against the plant's step (mean, and median) in the same run.
 2. **The floor of this layout** (``bench_floor``), in the same run: one-way latency, CPU per
    publish and per take of the team-state message between two processes.
 3. **Distributed graph in lockstep** at the ``--rates`` (a 1 ms RK4 step), the graph alone and
@@ -48,7 +49,8 @@ TARGETS = {
     'rt200_late_pct': ('real time 200 Hz, recording: late commands [%]', '<=', 0.5),
     'rt200_jitter_p99_ms': ('real time 200 Hz, recording: jitter p99 [ms]', '<', 1.0),
     'rt500_lost': ('real time 500 Hz, graph alone: UAVs lost (stretch)', '<=', 0),
-    'inprocess_step_ratio': ('in-process step / plant step (issue 15)', '<=', 2.5),
+    'inprocess_step_ratio': ('in-process step / plant step, means (issue 15)', '<=', 2.5),
+    'inprocess_step_ratio_median': ('  the same against the plant step\'s median', '<=', 2.5),
 }
 HOPS = ('plant_to_allocator', 'allocator_to_uav', 'uav_to_plant')
 VARIANTS = (('graph', False), ('recording', True))
@@ -89,8 +91,10 @@ def bench_inprocess(config, duration: float) -> dict:
         wall = time.perf_counter() - t0
     finally:
         Plant.step = orig
-    return {'wall_s': wall, 'rtf': duration / wall, 'step_us': stats([wall / len(res.t) * 1e6]),
-            'plant_us': stats(np.array(plant_times) * 1e6),
+    plant = np.array(plant_times) * 1e6
+    step = res.wall_time / len(res.t) * 1e6            # the loop alone: no set-up
+    return {'wall_s': wall, 'setup_s': wall - res.wall_time, 'rtf': duration / res.wall_time,
+            'step_us': stats([step]), 'plant_us': stats(plant), 'plant_mean_us': stats([plant.mean()]),
             'allocator_us': stats(res.allocator_time * 1e6),
             'uav_us': stats(res.uav_time.ravel() * 1e6),
             'qp_us': stats(res.qp_time[res.qp_time > 0] * 1e6)}
@@ -168,11 +172,13 @@ def report(doc: dict) -> str:
     ip = doc['inprocess']
     lines.append('In-process reference run (20 s scenario, 200 Hz)')
     lines.append(f"  wall time {_f(ip['wall_s']['median'], '.2f')} s (runs {_f(ip['wall_s']['min'], '.2f')}.."
-                 f"{_f(ip['wall_s']['max'], '.2f')}), real-time factor {_f(ip['rtf']['median'])}x, "
-                 f"one step {_f(_med(ip['step_us']))} us")
+                 f"{_f(ip['wall_s']['max'], '.2f')}; set-up {_f((ip.get('setup_s') or {}).get('median'), '.2f')} s), "
+                 f"real-time factor of the loop {_f(ip['rtf']['median'])}x, one step {_f(_med(ip['step_us']))} us "
+                 f"(the loop's time / steps; the plant's step: mean {_f(_med(ip.get('plant_mean_us')))} us)")
     for k in ('plant_us', 'allocator_us', 'uav_us', 'qp_us'):
         lines.append(f"  {k[:-3]:<10} per step: median {_f(ip[k]['median']['median'])} us, "
                      f"p99 {_f(ip[k]['p99']['median'])} us")
+    lines.append('  (uav: the team\'s compiled step per UAV, with its QPs; qp: one OSQP update + solve)')
     fl = doc['floor']
     lines.append(f"Floor of this layout (team state, {fl['bytes']} bytes, between two processes): one way "
                  f"{_f(fl['one_way_us']['median'])} us (runs {_f(fl['one_way_us']['min'])}..{_f(fl['one_way_us']['max'])}), "
@@ -261,7 +267,9 @@ def targets(doc: dict) -> dict:
         'rt200_lost': rtv(200, 'recording', 'lost'), 'rt200_late_pct': rtv(200, 'recording', 'late_pct'),
         'rt200_jitter_p99_ms': _cell(rt.get(200, {}).get('recording', {}).get('jitter_ms'), 'p99'),
         'rt500_lost': rtv(500, 'graph', 'lost'),
-        'inprocess_step_ratio': ((_med(ip['step_us']) or 0) / _med(ip['plant_us']))
+        'inprocess_step_ratio': ((_med(ip['step_us']) or 0) / _med(ip['plant_mean_us']))
+        if _med(ip.get('plant_mean_us')) else None,
+        'inprocess_step_ratio_median': ((_med(ip['step_us']) or 0) / _med(ip['plant_us']))
         if _med(ip['plant_us']) else None,
     }
 
@@ -294,8 +302,8 @@ def main(argv=None) -> int:
     doc: dict = {'repeats': a.repeats, 'machine': {'cpus': os.cpu_count(), 'load': os.getloadavg()}}
     print(f'[bench] {a.repeats} repeats; work folder {tmp}; load average {os.getloadavg()[0]:.2f}', flush=True)
     ip_runs = [bench_inprocess(config, 20.0) for _ in range(a.repeats)]
-    doc['inprocess'] = {'wall_s': spread([r['wall_s'] for r in ip_runs]), 'rtf': spread([r['rtf'] for r in ip_runs])}
-    for k in ('step_us', 'plant_us', 'allocator_us', 'uav_us', 'qp_us'):
+    doc['inprocess'] = {k: spread([r[k] for r in ip_runs]) for k in ('wall_s', 'setup_s', 'rtf')}
+    for k in ('step_us', 'plant_us', 'plant_mean_us', 'allocator_us', 'uav_us', 'qp_us'):
         doc['inprocess'][k] = {s: spread([r[k][s] for r in ip_runs]) for s in ('median', 'p99')}
     print('[bench] in-process done', flush=True)
     with reserve_domain_id() as dom:

@@ -192,15 +192,15 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
         K = k + 1
         sampled = k % CPU_EVERY == 0
         c0 = cpu() if sampled else 0.0
+        a, c, out = aout[k], cmds[k], uout[k]
         t0 = clock()
-        alloc.step_arrays(stamp, o, fb, aout[k], cmds[k])
+        alloc.step_arrays(stamp, o, fb, a, c)
         t_alloc[k] = clock() - t0
         if sampled:
             c_alloc[k] = cpu() - c0
-        out = uout[k]
         c0 = cpu() if sampled else 0.0
         t0 = clock()
-        team.step_arrays(stamp, o, cmds[k], out)
+        team.step_arrays(stamp, o, c, out)
         t_uav[k] = (clock() - t0) / n
         if sampled:
             c_uav[k] = (cpu() - c0) / n
@@ -208,7 +208,7 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
         if r:
             rejected += r
             refused[k] = True
-        ep, w_max, om_max = _divergence(o, aout[k], n)
+        ep, w_max, om_max = _divergence(o, a, n)
         if ep > MAX_POSITION_ERROR or w_max > MAX_RATE or om_max > MAX_RATE:
             diverged, reason = True, (f'state blew up at t = {stamp * 1e-9:.3f} s (position error {ep:.1f} m, '
                                       f'max |omega_i| {w_max:.1f} rad/s)')

@@ -126,6 +126,29 @@ class Allocator:
         self._fb = np.zeros((n, K.F_SIZE))
         self._aout = np.zeros(K.S_SIZE)
         self._cmds = np.zeros((n, K.C_SIZE))
+        self._warm()
+
+    def _warm(self) -> None:
+        """Run this split's kernels once on scratch copies, at rest: numba compiles them on their
+        first call on a machine (seconds; cached on disk beside ``allocator_kernels.py``), so do it
+        here rather than in the first step. The allocator's state is not touched."""
+        n, L = self.n, self.L
+        obs = np.zeros(L.size)
+        obs[L.R:L.R + 9:4] = 1.0
+        obs[L.Q + 2:L.W:3] = 1.0
+        aout, cmds, fb, work = np.zeros(K.S_SIZE), np.zeros((n, K.C_SIZE)), np.zeros((n, K.F_SIZE)), self.work.copy()
+        aout[K.R_R:K.R_R + 9:4] = 1.0
+        ex, er = self.ctrl.est_xL, self.ctrl.est_RL
+        est = (ex.value.copy(), ex.si.copy(), er.value.copy(), er.si.copy())
+        if type(self.split) is MinNormSplit:
+            sp = MinNormSplit(self.rho)
+            K.alloc_step_min_norm(self.PA, self.rho_flat, sp.Pplus, n, obs, L.TENSION, L.STATUS, fb, self.mask.copy(),
+                                  aout, *est, 0, work, sp._w, sp._nu, sp._mu, cmds)
+        else:
+            K.alloc_begin(self.PA, self.rho_flat, n, obs, L.TENSION, L.STATUS, fb, self.mask.copy(), aout, est[0],
+                          est[2], work)
+            K.alloc_end(self.PA, self.rho_flat, n, obs, L.TENSION, fb, self.mask.copy(), False, aout, *est, 0, work,
+                        cmds)
 
     def _make_split(self, rho: np.ndarray):
         """The split of ``controller.split.mode`` over the attachment points ``rho`` (M, 3)."""

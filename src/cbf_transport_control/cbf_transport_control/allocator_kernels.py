@@ -29,7 +29,7 @@ import math
 
 from cbf_transport_common.states import ACTIVE
 
-from .jit import kernel
+from .jit import inline, kernel
 
 # PA: constants
 A_ML, A_G, A_J, A_JINV, A_KX, A_KV, A_KR, A_KW = 0, 1, 2, 11, 20, 21, 22, 23
@@ -55,43 +55,43 @@ def work_size(n: int) -> int:
     return K_DPAR + 6 * n
 
 
-@kernel
+@inline
 def cross(a, b):
     """``a x b`` of two 3-tuples."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@kernel
+@inline
 def dot(a, b):
     """``a . b`` of two 3-tuples (summed left to right)."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@kernel
+@inline
 def _vec(buf, k):
     return (buf[k], buf[k + 1], buf[k + 2])
 
 
-@kernel
+@inline
 def _put(buf, k, v):
     buf[k] = v[0]
     buf[k + 1] = v[1]
     buf[k + 2] = v[2]
 
 
-@kernel
+@inline
 def _mat(buf, k):
     """The 3 x 3 matrix at ``buf[k:k + 9]`` (row-major) as its three rows."""
     return _vec(buf, k), _vec(buf, k + 3), _vec(buf, k + 6)
 
 
-@kernel
+@inline
 def _mv(M, v):
     """``M v`` (M given by rows)."""
     return (dot(M[0], v), dot(M[1], v), dot(M[2], v))
 
 
-@kernel
+@inline
 def _mtv(M, v):
     """``M^T v`` (M given by rows)."""
     return (M[0][0] * v[0] + M[1][0] * v[1] + M[2][0] * v[2], M[0][1] * v[0] + M[1][1] * v[1] + M[2][1] * v[2],

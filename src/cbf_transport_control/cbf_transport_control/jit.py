@@ -28,3 +28,10 @@ JIT = _numba is not None
 def kernel(fn):
     """Compile ``fn`` with numba (cached on disk beside its file) when ``JIT``, else leave it."""
     return _numba.njit(cache=True, nogil=True)(fn) if JIT else fn
+
+
+def inline(fn):
+    """:func:`kernel` for the small helpers (3-vector arithmetic, buffer access): numba inlines
+    them into the kernels that call them (``inline='always'``) instead of compiling one function
+    per argument type, which dominated the compile time."""
+    return _numba.njit(cache=True, nogil=True, inline='always')(fn) if JIT else fn

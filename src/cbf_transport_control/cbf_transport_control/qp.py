@@ -188,7 +188,7 @@ class CbfQp:
         t0 = time.perf_counter()
         inf = self._inf
         self._Ax[self._a_pos] = a
-        self._q[:3] = -2.0 * u_nom
+        np.multiply(u_nom, -2.0, out=self._q[:3])
         self._u[0] = min(b, inf)
         if self.limits:
             np.maximum(lo, -inf, out=self._l[1:4])
@@ -202,10 +202,10 @@ class CbfQp:
         x = ext.solution.x
         dt = time.perf_counter() - t0
         self.solves += 1
-        if st in (_SOLVED, _INACCURATE) and x is not None and np.all(np.isfinite(x)):
-            u = np.array(x[:3], dtype=float)
+        if st in (_SOLVED, _INACCURATE) and x is not None and np.isfinite(x).all():
+            u = x[:3]                                    # x is a fresh array
             if self.limits:
-                np.clip(u, lo, hi, out=u)
+                np.minimum(np.maximum(u, lo, out=u), hi, out=u)
             s = max(float(x[3]), 0.0) if self.relaxation else 0.0
             status = SafetyStatus.QP_SOLVED if st == _SOLVED else SafetyStatus.QP_SOLVED_INACCURATE
             return QpResult(u, s, status, dt, iters, True)

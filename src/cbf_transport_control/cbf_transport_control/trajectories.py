@@ -92,14 +92,15 @@ class PaperSine:
         return smooth_start_warp(t, self.blend_time)
 
     def motion(self, t: float):
-        """``(x, v, a, j, yaw, yaw_rate, yaw_acc)`` at ``t``: three lists of 3 floats (x is a tuple)
-        and three floats."""
+        """``(x, v, a, j, yaw, yaw_rate, yaw_acc)`` at ``t``: four 3-tuples and three floats."""
         s, s1, s2, s3 = self.warp(t)
         p, d1, d2, d3 = self._path(s)
-        v = [d1[k] * s1 for k in range(3)]
-        a = [d2[k] * (s1 * s1) + d1[k] * s2 for k in range(3)]
-        j = [d3[k] * (s1 ** 3) + d2[k] * (3.0 * s1 * s2) + d1[k] * s3 for k in range(3)]
-        py, py1, py2 = self._path_yaw(d1, d2, d3)
+        ss, sss, s12 = s1 * s1, s1 ** 3, 3.0 * s1 * s2
+        v = (d1[0] * s1, d1[1] * s1, d1[2] * s1)
+        a = (d2[0] * ss + d1[0] * s2, d2[1] * ss + d1[1] * s2, d2[2] * ss + d1[2] * s2)
+        j = (d3[0] * sss + d2[0] * s12 + d1[0] * s3, d3[1] * sss + d2[1] * s12 + d1[1] * s3,
+             d3[2] * sss + d2[2] * s12 + d1[2] * s3)
+        py, py1, py2 = tangent_yaw(d1, d2, d3)
         if self.start == 'paper':
             return p, v, a, j, py, py1, py2
         yaw, rate, acc = blend_yaw(t, self.blend_time, self.initial_yaw, (py, py1, py2), s1, s2)

@@ -48,6 +48,7 @@ import math
 
 import numpy as np
 
+from cbf_transport_common.observation import layout
 from cbf_transport_common.states import (AllocatorCommand, CableState, PayloadState,
                                          SafetyStatus, ThrustCommand)
 from cbf_transport_common.system import SystemParams
@@ -124,6 +125,31 @@ class QdDifferentiator:
 HOLD_DAMPING = 1.5     # [1/s] velocity damping of the hold input (UavController.hold)
 
 
+def _rest(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A team observation of ``n`` UAVs at rest (R = I, q_i = e3) and hover commands (N, C_SIZE)."""
+    L = layout(n)
+    obs = np.zeros(L.size)
+    obs[L.R:L.R + 9:4] = 1.0
+    obs[L.Q + 2:L.W:3] = 1.0
+    cmds = np.zeros((n, K.C_SIZE))
+    cmds[:, K.C_MU + 2] = 6.0
+    return obs, cmds
+
+
+def _warm(P: np.ndarray, buf: np.ndarray, ibuf: np.ndarray, team: bool = False) -> None:
+    """Run the step's kernels once on scratch copies (``P``, ``buf``, ``ibuf``: one UAV's, or a
+    team's with ``team``): numba compiles them on their first call on a machine (seconds; cached
+    on disk beside ``uav_kernels.py``), so do it at construction rather than in the first step."""
+    n = len(P) if team else 1
+    obs, cmds = _rest(n)
+    b, ib, outs = buf.copy(), ibuf.copy(), np.zeros((n, K.O_SIZE))
+    if team:
+        K.uav_team_begin(P, b, ib, obs, n, cmds, 0, outs, np.zeros(n, dtype=np.int64))
+    else:
+        K.uav_begin(P, b, ib, obs, n, 0, cmds[0], 0, outs[0])
+        K.uav_end(P, b, ib, obs, n, 0, cmds[0], 0, outs[0])
+
+
 class UavController:
     """UAV ``index`` (1-based): :meth:`step` maps one step's inputs to (ThrustCommand, SafetyStatus).
 
@@ -174,6 +200,7 @@ class UavController:
         self._out = np.zeros(K.O_SIZE)
         self._obs = np.zeros(24)                   # one UAV's team observation (N = 1) for step()
         self._cmd = np.zeros(K.C_SIZE)
+        _warm(self.P, self.buf, self.ibuf)
         self.keep_last = False              # store intermediate values in self.last (tests)
         self.last: dict = {}
 
@@ -321,6 +348,7 @@ class UavTeam:
         self.codes = np.zeros(n, dtype=np.int64)
         for i, u in enumerate(self.uavs):
             u.adopt(self.P[i], self.buf[i], self.ibuf[i])
+        _warm(self.P, self.buf, self.ibuf, team=True)
 
     def step_arrays(self, stamp: int, obs: np.ndarray, cmds: np.ndarray, outs: np.ndarray) -> None:
         """Every UAV's step: ``cmds`` (N, ``C_SIZE``) the allocator's rows, ``outs`` (N, ``O_SIZE``)."""

@@ -30,7 +30,7 @@ import math
 
 from cbf_transport_common.states import SafetyStatus
 
-from .jit import kernel
+from .jit import inline, kernel
 
 # P: constants of one UAV
 P_M, P_L, P_ML, P_RHO, P_G, P_ML_PAYLOAD, P_COS, P_SIN, P_KQ, P_KW = 0, 1, 2, 3, 6, 7, 8, 9, 10, 11
@@ -57,24 +57,24 @@ _DISABLED = SafetyStatus.QP_DISABLED
 _SAFE_HOLD = SafetyStatus.QP_SAFE_HOLD
 
 
-@kernel
+@inline
 def cross(a, b):
     """``a x b`` of two 3-tuples."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@kernel
+@inline
 def dot(a, b):
     """``a . b`` of two 3-tuples (summed left to right)."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@kernel
+@inline
 def _vec(buf, k):
     return (buf[k], buf[k + 1], buf[k + 2])
 
 
-@kernel
+@inline
 def _put(buf, k, v):
     buf[k] = v[0]
     buf[k + 1] = v[1]
