@@ -19,7 +19,10 @@ Solving:
 
 * ``skip_when_feasible``: if ``u~_nom`` satisfies the row and the box it is the unique minimiser;
   OSQP is not called (exact, and the common case).
-* otherwise OSQP with tight tolerances (eps 1e-9), warm-started from the previous solution,
+* otherwise OSQP with tight tolerances (eps 1e-9), warm-started from the previous solution
+  (called through the solver object behind ``osqp.OSQP``: the same update and solve without the
+  wrapper's bookkeeping; ``tests/control/test_kernels.py`` checks that the solutions are the
+  wrapper's bit for bit),
   polishing off: OSQP 1.x prints "Polishing not needed" on every solve with polishing on, and at
   eps 1e-9 it is not needed -- on 300 random rows the unpolished solution matches the closed-form
   projection to 7e-10 (the tests require 1e-6), in about 50 ADMM iterations (200 at most in the

@@ -40,6 +40,9 @@ tension whose vertical part carries this UAV's hover share of the payload, along
 damping ``c = HOLD_DAMPING`` on the UAV's own velocity (the team comes to rest where it is),
 clipped to the thrust limits; status QP_SAFE_HOLD. With a non-finite cable state it is the
 vertical safe hold above.
+
+Steps 1-9 run in the compiled kernels of ``uav_kernels.py`` (``uav_begin``: steps 1-7 up to the
+QP; ``uav_end``: steps 8-9), OSQP in between when the nominal input violates the row or the box.
 """
 
 from __future__ import annotations
