@@ -58,12 +58,12 @@ def _nonzero(s: float) -> float:
     return s if s != 0.0 else math.nan
 
 
-def rotation_to_quaternion(r: np.ndarray) -> np.ndarray:
-    """Rotation matrix -> unit quaternion ``[x, y, z, w]`` with ``w >= 0`` (Shepperd's method).
+def quaternion_of(r) -> tuple[float, float, float, float]:
+    """:func:`rotation_to_quaternion` of the 9 entries ``r`` (row-major floats), as 4 floats.
 
     Scalar arithmetic on Python floats (numpy's fixed cost per call on 3 x 3 matrices dominated;
     the norm is the sequential sum of squares, as ``np.linalg.norm`` computes it)."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = np.asarray(r, dtype=float).ravel().tolist()
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
     tr = r00 + r11 + r22
     if tr > 0.0:
         s = _nonzero(math.sqrt(tr + 1.0) * 2.0)
@@ -79,20 +79,27 @@ def rotation_to_quaternion(r: np.ndarray) -> np.ndarray:
         x, y, z, w = (r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s
     nq = _nonzero(math.sqrt(x * x + y * y + z * z + w * w))
     x, y, z, w = x / nq, y / nq, z / nq, w / nq
-    return np.array([-x, -y, -z, -w] if w < 0.0 else [x, y, z, w])
+    return (-x, -y, -z, -w) if w < 0.0 else (x, y, z, w)
+
+
+def rotation_to_quaternion(r: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> unit quaternion ``[x, y, z, w]`` with ``w >= 0`` (Shepperd's method)."""
+    return np.array(quaternion_of(np.asarray(r, dtype=float).ravel().tolist()))
+
+
+def rotation_entries(x: float, y: float, z: float, w: float) -> tuple[float, ...]:
+    """:func:`quaternion_to_rotation` of the floats ``x, y, z, w``, as its 9 entries (row-major)."""
+    nq = _nonzero(math.sqrt(x * x + y * y + z * z + w * w))
+    x, y, z, w = x / nq, y / nq, z / nq, w / nq
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
 
 
 def quaternion_to_rotation(quat: np.ndarray) -> np.ndarray:
     """Unit quaternion ``[x, y, z, w]`` -> rotation matrix (normalises the input first; scalar
-    arithmetic as in :func:`rotation_to_quaternion`)."""
-    x, y, z, w = np.asarray(quat, dtype=float).reshape(4).tolist()
-    nq = _nonzero(math.sqrt(x * x + y * y + z * z + w * w))
-    x, y, z, w = x / nq, y / nq, z / nq, w / nq
-    return np.array((
-        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-    )).reshape(3, 3)
+    arithmetic as in :func:`quaternion_of`)."""
+    return np.array(rotation_entries(*np.asarray(quat, dtype=float).reshape(4).tolist())).reshape(3, 3)
 
 
 def rot_z_rows(yaw: float) -> tuple[float, ...]:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cbf_transport_common.geometry import quaternion_to_rotation, rotation_to_quaternion
+from cbf_transport_common.geometry import quaternion_of, rotation_entries, rotation_to_quaternion
 from cbf_transport_common.observation import layout
 from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
@@ -278,9 +278,9 @@ class Plant:
         d = sample_flat(self.disturbances, (self.t,))
         _dyn._observe(y, _dyn._flat(self.last_thrust), d, m._P, n, m._dy, m._T, out, L.ATT, L.TENSION, L.SLACK,
                       L.STATUS)
-        quat = rotation_to_quaternion(y[6:15])
-        out[6:15] = quaternion_to_rotation(quat).ravel()
+        quat = quaternion_of(y[6:15].tolist())         # as rotation_to_quaternion, quaternion_to_rotation
         out[L.QUAT:L.size] = quat
+        out[6:15] = rotation_entries(*quat)
         return out
 
     def uav_positions(self) -> np.ndarray:
