@@ -213,9 +213,14 @@ class Allocator:
         w = self.work
         res = split(obs[6:15].reshape(3, 3), w[K.K_FREST:K.K_FREST + 3], w[K.K_MREST:K.K_MREST + 3])
         mu_d = w[K.K_DPAR + 3 * n:K.K_DPAR + 6 * n].reshape(n, 3)
-        mu_d[:] = 0.0
-        mu_d[[i - 1 for i in self.active]] = res.mu
-        aout[[K.S_RESIDUAL, K.S_SPLIT, K.S_SPLIT_TIME]] = res.residual, res.status, res.solve_time
+        if len(self.active) == n:
+            mu_d[:] = res.mu
+        else:
+            mu_d[:] = 0.0
+            mu_d[[i - 1 for i in self.active]] = res.mu
+        aout[K.S_RESIDUAL] = res.residual
+        aout[K.S_SPLIT] = res.status
+        aout[K.S_SPLIT_TIME] = res.solve_time
         K.alloc_end(self.PA, self.rho_flat, n, obs, L.TENSION, fb, self.mask, bool(res.active), aout,
                     est_xL.value, est_xL.si, est_RL.value, est_RL.si, stamp, w, cmds)
         return True

@@ -441,10 +441,8 @@ class MujocoPlant:
         return payload, cables
 
     def observe_into(self, out: np.ndarray) -> np.ndarray:
-        """:meth:`observe` as one flat row (``cbf_transport_common.observation``, with the
-        attachment points) written into ``out``, as ``Plant.observe_into``. Returns ``out``."""
-        payload, cables = self.observe()
-        return pack(payload, cables, out, self.attachment_points_world())
+        """:meth:`observe` (and the attachment points) as one flat row into ``out`` (``Plant.observe_into``)."""
+        return pack(*self.observe(), out, self.attachment_points_world())
 
     def contact_summary(self) -> str:
         """One line for ``/plant/status``: how many control periods had a contact, the first
