@@ -242,7 +242,7 @@ def alloc_begin(PA, rho, n, obs, ot, ostat, fb, active, aout, xl, rl, work):
     for the split over the active UAVs, F^d and M^d less what the lost UAVs' cables apply
     (``tension_j q_j``, 0 if not finite). Returns CABLE_LOST if an active UAV's cable status is
     not ACTIVE (nothing computed), NOT_FINITE if an input is not finite, else OK."""
-    iq, iw = 18, 18 + 3 * n
+    iq = 18
     for i in range(n):
         if active[i] != 0.0 and obs[ostat + i] != ACTIVE:
             return CABLE_LOST
