@@ -80,7 +80,8 @@ def test_graph_across_hosts_equals_one_host_then_a_cut_link_loses_one_uav(tmp_pa
         with open(logf, 'w') as f:
             proc = subprocess.Popen([*hosts.prefix_cmd('ctl'), sys.executable, '-u', '-m',
                                      'cbf_transport_bringup.launcher', '--config', str(cfg4), '--out', str(out),
-                                     '--hosts', str(hosts_file(tmp_path, hosts, 4))],
+                                     '--hosts', str(hosts_file(tmp_path, hosts, 4)),
+                                         '--progress-interval', '0.1'],
                                     stdout=f, stderr=subprocess.STDOUT, env=env, start_new_session=True)
             try:
                 def progressed():

@@ -395,7 +395,7 @@ def duration_arg(text: str) -> float:
     try:
         val = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number of seconds (e.g. --duration 20)') from None
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number of seconds (e.g. 20)') from None
     if not val > 0 or val != val or val == float('inf'):
         raise argparse.ArgumentTypeError(f'{text!r}: the duration must be a finite number of seconds > 0')
     return val
@@ -435,6 +435,8 @@ def main(argv=None) -> int:
                          'to faults.kill)')
     ap.add_argument('--hosts', type=Path, help='JSON {node: {"prefix": [...], "env": {...}}}: run '
                                                'each node behind a prefix (e.g. ip netns exec NS)')
+    ap.add_argument('--progress-interval', type=duration_arg, default=2.0, metavar='S',
+                    help='wall seconds between progress lines (default 2)')
     a = ap.parse_args(argv)
     try:
         ov = build_overrides(a)
@@ -456,7 +458,8 @@ def main(argv=None) -> int:
             table = json.loads(a.hosts.read_text())
             host_for = lambda name: (list(table.get(name, {}).get('prefix', [])),  # noqa: E731
                                      dict(table.get(name, {}).get('env', {})))
-        return Launcher(cfg, out, bag_path=a.bag, quiet=a.quiet, host_for=host_for).run()
+        return Launcher(cfg, out, bag_path=a.bag, quiet=a.quiet, host_for=host_for,
+                        progress_interval=a.progress_interval).run()
     except ConfigError as exc:
         print(f'[launch] config error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
