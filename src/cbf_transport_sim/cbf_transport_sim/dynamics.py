@@ -58,28 +58,17 @@ Delta_RL, Delta_x1..Delta_xN]`` (6 + 3N); model constants ``P`` (see :meth:`Payl
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
+from cbf_transport_common.jit import compiler
 from cbf_transport_common.states import ACTIVE, RELEASED
 
-try:
-    if os.environ.get('CBF_PLANT_JIT', '1').strip() in ('0', 'false', 'no', 'off'):
-        raise ImportError('CBF_PLANT_JIT=0')
-    import numba as _numba
-except ImportError:
-    _numba = None
-
 #: True when the kernels below are compiled by numba (flat float64 arrays in and out); False when
-#: the interpreter runs them (flat lists of Python floats in and out)
-JIT = _numba is not None
-
-
-def _kernel(fn):
-    """Compile ``fn`` with numba (cached on disk beside this file) when ``JIT``, else leave it."""
-    return _numba.njit(cache=True, nogil=True)(fn) if JIT else fn
+#: the interpreter runs them (flat lists of Python floats in and out); ``CBF_PLANT_JIT=0`` in the
+#: environment switches compilation off (``cbf_transport_common/jit.py``)
+JIT, _kernel, _ = compiler('CBF_PLANT_JIT')
 
 
 #: offset of UAV i's constants in P: P[_P0 + _PK i : ...] = m_i, l_i, m_i l_i, 1/m_i, 1/l_i, rho_i,
