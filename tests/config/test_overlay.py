@@ -40,3 +40,14 @@ def test_bad_bases_are_named(tmp_path):
     (tmp_path / 'd.yaml').write_text('base: [paper.yaml]\n')
     with pytest.raises(ConfigError, match='base: must name another scenario file'):
         load_yaml(tmp_path / 'd.yaml')
+
+
+def test_an_error_about_an_overridden_key_says_the_value_came_from_the_override(tmp_path):
+    with pytest.raises(ConfigError, match=r'paper.yaml: simulator.control_rate: 5 Hz: .* \[simulator.control_rate '
+                                          r'was given as an override \(--set\), not by the file\]'):
+        load_config(CONFIG / 'paper.yaml', {'run': {'duration': 5.0}, 'simulator': {'control_rate': 5}})
+    bad = tmp_path / 'bad.yaml'      # the bad value is the file's: the error does not blame the override
+    bad.write_text(f"base: {CONFIG / 'paper.yaml'}\ncontroller:\n  cbf:\n    delta: -1.0\n")
+    with pytest.raises(ConfigError, match='controller.cbf.delta: must be >= 0') as info:
+        load_config(bad, {'run': {'duration': 5.0}})
+    assert 'override' not in str(info.value)

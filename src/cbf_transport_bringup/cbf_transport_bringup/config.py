@@ -323,8 +323,23 @@ def load_scenario(path: str | Path) -> dict:
 
 
 def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConfig:
-    """Read and check a scenario file (plus ``overrides``, applied on top of its contents)."""
-    return config_from_data(merge(load_scenario(path), overrides or {}), str(path))
+    """Read and check a scenario file (plus ``overrides``, applied on top of its contents). An
+    error about an overridden key says that its value came from the override, not the file."""
+    try:
+        return config_from_data(merge(load_scenario(path), overrides or {}), str(path))
+    except ConfigError as exc:
+        given = [k for k in _dotted_keys(overrides or {}) if f'{path}: {k}:' in str(exc)]
+        if not given:
+            raise
+        raise ConfigError(f'{exc} [{given[0]} was given as an override (--set), not by the file]') from None
+
+
+def _dotted_keys(tree: dict, prefix: str = '') -> list[str]:
+    """The dotted keys of the leaves of a nested dict (``{'a': {'b': 1}}`` -> ``['a.b']``)."""
+    out = []
+    for key, val in tree.items():
+        out += _dotted_keys(val, f'{prefix}{key}.') if isinstance(val, dict) else [f'{prefix}{key}']
+    return out
 
 
 def config_from_data(data: dict, where: str) -> ScenarioConfig:
