@@ -88,7 +88,10 @@ else
 fi
 
 # 3. colcon build of ../src ----------------------------------------------------------------
-src_key=$( (echo "$VENV"; cd "$ROOT/src" && find . -type f \( -name '*.msg' -o -name 'CMakeLists.txt' -o -name 'package.xml' -o -name 'setup.py' -o -name 'setup.cfg' \) -print0 | sort -z | xargs -0 cat) | sha256sum | cut -c1-16)
+# the build changes with the build files' contents and with the set of source files (a module
+# added or removed: --symlink-install links file by file)
+src_key=$( (echo "$VENV"; cd "$ROOT/src" && find . -type f \( -name '*.msg' -o -name 'CMakeLists.txt' -o -name 'package.xml' -o -name 'setup.py' -o -name 'setup.cfg' \) -print0 | sort -z | xargs -0 cat
+            find . -name __pycache__ -prune -o -type f -print | sort) | sha256sum | cut -c1-16)
 if [ "$FORCE" = 1 ] || [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_key" ] || [ ! -f "$WS/install/setup.bash" ]; then
   say "building the workspace with colcon"
   (
