@@ -28,7 +28,7 @@ def _publishers(ctx):
     for topic, msgtype in T.graph_topics(N).items():
         name = msgtype.split('/')[-1]
         cls = Clock if name == 'Clock' else getattr(M, name)
-        pubs[topic] = node.create_publisher(cls, topic, qos(T.LOCKSTEP))
+        pubs[topic] = node.create_publisher(cls, topic, qos(T.STATUS if topic in T.LATCHED_TOPICS else T.LOCKSTEP))
         msgs[topic] = Clock() if name == 'Clock' else samples[name]
     return pubs, msgs
 
@@ -91,6 +91,31 @@ def test_recorder_counts_equal_published_counts(ros, tmp_path, stop):
     assert ts['uavs.tension'].shape == (rounds, len(sent.uavs))
     active = run[T.ALLOCATOR_STATUS]['active_uavs']
     assert active.shape == (rounds, len(msgs[T.ALLOCATOR_STATUS].active_uavs))
+
+
+def test_a_status_published_before_the_recorder_matched_is_recorded(ros, tmp_path):
+    """/plant/status is transient local: statuses the plant sent before the recorder's
+    subscription matched (the plant may start once the launcher's subscription is matched) reach
+    the bag from the writer's history."""
+    from rosutil import wait_for
+    pubs, msgs = _publishers(ros)
+    status = msgs[T.PLANT_STATUS]
+    for k in range(3):
+        status.header.stamp.sec = k
+        pubs[T.PLANT_STATUS].publish(status)
+    path = tmp_path / 'late'
+    rec = _start_recorder(ros, tmp_path, path)
+    try:
+        _wait_subscribed(pubs, rec)
+        wait_for(lambda: 'recording' in rec.output(), 30, 'the recorder to start recording')
+        os.killpg(rec.proc.pid, signal.SIGINT)
+        rec.proc.wait(timeout=30)
+        assert rec.proc.returncode == 0, rec.output()
+    finally:
+        rec.stop()
+    run = bag.load_run(path)
+    assert run.counts[T.PLANT_STATUS] == 3 and run.counts[T.TEAM_STATE] == 0
+    np.testing.assert_array_equal(run[T.PLANT_STATUS]['header.stamp.sec'], [0, 1, 2])
 
 
 def test_recorder_killed_keeps_everything_flushed(ros, tmp_path):

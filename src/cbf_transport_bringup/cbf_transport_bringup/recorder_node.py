@@ -37,7 +37,7 @@ from rclpy.parameter import Parameter
 
 from cbf_transport_common.ros import qos, spin_node
 from cbf_transport_common.steptimes import StepTimes
-from cbf_transport_common.topics import CLOCK, HISTORY, QosSpec, graph_topics
+from cbf_transport_common.topics import CLOCK, HISTORY, graph_topics, subscriber_qos
 from cbf_transport_common.validation import ConfigError
 
 from . import bag
@@ -147,16 +147,16 @@ class RecorderNode(Node):
         self.times = StepTimes()
         self._closed = False
         self._t0 = time.monotonic()
-        profile = qos(QosSpec(reliable=True, transient_local=False, depth=max(depth, CLOCK.depth)))
+        depth = max(depth, CLOCK.depth)
         self._subs = [
-            self.create_subscription(classes[t], t, self._writer_for(t), profile, raw=True)
+            self.create_subscription(classes[t], t, self._writer_for(t), qos(subscriber_qos(t, depth)), raw=True)
             for t in self.topics]
         # flushes also happen when no message arrives; a steady clock, whatever use_sim_time says
         self._timer = self.create_timer(max(flush / 2, 0.02), self.bag.maybe_flush,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'recording {len(self.topics)} topics to {self.path} ({storage}, flush every '
-            f'{flush:g} s, queue depth {profile.depth})')
+            f'{flush:g} s, queue depth {depth})')
 
     def _is_set(self, name: str) -> bool:
         try:

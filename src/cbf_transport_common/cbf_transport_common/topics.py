@@ -57,6 +57,20 @@ PATH_STATUS = '/allocator/path_status'
 PATH_QOS = QosSpec(reliable=True, transient_local=False, depth=10)
 
 
+#: the topics published with :data:`STATUS` QoS (transient local). Their subscribers, the
+#: recorder included, subscribe transient local too: a status published before a subscriber
+#: matched (the first one, when the launcher's subscription let the plant start) is delivered
+#: from the writer's history instead of being lost.
+LATCHED_TOPICS = frozenset({PLANT_STATUS, PATH_STATUS})
+
+
+def subscriber_qos(topic: str, depth: int) -> QosSpec:
+    """The QoS a recorder or monitor subscribes ``topic`` with: reliable, ``depth`` deep, transient
+    local for :data:`LATCHED_TOPICS` (a transient-local reader of a volatile writer would not
+    match), volatile otherwise."""
+    return QosSpec(reliable=True, transient_local=topic in LATCHED_TOPICS, depth=depth)
+
+
 def uav_namespace(i: int) -> str:
     """Namespace of UAV ``i`` (1-based)."""
     return f'/uav{i}'
