@@ -116,7 +116,7 @@ class PlantNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.gate = self.create_timer(0.02, self._gate, clock=self.steady)
         self.rogue: dict[str, list[str]] = {}
-        self.create_timer(1.0, self._look_for_rogues, clock=self.steady)
+        self.create_timer(1.0, self._rogue_timer, clock=self.steady)
         self.watchdog = None
         self.get_logger().info(
             f'{n} UAVs, {self.params.mode} at {self.params.control_rate:g} Hz with '
@@ -141,6 +141,7 @@ class PlantNode(Node):
             self.gate.cancel()
             self.state = PlantStatus.STATE_RUNNING
             self.get_logger().info('every controller is connected: starting at t = 0')
+            self._look_for_rogues()
             self._publish()
             self._wait_since = time.monotonic()
             if self.lockstep:
@@ -168,7 +169,14 @@ class PlantNode(Node):
                                     f'{self.graph.discovery_timeout:g} s: real time starts without them')
         self.create_timer(self.params.control_period_ns * 1e-9, self._tick_realtime, clock=self.steady)
 
-    def _look_for_rogues(self):
+    def _rogue_timer(self):
+        if self._look_for_rogues():
+            self._publish_status()          # at once on a change, also after the end of the run
+
+    def _look_for_rogues(self) -> bool:
+        """Record every publisher on the thrust topic of a UAV that is not configured (its
+        commands are not even subscribed); True when a new one was found."""
+        found = False
         for name, _ in self.get_topic_names_and_types():
             m = re.fullmatch(r'/uav(\d+)/thrust_command', name)
             if not m or 1 <= int(m.group(1)) <= self.n or name in self.rogue:
@@ -178,10 +186,12 @@ class PlantNode(Node):
                 continue
             nodes = sorted({f'{p.node_namespace.rstrip("/")}/{p.node_name}' for p in pubs})
             self.rogue[name] = nodes
+            found = True
             self.get_logger().error(
                 f'rogue publisher(s) {nodes} on {name}: UAV {m.group(1)} is not one of the {self.n} '
                 'configured UAVs; its commands are ignored (not subscribed). Stop that node or fix '
                 'system.attachment_points')
+        return found
 
     # -- commands ----------------------------------------------------------------------------
     def _reject(self, why: str) -> None:
@@ -311,6 +321,7 @@ class PlantNode(Node):
     def _end(self, state: int, why: str) -> None:
         self.state = state
         self.problem = why
+        self._look_for_rogues()             # the final status names every rogue seen by now
         if state in (PlantStatus.STATE_ALL_LOST, PlantStatus.STATE_FAILED):
             self.get_logger().fatal(why)
         self._publish_status()
