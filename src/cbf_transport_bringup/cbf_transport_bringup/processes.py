@@ -11,6 +11,7 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cbf_transport_common.lifetime import die_with_parent
 from cbf_transport_common.validation import ConfigError
 
 
@@ -35,19 +36,14 @@ def program(spec) -> list[str]:
 
 
 def find_executable(package: str, executable: str) -> str:
-    """``lib/<package>/<executable>`` (or ``bin/``) of the sourced workspace, as ``ros2 run``."""
+    """``lib/<package>/<executable>`` of the sourced workspace, found as ``ros2 run`` finds it
+    (``cbf_transport_common.commands``)."""
+    from cbf_transport_common.commands import CommandNotFound, resolve
     try:
-        from ament_index_python.packages import get_package_prefix
-        prefix = get_package_prefix(package)
-    except Exception as exc:  # noqa: BLE001 - ImportError, or ament's PackageNotFoundError (a KeyError)
-        raise ConfigError(f'launch: package {package!r} not found ({exc}); build the workspace '
-                          f'(ros2_ws/setup.sh) or fix launch.*.package') from None
-    for sub in ('lib/' + package, 'bin'):
-        cand = Path(prefix) / sub / executable
-        if cand.is_file() and os.access(cand, os.X_OK):
-            return str(cand)
-    raise ConfigError(f'launch: no executable {executable!r} in package {package!r} '
-                      f'({prefix}/lib/{package}/); fix launch.*.executable')
+        return resolve(executable, package).path
+    except CommandNotFound as exc:
+        raise ConfigError(f'launch: {exc}\n(fix launch.*.package / launch.*.executable, or build the '
+                          f'workspace: ros2_ws/setup.sh)') from None
 
 
 @dataclass
@@ -62,9 +58,12 @@ class ManagedNode:
 
     def start(self, env: dict, quiet: bool) -> None:
         self.log = open(self.log_path, 'w')
+        # its own session (Ctrl-C reaches the launcher, which stops the nodes in order), and
+        # SIGTERM from the kernel if the launcher dies without stopping it
         self.proc = subprocess.Popen(self.cmd, env=env, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     start_new_session=True, text=True, bufsize=1)
+                                     start_new_session=True, text=True, bufsize=1,
+                                     preexec_fn=die_with_parent(signal.SIGTERM))
         self.thread = threading.Thread(target=self._pump, args=(quiet,), daemon=True)
         self.thread.start()
 

@@ -70,24 +70,36 @@ def local_discovery(env: dict | None = None) -> dict:
 
 
 def main(argv=None) -> int:
-    """``python -m cbf_transport_common.domain CMD ARGS...``: run CMD with a reserved
-    ``ROS_DOMAIN_ID`` (held until CMD exits) and loopback discovery, unless the caller set
-    ``ROS_DOMAIN_ID`` explicitly."""
-    import subprocess
+    """``python -m cbf_transport_common.domain [NAME [ARGS...]]`` (``ros2_ws/cbf run``): run the
+    workspace command NAME (found as ``ros2 run`` finds it: ``commands.resolve``), or a program
+    on PATH (``python``, ``bash``, ...), with a reserved ``ROS_DOMAIN_ID`` (held until it exits)
+    and loopback discovery, unless the caller set ``ROS_DOMAIN_ID`` explicitly. With no NAME:
+    the list of the workspace's commands."""
+    import shutil
     import sys
+
+    from .commands import CommandNotFound, listing, resolve
+    from .lifetime import call_forwarding
     args = list(sys.argv[1:] if argv is None else argv)
-    if not args:
-        print('usage: python -m cbf_transport_common.domain CMD [ARGS...]', file=sys.stderr)
-        return 2
+    if not args or args[0] in ('-h', '--help'):
+        print('ros2_ws/cbf run NAME [ARGS...]: a command of the workspace (NAME --help says more), or any '
+              'program on PATH, with a ROS domain of its own. The commands:')
+        print(listing())
+        return 0
+    name = args[0]
+    if '/' not in name:
+        try:
+            args[0] = resolve(name).path
+        except CommandNotFound as exc:
+            if shutil.which(name) is None:
+                print(f'ros2_ws/cbf run: {exc}\n(and no program {name!r} on PATH)', file=sys.stderr)
+                return 127
+    elif not (os.path.isfile(name) and os.access(name, os.X_OK)):
+        print(f'ros2_ws/cbf run: {name}: no such executable file', file=sys.stderr)
+        return 127
     with reserve_domain_id() as res:
         env = local_discovery(dict(os.environ, ROS_DOMAIN_ID=str(res.domain_id)))
-        try:
-            return subprocess.call(args, env=env)
-        except FileNotFoundError:
-            print(f'{args[0]}: command not found', file=sys.stderr)
-            return 127
-        except KeyboardInterrupt:
-            return 130
+        return call_forwarding(args, env)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,62 @@
+"""Child processes that never outlive the command that started them (no rclpy; Linux).
+
+Two mechanisms, used by every process the project starts:
+
+* :func:`die_with_parent` -- a ``preexec_fn`` for ``subprocess.Popen``: the kernel sends the child
+  ``sig`` (``prctl(PR_SET_PDEATHSIG)``) when the process that started it dies, however it dies
+  (SIGKILL included), so no node is left orphaned.
+* :func:`call_forwarding` -- run a child in the foreground, in this process's group (so it keeps
+  the terminal), pass on SIGTERM and SIGHUP sent to this process and wait for the child to end
+  (the ``ros2_ws/cbf run`` wrapper). SIGINT is not passed on: Ctrl-C at a terminal reaches the
+  whole foreground group, the child included, and a second SIGINT would interrupt its shutdown.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import subprocess
+
+_PR_SET_PDEATHSIG = 1
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):      # not Linux: children only stop when told to
+    _prctl = None
+
+
+def die_with_parent(sig: int = signal.SIGTERM):
+    """A ``preexec_fn`` that makes the child receive ``sig`` when its parent dies. If the parent
+    is already gone by the time the child runs it, the child stops at once."""
+    parent = os.getpid()
+
+    def preexec() -> None:
+        if _prctl is not None:
+            _prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+        if os.getppid() != parent:
+            os._exit(128 + int(sig))
+    return preexec
+
+
+FORWARDED = (signal.SIGTERM, signal.SIGHUP)
+
+
+def call_forwarding(args: list[str], env: dict | None = None) -> int:
+    """Run ``args`` to its end, forwarding SIGTERM/SIGHUP to it (see the module docstring); its exit status
+    (``128 + signal`` if a signal ended it, as a shell reports it). The child also gets SIGTERM
+    if this process is killed outright."""
+    proc = subprocess.Popen(args, env=env, preexec_fn=die_with_parent(signal.SIGTERM))
+
+    def forward(signum, _frame):
+        try:
+            proc.send_signal(signum)
+        except ProcessLookupError:
+            pass
+    old = {s: signal.signal(s, forward) for s in FORWARDED}
+    old[signal.SIGINT] = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        code = proc.wait()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    return 128 - code if code < 0 else code
