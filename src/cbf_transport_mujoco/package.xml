@@ -9,9 +9,6 @@
 
   <exec_depend>cbf_transport_common</exec_depend>
   <exec_depend>cbf_transport_sim</exec_depend>
-  <exec_depend>cbf_transport_msgs</exec_depend>
-  <exec_depend>cbf_transport_bringup</exec_depend>
-  <exec_depend>rclpy</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.typesys.base import Nodetype
 
-from cbf_transport_bringup import bag
 from cbf_transport_common import topics as T
+from cbf_transport_recording import bag
 
 VENV_PYTHON = Path(sys.executable)
 _NUMPY = {'float64': np.float64, 'float32': np.float32, 'int8': np.int8, 'uint8': np.uint8,

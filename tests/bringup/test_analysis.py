@@ -10,10 +10,11 @@ import bagsynth as S
 import numpy as np
 import pytest
 
-from cbf_transport_bringup import analysis, bag
-from cbf_transport_bringup.flight import flight_from_bag
-from cbf_transport_bringup.metrics import flight_metrics
+from cbf_transport_analysis import analyze as analysis
+from cbf_transport_analysis.metrics import flight_metrics
+from cbf_transport_analysis.run_arrays import flight_from_bag
 from cbf_transport_common import topics as T
+from cbf_transport_recording import bag
 
 
 @pytest.fixture(scope='module')

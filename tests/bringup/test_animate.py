@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from cbf_transport_bringup import animate, scene
-from cbf_transport_bringup.config import load_config
-from cbf_transport_bringup.launcher import default_config
 from cbf_transport_common import separation
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_scenario.options import default_config
+from cbf_transport_scenario.scenario_file import load_config
+from cbf_transport_viz import animate
+from cbf_transport_viz import bag_scene as scene
 
 STEPS = 120      # 2.4 s of the synthetic run
 
@@ -120,7 +121,7 @@ def test_bad_bag_and_missing_ffmpeg_are_named(bags, tmp_path, capsys, monkeypatc
 def test_gif_palette_keeps_the_barrier_colours():
     from PIL import Image
 
-    from cbf_transport_bringup import markers as mk
+    from cbf_transport_viz import markers as mk
     frame = Image.new('RGB', (64, 64), (255, 255, 255))
     cols = animate.gif_palette(frame, mk.MarkerStyle())
     assert len(cols) <= 256 and len(set(cols)) == len(cols)

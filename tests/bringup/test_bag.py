@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from bagsynth import clean_env, fill, write_synthetic_run
 
-from cbf_transport_bringup import bag
 from cbf_transport_common import topics as T
+from cbf_transport_recording import bag
 
 ROOT = Path(__file__).resolve().parents[2]
 VENV_PYTHON = ROOT / 'ros2_ws' / '.venv' / 'bin' / 'python'
@@ -28,7 +28,7 @@ CLEAN_READER = textwrap.dedent('''
     import json, sys
     from pathlib import Path
     out = {'importable': []}
-    for mod in ('cbf_transport_msgs', 'cbf_transport_bringup', 'cbf_transport_common'):
+    for mod in ('cbf_transport_msgs', 'cbf_transport_recording', 'cbf_transport_common'):
         try:
             __import__(mod)
             out['importable'].append(mod)
@@ -166,7 +166,7 @@ def test_split_bag_without_merge_reads_the_same(tmp_path):
 
 WRITER_CHILD = textwrap.dedent('''
     import json, mmap, struct, sys, time
-    from cbf_transport_bringup import bag
+    from cbf_transport_recording import bag
     path, storage, interval, rate, counter = sys.argv[1], sys.argv[2], float(sys.argv[3]), \\
         float(sys.argv[4]), sys.argv[5]
     store = bag.make_typestore()
@@ -310,7 +310,7 @@ def test_missing_and_corrupt_bags_give_clear_errors(tmp_path):
         bag.load_run(path2)
     assert str(path2) in str(e.value)
     # and the CLI says it in one line with exit status 1
-    res = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.bag', 'info',
+    res = subprocess.run([sys.executable, '-m', 'cbf_transport_recording.bag', 'info',
                           str(tmp_path / 'nope')], capture_output=True, text=True)
     assert res.returncode == 1 and 'error:' in res.stderr
 
@@ -354,10 +354,10 @@ def test_bag_with_marker_arrays_loads(tmp_path):
     object arrays, and a run's bag that also holds the 3D scene still gives its Flight."""
     from test_markers import SYSTEM, make_step
 
-    from cbf_transport_bringup import markers as mk
-    from cbf_transport_bringup.flight import flight_from_bag
-    from cbf_transport_bringup.marker_cdr import marker_array_bytes
+    from cbf_transport_analysis.run_arrays import flight_from_bag
     from cbf_transport_common import topics as T
+    from cbf_transport_viz import markers as mk
+    from cbf_transport_viz.marker_cdr import marker_array_bytes
 
     path = tmp_path / 'run'
     write_synthetic_run(path, steps=10)

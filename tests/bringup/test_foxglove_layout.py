@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 from test_markers import SYSTEM
 
-from cbf_transport_bringup import bag, marker_bag, scene
 from cbf_transport_common import topics as T
+from cbf_transport_recording import bag
+from cbf_transport_viz import bag_scene as scene
+from cbf_transport_viz import marker_bag
 
 LAYOUT = Path(__file__).resolve().parents[2] / 'docs' / 'foxglove_layout.json'
 STEPS = 60

@@ -16,10 +16,10 @@ from test_markers import SYSTEM, make_step
 
 pytest.importorskip('foxglove')
 
-from cbf_transport_bringup import markers as mk  # noqa: E402
-from cbf_transport_bringup.foxglove_live import FoxgloveLive  # noqa: E402
-from cbf_transport_bringup.marker_cdr import marker_array_bytes  # noqa: E402
 from cbf_transport_common import topics as T  # noqa: E402
+from cbf_transport_viz import markers as mk  # noqa: E402
+from cbf_transport_viz.foxglove_live import FoxgloveLive  # noqa: E402
+from cbf_transport_viz.marker_cdr import marker_array_bytes  # noqa: E402
 
 TIMEOUT = 10.0
 

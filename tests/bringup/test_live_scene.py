@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from test_markers import SYSTEM
 
-from cbf_transport_bringup import live_scene as ls
-from cbf_transport_bringup import markers as mk
-from cbf_transport_bringup.config import load_config
-from cbf_transport_bringup.launcher import default_config
 from cbf_transport_common import geometry, separation
 from cbf_transport_common.states import RELEASED, CableState, PayloadState, TeamState, UavFeedback
 from cbf_transport_common.validation import ConfigError, Section
+from cbf_transport_scenario.options import default_config
+from cbf_transport_scenario.scenario_file import load_config
+from cbf_transport_viz import live_scene as ls
+from cbf_transport_viz import markers as mk
 
 DT_NS = 33_000_000
 

@@ -8,8 +8,8 @@ from test_markers import SYSTEM, make_step
 from visualization_msgs.msg import Marker as MarkerMsg
 from visualization_msgs.msg import MarkerArray
 
-from cbf_transport_bringup import marker_msgs
-from cbf_transport_bringup import markers as mk
+from cbf_transport_viz import marker_msgs
+from cbf_transport_viz import markers as mk
 
 
 def scene():
@@ -57,7 +57,7 @@ def test_message_fields_are_the_markers_constants():
 # --- marker_cdr: the wire bytes without message objects --------------------------------------
 
 def test_marker_cdr_bytes_equal_rclpy_serialize():
-    from cbf_transport_bringup import marker_cdr
+    from cbf_transport_viz import marker_cdr
     ms = scene()
     rng = np.random.default_rng(3)
     ms[0].colors = rng.uniform(0, 1, (5, 4))               # a per-point colour sequence too
@@ -81,5 +81,5 @@ def test_marker_cdr_bytes_equal_rclpy_serialize():
 
 
 def test_marker_cdr_of_an_empty_array():
-    from cbf_transport_bringup import marker_cdr
+    from cbf_transport_viz import marker_cdr
     assert marker_cdr.marker_array_bytes([]) == serialize_message(MarkerArray())

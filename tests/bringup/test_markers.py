@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from cbf_transport_bringup import markers as mk
 from cbf_transport_common import geometry, separation
 from cbf_transport_common.system import SystemParams
+from cbf_transport_viz import markers as mk
 
 SYSTEM = SystemParams()
 
@@ -177,10 +177,10 @@ def test_core_modules_import_no_rclpy():
     or the visualization_msgs classes."""
     import subprocess
     import sys
-    code = ('import sys; import cbf_transport_bringup.markers, cbf_transport_bringup.flight, '
-            'cbf_transport_bringup.animate, cbf_transport_bringup.scene, '
-            'cbf_transport_bringup.live_scene, cbf_transport_bringup.marker_cdr, '
-            'cbf_transport_bringup.marker_bag, cbf_transport_bringup.foxglove_live; '
+    code = ('import sys; import cbf_transport_viz.markers, cbf_transport_analysis.run_arrays, '
+            'cbf_transport_viz.animate, cbf_transport_viz.bag_scene, '
+            'cbf_transport_viz.live_scene, cbf_transport_viz.marker_cdr, '
+            'cbf_transport_viz.marker_bag, cbf_transport_viz.foxglove_live; '
             'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "visualization_msgs")]; '
             'assert not bad, bad')
     res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from rosutil import CONFIG, ROOT
 
-from cbf_transport_bringup.path_client import read_path
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_jobs.path_client import read_path
 
 FIGURE8 = CONFIG / 'paths' / 'live_figure8.yaml'
 TOO_FAST = CONFIG / 'paths' / 'live_too_fast.yaml'
@@ -60,7 +60,7 @@ def test_cli_sends_waits_and_prints_the_answer(ros, tmp_path):
     plant.publish(cv.plant_status_msg(now))
 
     def client(*args):
-        return subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.path_client', *args, '--timeout', '60'],
+        return subprocess.run([sys.executable, '-m', 'cbf_transport_jobs.path_client', *args, '--timeout', '60'],
                               env=ros.env, cwd=ROOT, capture_output=True, text=True, timeout=120)
     ok = client(str(FIGURE8), '--id', '7', '--in', '1.5', '--relative')
     assert ok.returncode == 0, ok.stdout + ok.stderr

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from cbf_transport_bringup import path_figures
+from cbf_transport_jobs import path_figures
 
 
 @pytest.mark.slow
@@ -24,7 +24,7 @@ def test_path_figures_writes_the_png_and_metrics(tmp_path):
 def test_live_figure_flies_the_switch_and_keeps_the_cones(tmp_path):
     """The README's live switch, in process: the figure eight is accepted and flown after a
     continuous switch (cones held, RMS < 3 cm), the too-fast path is rejected with the reason."""
-    from cbf_transport_bringup import live_figure
+    from cbf_transport_jobs import live_figure
     out = tmp_path / 'figs'
     assert live_figure.main(['--out', str(out), '--json', str(tmp_path / 'live.json')]) == 0
     assert (out / 'paths_live.png').read_bytes()[:4] == b'\x89PNG'

@@ -10,8 +10,9 @@ import time
 import numpy as np
 import pytest
 
-from cbf_transport_bringup import bag, smoke
+from cbf_transport_bench import message_roundtrip as smoke
 from cbf_transport_common import topics as T
+from cbf_transport_recording import bag
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(90)]
 N = 3
@@ -35,7 +36,7 @@ def _publishers(ctx):
 
 def _start_recorder(ctx, tmp_path, path, name='recorder'):
     from rosutil import python_child
-    return python_child(ctx, tmp_path, name, '-m', 'cbf_transport_bringup.recorder_node',
+    return python_child(ctx, tmp_path, name, '-m', 'cbf_transport_recording.recorder_node',
                         '--ros-args', '-p', f'bag_path:={path}', '-p', f'num_uavs:={N}',
                         '-p', 'flush_interval:=0.2', '-p', 'extra_topics:=["/extra/clock:'
                         'rosgraph_msgs/msg/Clock"]')
@@ -148,7 +149,7 @@ def test_recorder_rejects_bad_parameters(ros, tmp_path):
         (['-p', f'bag_path:={tmp_path / "y"}', '-p', 'extra_topics:=["nocolon"]'], 'extra_topics'),
     ]
     for k, (params, text) in enumerate(cases):
-        child = python_child(ros, tmp_path, f'bad{k}', '-m', 'cbf_transport_bringup.recorder_node',
+        child = python_child(ros, tmp_path, f'bad{k}', '-m', 'cbf_transport_recording.recorder_node',
                              '--ros-args', *params)
         try:
             child.proc.wait(timeout=30)

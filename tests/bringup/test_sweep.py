@@ -12,11 +12,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cbf_transport_bringup import sweep
-from cbf_transport_bringup.config import config_from_data
-from cbf_transport_bringup.reference_run import run
-from cbf_transport_bringup.sweep_plan import SweepError, flat_metrics, is_timing, make_plan, row_of, verdict
 from cbf_transport_common.paramfile import merge
+from cbf_transport_inprocess.closed_loop import run
+from cbf_transport_jobs import sweep
+from cbf_transport_jobs.sweep_plan import SweepError, flat_metrics, is_timing, make_plan, row_of, verdict
+from cbf_transport_scenario.scenario_file import config_from_data
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / 'config' / 'paper.yaml'
@@ -129,7 +129,7 @@ def test_an_interrupted_sweep_resumes_and_computes_only_the_missing_runs(tmp_pat
     argv = ['--config', str(PAPER), '--grid', 'disturbances.scale=0.5,1,1.5,2,2.5,3', '--cbf', 'both',
             '--duration', '2.0', '--workers', '1', '--out', str(out), '--no-figures']
     env = dict(os.environ, PYTHONUNBUFFERED='1')
-    p = subprocess.Popen([sys.executable, '-m', 'cbf_transport_bringup.sweep', *argv], env=env,
+    p = subprocess.Popen([sys.executable, '-m', 'cbf_transport_jobs.sweep', *argv], env=env,
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 120

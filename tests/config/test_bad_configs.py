@@ -5,8 +5,8 @@ import sys
 
 import pytest
 
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_scenario.scenario_file import load_config
 
 # (name, file contents, substrings the error must contain)
 BAD = [
@@ -82,7 +82,7 @@ def test_launcher_refuses_a_bad_file_before_starting_any_node(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('system: {payload_mass: -1}\n')
     out = tmp_path / 'out'
-    res = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.launcher', '--config', str(bad),
+    res = subprocess.run([sys.executable, '-m', 'cbf_transport_launch.launcher', '--config', str(bad),
                           '--out', str(out)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2
     assert 'system.payload_mass' in res.stderr and str(bad) in res.stderr
@@ -91,7 +91,7 @@ def test_launcher_refuses_a_bad_file_before_starting_any_node(tmp_path):
 
 @pytest.mark.parametrize('arg', ['--duration=abc', '--duration=-3', '--duration=nan'])
 def test_duration_must_be_a_number(tmp_path, arg):
-    res = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.launcher', arg,
+    res = subprocess.run([sys.executable, '-m', 'cbf_transport_launch.launcher', arg,
                           '--out', str(tmp_path / 'o')], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2
     assert '--duration' in res.stderr and 'seconds' in res.stderr

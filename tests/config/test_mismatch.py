@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.mismatch import ModelMismatch
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
+from cbf_transport_scenario.scenario_file import load_config
 
 PAPER = Path(__file__).resolve().parents[2] / 'config' / 'paper.yaml'
 ALL = dict(payload_mass=0.1, payload_inertia=0.2, cable_length=0.05, uav_mass=0.15, attachment_points=0.1)
@@ -103,8 +103,8 @@ def _unflatten(p: dict) -> dict:
     return out
 
 
-def test_the_reference_run_gives_the_controllers_the_model():
-    from cbf_transport_bringup import reference_run as rr
+def test_the_in_process_run_gives_the_controllers_the_model():
+    from cbf_transport_inprocess import closed_loop as rr
     base = rr.run(load_config(PAPER), duration=0.2)
     off = rr.run(load_config(PAPER, {'mismatch': {'payload_mass': 0.3, 'seed': 0}}), duration=0.2)
     # the plant starts the same; the heavier or lighter model asks for other cable forces at once

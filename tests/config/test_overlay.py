@@ -5,8 +5,8 @@ import pytest
 import yaml
 from rosutil import CONFIG
 
-from cbf_transport_bringup.config import load_config, load_yaml
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_scenario.scenario_file import load_config, load_yaml
 
 
 def test_the_fault_scenario_is_the_paper_scenario_with_its_differences():

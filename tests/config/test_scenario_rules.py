@@ -9,9 +9,9 @@ import pytest
 import yaml
 from rosutil import CONFIG
 
-from cbf_transport_bringup import scenario_rules as rules
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_scenario import rules
+from cbf_transport_scenario.scenario_file import load_config
 
 PAPER = CONFIG / 'paper.yaml'
 
@@ -94,7 +94,7 @@ def test_a_run_that_ends_before_its_metrics_window_warns(tmp_path):
 def test_the_sampled_loop_rule_predicts_where_the_closed_loop_breaks(tmp_path):
     """The refusal is physics: the paper scenario in process holds at 8 Hz (allowed) and
     diverges at 5 Hz (refused: the attitude and cable loops sampled every 200 ms)."""
-    from cbf_transport_bringup.reference_run import run
+    from cbf_transport_inprocess.closed_loop import run
     from cbf_transport_sim.plant import PlantParams
     cfg = load_config(scenario(tmp_path, simulator={'control_rate': 8.0, 'substeps': 125},
                                trajectory={'start': 'smooth'}))

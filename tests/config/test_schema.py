@@ -121,17 +121,17 @@ def test_objects_built_in_code_get_the_same_checks():
 
 def test_every_section_reader_is_a_schema():
     """The sections of a scenario are read by schema dataclasses (no hand-written bodies)."""
-    from cbf_transport_bringup.config import FaultParams, LaunchParams, NodeSpec, RunParams
-    from cbf_transport_bringup.live_scene import VisualizerParams
     from cbf_transport_common.graph import GraphParams
     from cbf_transport_common.mismatch import ModelMismatch
     from cbf_transport_common.system import SystemParams
     from cbf_transport_control import trajectories as tr
     from cbf_transport_control.params import ControllerParams
     from cbf_transport_mujoco.model import MujocoParams
+    from cbf_transport_scenario.scenario_file import FaultParams, LaunchParams, NodeSpec, RunParams
     from cbf_transport_sim.disturbances import DisturbanceSettings
     from cbf_transport_sim.initial import InitialConditions
     from cbf_transport_sim.plant import PlantParams
+    from cbf_transport_viz.live_scene import VisualizerParams
     for cls in (RunParams, NodeSpec, LaunchParams, FaultParams, VisualizerParams, GraphParams, ModelMismatch,
                 SystemParams, ControllerParams, MujocoParams, DisturbanceSettings, InitialConditions, PlantParams,
                 *tr._TYPES.values()):

@@ -9,8 +9,8 @@ import sys
 import pytest
 from rosutil import CONFIG
 
-from cbf_transport_bringup.config import load_config, load_yaml, parse_set
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_scenario.scenario_file import load_config, load_yaml, parse_set
 
 PAPER = CONFIG / 'paper.yaml'
 
@@ -111,7 +111,7 @@ def test_a_base_alone_is_a_scenario(tmp_path):
 def test_the_launcher_refuses_an_empty_file_before_starting_anything(tmp_path):
     path = write(tmp_path, '# nothing here\n')
     out = tmp_path / 'out'
-    res = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.launcher', '--config', str(path),
+    res = subprocess.run([sys.executable, '-m', 'cbf_transport_launch.launcher', '--config', str(path),
                           '--out', str(out)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and 'says nothing' in res.stderr and str(path) in res.stderr, res.stderr
     assert not out.exists()

@@ -2,7 +2,7 @@
 each UAV's robust CBF) on the paper's scenario, the cones are left without the CBF and held with
 it. These tests fail if the CBF stops mattering, or stops working.
 
-In process (``reference_run``), 20 s, disturbances of section 5.1 on; tests/ros/test_cbf_graph.py
+In process (``closed_loop``), 20 s, disturbances of section 5.1 on; tests/ros/test_cbf_graph.py
 runs the same comparison once through the node graph.
 """
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from cbf_transport_bringup import reference_run as rr
+from cbf_transport_inprocess import closed_loop as rr
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'paper.yaml'
 

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cbf_transport_bringup import reference_run
-from cbf_transport_bringup.config import load_config
+from cbf_transport_inprocess import closed_loop
+from cbf_transport_scenario.scenario_file import load_config
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = Path(__file__).parent / 'data' / 'closed_loop_reference.npz'
@@ -27,7 +27,7 @@ TOL = 1e-6
 
 def _run(case: str, start: str):
     ov = {'run': {'duration': 6.0}, 'trajectory': {'start': start}, **CASES[case]}
-    return reference_run.run(load_config(ROOT / 'config' / 'paper.yaml', ov))
+    return closed_loop.run(load_config(ROOT / 'config' / 'paper.yaml', ov))
 
 
 @pytest.mark.parametrize('start', ['paper', 'smooth'])

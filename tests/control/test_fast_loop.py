@@ -1,4 +1,4 @@
-"""The in-process run (``reference_run.run``: flat buffers, the UAVs' steps in one compiled call,
+"""The in-process run (``closed_loop.run``: flat buffers, the UAVs' steps in one compiled call,
 D after the run) equals, to 1e-9, the same lockstep protocol stepped object by object through
 the API the nodes use: ``Plant.observe()`` states, a ``TeamState`` into ``Allocator.step``, each
 UAV's ``UavController.step`` on its states and command, ``UavFeedback`` of what the plant
@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cbf_transport_bringup import reference_run as rr
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.separation import separations
 from cbf_transport_common.states import TeamState, UavFeedback
 from cbf_transport_control.allocator import Allocator
 from cbf_transport_control.uav_controller import UavController
+from cbf_transport_inprocess import closed_loop as rr
+from cbf_transport_scenario.scenario_file import load_config
 from cbf_transport_sim.plant import Plant
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'

@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cbf_transport_bringup import reference_run as rr
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.separation import separation_arrays, separations
 from cbf_transport_control import allocator_kernels as AK
 from cbf_transport_control import uav_kernels as UK
 from cbf_transport_control.jit import JIT
 from cbf_transport_control.params import ControllerParams
 from cbf_transport_control.qp import CbfQp
+from cbf_transport_inprocess import closed_loop as rr
+from cbf_transport_scenario.scenario_file import load_config
 from cbf_transport_sim.plant import PlantParams
 
 PAPER = Path(__file__).resolve().parents[2] / 'config' / 'paper.yaml'
@@ -26,8 +26,8 @@ KEYS = ('x', 'thrust', 'mu_d', 'h')
 
 _INTERPRETED = """
 import json, sys
-from cbf_transport_bringup import reference_run as rr
-from cbf_transport_bringup.config import load_config
+from cbf_transport_inprocess import closed_loop as rr
+from cbf_transport_scenario.scenario_file import load_config
 from cbf_transport_control.jit import JIT
 assert not JIT
 r = rr.run(load_config(sys.argv[1], json.loads(sys.argv[2])))

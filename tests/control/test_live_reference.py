@@ -208,7 +208,7 @@ def test_allocator_follows_the_replaced_reference(tmp_path):
     reference (the status carries it)."""
     import yaml
 
-    from cbf_transport_bringup import reference_run as rr
+    from cbf_transport_inprocess import closed_loop as rr
     f = tmp_path / 'line.yaml'
     f.write_text(yaml.safe_dump({'trajectory': {'type': 'line', 'velocity': [0.3, 0.0, 0.0]}, 'run': {'duration': 0.5}}))
     cfg = rr.load(f)

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import yaml
 
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.validation import ConfigError, Section
 from cbf_transport_control.curves import Circle, Figure8
 from cbf_transport_control.polynomial_paths import PolynomialPath
 from cbf_transport_control.reference import TimeScaled
 from cbf_transport_control.trajectories import trajectory_from_section
+from cbf_transport_scenario.scenario_file import load_config
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / 'config'

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from cbf_transport_bringup import reference_run as rr
+from cbf_transport_inprocess import closed_loop as rr
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 CORNERS = [[0.4, 0.3, 0.2], [-0.4, 0.3, 0.2], [-0.4, -0.3, 0.2], [0.4, -0.3, 0.2]]

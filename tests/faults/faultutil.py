@@ -33,7 +33,7 @@ def launch(tmp_path: Path, cfg: Path, *args: str, out: str = 'out', prefix=(), e
     base = dict(os.environ if env is None else env)
     base.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     with open(log, 'w') as f:
-        proc = subprocess.Popen([*prefix, sys.executable, '-u', '-m', 'cbf_transport_bringup.launcher',
+        proc = subprocess.Popen([*prefix, sys.executable, '-u', '-m', 'cbf_transport_launch.launcher',
                                  '--config', str(cfg), '--out', str(out_dir), '--quiet', *args],
                                 stdout=f, stderr=subprocess.STDOUT, start_new_session=True, env=base)
         try:

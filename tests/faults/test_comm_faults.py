@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from faultutil import launch, scenario
 
-from cbf_transport_bringup.bag import load_run
+from cbf_transport_recording.bag import load_run
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -32,8 +32,8 @@ def test_lossy_delayed_link_in_real_time(tmp_path):
 
 
 def test_link_faults_need_real_time(tmp_path):
-    from cbf_transport_bringup.config import load_config
     from cbf_transport_common.validation import ConfigError
+    from cbf_transport_scenario.scenario_file import load_config
     with pytest.raises(ConfigError, match='simulator.mode: realtime'):
         load_config(scenario(tmp_path, faults={'link_drop': 0.1}))
 

@@ -25,13 +25,13 @@ pytestmark = [pytest.mark.ros]
 def uav_child(ros, tmp_path, peer_timeout):
     from rosutil import CONFIG
 
-    from cbf_transport_bringup.config import load_config
+    from cbf_transport_scenario.scenario_file import load_config
     cfg = load_config(CONFIG / 'paper.yaml', {'faults': {'peer_timeout': peer_timeout}})
     p = cfg.node_params('uav')
     p['uav'] = {'index': 1}
     p['graph']['record'] = False        # no recorder here: the test's subscriptions stand in for plant + allocator
     f = write_params_file(tmp_path / 'uav1.yaml', '/uav1/uav_controller', p)
-    from cbf_transport_bringup.launcher import find_executable
+    from cbf_transport_launch.launcher import find_executable
     exe = find_executable('cbf_transport_control', 'uav_node')
     return Child([exe, '--ros-args', '-r', '__node:=uav_controller', '-r', '__ns:=/uav1',
                   '--params-file', str(f), '-p', 'use_sim_time:=false'], ros.env,
@@ -103,7 +103,7 @@ def test_rogue_thrust_publisher_is_reported_and_ignored(ros, tmp_path):
     env = dict(ros.env)
     log = tmp_path / 'launch.log'
     with open(log, 'w') as f:
-        proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_bringup.launcher', '--config',
+        proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_launch.launcher', '--config',
                                  str(cfg), '--out', str(tmp_path / 'out'), '--quiet'], env=env,
                                 stdout=f, stderr=subprocess.STDOUT, start_new_session=True)
         try:
@@ -120,7 +120,7 @@ def test_rogue_thrust_publisher_is_reported_and_ignored(ros, tmp_path):
     assert proc.returncode == 0, log.read_text()[-3000:]
     sim = (tmp_path / 'out' / 'logs' / 'simulator.log').read_text()
     assert 'rogue publisher' in sim and '/uav7/thrust_command' in sim
-    from cbf_transport_bringup.bag import load_run
+    from cbf_transport_recording.bag import load_run
     st = load_run(tmp_path / 'out' / 'bag', topics=['/plant/status'])['/plant/status']
     assert 'ignored rogue thrust publishers' in str(st['message'][-1])
     assert int(st['rejected_commands'][-1]) == 0          # never even taken in

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from faultutil import launch, scenario
 
-from cbf_transport_bringup.bag import load_run
-from cbf_transport_bringup.flight import flight_from_bag
+from cbf_transport_analysis.run_arrays import flight_from_bag
+from cbf_transport_recording.bag import load_run
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -22,7 +22,7 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     import yaml
     from rosutil import CONFIG
 
-    from cbf_transport_bringup.config import load_yaml
+    from cbf_transport_scenario.scenario_file import load_yaml
     data = load_yaml(CONFIG / 'paper_4uav_fault.yaml')
     data['run']['duration'] = 10.5
     data['faults'].update(kill=['uav2:8.0'], lockstep_timeout=3.0, peer_timeout=5.0)

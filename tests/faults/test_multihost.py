@@ -16,7 +16,7 @@ import yaml
 from faultutil import launch, scenario
 from rosutil import CONFIG, wait_for
 
-from cbf_transport_bringup.bag import load_run
+from cbf_transport_recording.bag import load_run
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow,
               pytest.mark.skipif(netns.available() is not None, reason=str(netns.available()))]
@@ -62,7 +62,7 @@ def test_graph_across_hosts_equals_one_host_then_a_cut_link_loses_one_uav(tmp_pa
             assert np.max(np.abs(a[topic].vec(f) - b[topic].vec(f))) <= 1e-9, (topic, f)
 
     # 4 UAVs; UAV 2's link is cut at t >= 1 s: the plant stops it, the allocator drops it
-    from cbf_transport_bringup.config import load_yaml
+    from cbf_transport_scenario.scenario_file import load_yaml
     data = load_yaml(CONFIG / 'paper_4uav_fault.yaml')
     data['run']['duration'] = 3.0
     data['faults'].update(kill=[], lockstep_timeout=3.0, peer_timeout=5.0)
@@ -79,7 +79,7 @@ def test_graph_across_hosts_equals_one_host_then_a_cut_link_loses_one_uav(tmp_pa
         logf = tmp_path / 'cut.log'
         with open(logf, 'w') as f:
             proc = subprocess.Popen([*hosts.prefix_cmd('ctl'), sys.executable, '-u', '-m',
-                                     'cbf_transport_bringup.launcher', '--config', str(cfg4), '--out', str(out),
+                                     'cbf_transport_launch.launcher', '--config', str(cfg4), '--out', str(out),
                                      '--hosts', str(hosts_file(tmp_path, hosts, 4)),
                                          '--progress-interval', '0.1'],
                                     stdout=f, stderr=subprocess.STDOUT, env=env, start_new_session=True)

@@ -4,7 +4,7 @@ a rate it cannot hold is refused with the highest rate it can, before any real-t
 import pytest
 from faultutil import launch, scenario
 
-from cbf_transport_bringup import preflight
+from cbf_transport_launch import preflight
 
 
 def test_decide_names_the_highest_rate_the_pace_holds():

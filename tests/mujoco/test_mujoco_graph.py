@@ -2,7 +2,7 @@
 through the node graph with the MuJoCo plant (``launch.plant`` = cbf_transport_mujoco/mujoco_plant),
 3 s in lockstep, against the rigid plant's run of the same length.
 
-The rigid plant's run is the in-process reference run (``reference_run.run``), which equals the
+The rigid plant's run is the in-process reference run (``closed_loop.run``), which equals the
 rigid plant's graph to 1e-9 (``tests/ros/test_graph_equals_reference.py``). Checked:
 
 - the launcher runs the graph with the MuJoCo plant to the end (exit 0, every message in the bag);
@@ -16,18 +16,16 @@ rigid plant's graph to 1e-9 (``tests/ros/test_graph_equals_reference.py``). Chec
 from __future__ import annotations
 
 import math
-from functools import partial
 
 import numpy as np
 import pytest
 from rosutil import CONFIG
 
-from cbf_transport_bringup import reference_run
-from cbf_transport_bringup.config import load_config
-from cbf_transport_bringup.flight import flight_from_bag
-from cbf_transport_bringup.launcher import Launcher
-from cbf_transport_bringup.metrics import flight_metrics
-from cbf_transport_mujoco.node import make_plant
+from cbf_transport_analysis.metrics import flight_metrics
+from cbf_transport_analysis.run_arrays import flight_from_bag
+from cbf_transport_inprocess import closed_loop
+from cbf_transport_launch.launcher import Launcher
+from cbf_transport_scenario.scenario_file import load_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -43,8 +41,8 @@ def test_the_paper_scenario_on_the_mujoco_plant(tmp_path):
     assert Launcher(cfg, tmp_path / 'graph', quiet=True).run() == 0
     graph = flight_from_bag(tmp_path / 'graph' / 'bag')
     status = graph.extra['plant_status']
-    soft = reference_run.run(cfg, make_plant=partial(make_plant, mujoco=cfg['mujoco']))
-    rigid = reference_run.run(load_config(CONFIG / 'paper.yaml', over))
+    soft = closed_loop.run(cfg)     # in process, on the plant cfg names (the MuJoCo plant)
+    rigid = closed_loop.run(load_config(CONFIG / 'paper.yaml', over))
     k = round(DURATION * 200)
     assert graph.steps == len(soft.t) == len(rigid.t) == k
     worst = {f: float(np.max(np.abs(getattr(graph, f) - getattr(soft, f)))) for f in FIELDS}

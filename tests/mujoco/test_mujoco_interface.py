@@ -22,18 +22,15 @@
 
 from __future__ import annotations
 
-from functools import partial
-
 import mujoco
 import numpy as np
 import pytest
 from mj_cases import PERIOD_NS, swinging, system, taut_thrust
 
-from cbf_transport_bringup import reference_run
-from cbf_transport_bringup.launcher import default_config
+from cbf_transport_inprocess import closed_loop
 from cbf_transport_mujoco.model import MujocoParams
-from cbf_transport_mujoco.node import make_plant
 from cbf_transport_mujoco.plant import MujocoPlant
+from cbf_transport_scenario.options import default_config
 from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.plant import Plant, PlantDiverged, initial_state_hanging
@@ -137,10 +134,14 @@ def test_a_blow_up_raises_plant_diverged(tmp_path, monkeypatch, caplog):
     assert any('MuJoCo' in r.getMessage() for r in caplog.records)
 
 
-def test_the_reference_run_runs_on_it():
-    cfg = reference_run.load(default_config(), reference_run.overrides_for(duration=2.0))
-    rigid = reference_run.run(cfg)
-    soft = reference_run.run(cfg, make_plant=partial(make_plant, mujoco=cfg['mujoco']))
+def test_the_in_process_loop_runs_on_it():
+    cfg = closed_loop.load(default_config(), closed_loop.overrides_for(duration=2.0))
+    rigid = closed_loop.run(cfg)
+    # the plant the scenario names, found in the plants the packages declare (registration.py)
+    mj = closed_loop.load(default_config(), closed_loop.overrides_for(duration=2.0, sets={'launch': {'plant': {
+        'package': 'cbf_transport_mujoco', 'executable': 'mujoco_plant'}}}))
+    soft = closed_loop.run(mj)
+    assert type(soft).__name__ == type(rigid).__name__
     assert not rigid.diverged and not soft.diverged
     assert len(soft.t) == len(rigid.t) == 400
     assert np.max(np.abs(soft.x - rigid.x)) < 1e-4

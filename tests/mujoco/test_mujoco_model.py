@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 from mj_cases import RHO4
 
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError, Section
 from cbf_transport_mujoco.model import Layout, MujocoParams, build_mjcf
@@ -33,6 +32,7 @@ from cbf_transport_mujoco.proximity import (
     cylinder_signed_distance,
     segment_cylinder_distance,
 )
+from cbf_transport_scenario.scenario_file import load_config
 
 
 def odd_system() -> SystemParams:

@@ -13,7 +13,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 def test_bench_measures_the_graph(ros, tmp_path):
     out = tmp_path / 'bench.json'
-    r = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.bench', '--repeats', '1',
+    r = subprocess.run([sys.executable, '-m', 'cbf_transport_bench.bench', '--repeats', '1',
                         '--lockstep-duration', '0.5', '--rates', '200', '--realtime-rates', '--json', str(out)],
                        env=ros.env, capture_output=True, text=True, timeout=400)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
@@ -38,11 +38,11 @@ def test_bench_measures_the_graph(ros, tmp_path):
     for what in ('Floor of this layout', 'graph lockstep real-time factor at 200 Hz',
                  'worst hop median / one-way floor', 'lockstep step wall time', 'messages taken, published'):
         assert what in r.stdout
-    rep = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.bench', '--report', str(out)],
+    rep = subprocess.run([sys.executable, '-m', 'cbf_transport_bench.bench', '--report', str(out)],
                          env=ros.env, capture_output=True, text=True, timeout=60)
     assert rep.returncode == 0 and 'graph lockstep real-time factor at 200 Hz' in rep.stdout, rep.stderr
     bad = tmp_path / 'bad.json'
     bad.write_text('{"inprocess": 1}')
-    rep = subprocess.run([sys.executable, '-m', 'cbf_transport_bringup.bench', '--report', str(bad)],
+    rep = subprocess.run([sys.executable, '-m', 'cbf_transport_bench.bench', '--report', str(bad)],
                          env=ros.env, capture_output=True, text=True, timeout=60)
     assert rep.returncode == 2 and 'pass a file written by --json' in rep.stderr

@@ -6,10 +6,10 @@ goes slack and the payload tracks."""
 import pytest
 from rosutil import CONFIG
 
-from cbf_transport_bringup.config import load_config
-from cbf_transport_bringup.flight import flight_from_bag
-from cbf_transport_bringup.launcher import Launcher
-from cbf_transport_bringup.metrics import flight_metrics
+from cbf_transport_analysis.metrics import flight_metrics
+from cbf_transport_analysis.run_arrays import flight_from_bag
+from cbf_transport_launch.launcher import Launcher
+from cbf_transport_scenario.scenario_file import load_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from rosutil import CONFIG
 
-from cbf_transport_bringup import reference_run
-from cbf_transport_bringup.config import load_config
-from cbf_transport_bringup.flight import flight_from_bag
-from cbf_transport_bringup.launcher import Launcher
-from cbf_transport_bringup.metrics import flight_metrics
+from cbf_transport_analysis.metrics import flight_metrics
+from cbf_transport_analysis.run_arrays import flight_from_bag
+from cbf_transport_inprocess import closed_loop
+from cbf_transport_launch.launcher import Launcher
+from cbf_transport_scenario.scenario_file import load_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -33,7 +33,7 @@ def test_graph_bag_equals_in_process_run(tmp_path, cbf, extra):
     cfg = load_config(CONFIG / 'paper.yaml', over)
     assert Launcher(cfg, tmp_path / 'graph', quiet=True).run() == 0
     graph = flight_from_bag(tmp_path / 'graph' / 'bag')
-    ref = reference_run.run(load_config(CONFIG / 'paper.yaml', over))
+    ref = closed_loop.run(load_config(CONFIG / 'paper.yaml', over))
     k = len(ref.t)
     assert k == round(DURATION * 200) and graph.steps == k
     np.testing.assert_array_equal(np.round(graph.t * 1e9), np.round(ref.t * 1e9))

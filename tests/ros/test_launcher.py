@@ -19,7 +19,7 @@ def start_launcher(tmp_path, *args, config: dict | None = None):
     cfg = tmp_path / 'scenario.yaml'
     cfg.write_text(yaml.safe_dump({'base': str(CONFIG / 'paper.yaml'), **(config or {})}))
     log = open(tmp_path / 'launcher.log', 'w')
-    proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_bringup.launcher', '--config', str(cfg),
+    proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_launch.launcher', '--config', str(cfg),
                              '--out', str(tmp_path / 'out'), '--quiet', *args],
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     return proc, tmp_path / 'launcher.log'

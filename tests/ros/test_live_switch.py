@@ -12,13 +12,13 @@ import pytest
 import yaml
 from rosutil import CONFIG, wait_for
 
-from cbf_transport_bringup import reference_run
-from cbf_transport_bringup.config import load_config
-from cbf_transport_bringup.flight import flight_from_bag
-from cbf_transport_bringup.live_figure import answers_from_bag
-from cbf_transport_bringup.path_client import PathClient, read_path
+from cbf_transport_analysis.run_arrays import flight_from_bag
 from cbf_transport_control.live_reference import request_from_path
 from cbf_transport_control.trajectories import Line
+from cbf_transport_inprocess import closed_loop
+from cbf_transport_jobs.live_figure import answers_from_bag
+from cbf_transport_jobs.path_client import PathClient, read_path
+from cbf_transport_scenario.scenario_file import load_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -36,7 +36,7 @@ def test_live_switch_follows_the_new_path_and_a_rejection_changes_nothing(ros, t
     path = read_path(tmp_path / 'path.yaml')
     too_fast = read_path(CONFIG / 'paths' / 'live_too_fast.yaml')
     log = open(tmp_path / 'launcher.log', 'w')
-    proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_bringup.launcher', '--config', str(scenario),
+    proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_launch.launcher', '--config', str(scenario),
                              '--out', str(tmp_path / 'out'), '--quiet'], env=ros.env, stdout=log,
                             stderr=subprocess.STDOUT, start_new_session=True)
     try:
@@ -87,7 +87,7 @@ def test_live_switch_follows_the_new_path_and_a_rejection_changes_nothing(ros, t
     assert np.sqrt(np.mean(f.position_error[on_path] ** 2)) < 0.03
 
     # the lockstep graph equals the in-process run given the accepted path only
-    ref = reference_run.run(load_config(scenario), live=[(0.0, good)])
+    ref = closed_loop.run(load_config(scenario), live=[(0.0, good)])
     (ans,) = ref.path_answers
     assert (ans.switch_ns, ans.transition, ans.path_start_ns, ans.path_end_ns) == \
         (ok.switch_ns, ok.transition, ok.path_start_ns, ok.path_end_ns)

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from cbf_transport_bringup import smoke
+from cbf_transport_bench import message_roundtrip as smoke
 from cbf_transport_common.domain import reserve_domain_id
 from cbf_transport_common.ros import isolated_env
 

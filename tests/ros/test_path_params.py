@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.ros import declare_config
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_control.trajectories import trajectory_from_section
+from cbf_transport_scenario.scenario_file import load_config
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 

@@ -6,11 +6,11 @@ import pytest
 from rclpy.parameter import Parameter
 from rosutil import CONFIG
 
-from cbf_transport_bringup.config import load_config
 from cbf_transport_common.ros import declare_config
 from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_control.params import ControllerParams
+from cbf_transport_scenario.scenario_file import load_config
 from cbf_transport_sim.plant import PlantParams
 
 pytestmark = pytest.mark.ros

@@ -18,9 +18,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bringup'))
 from rosutil import CONFIG  # noqa: E402
 from test_foxglove_layout import LAYOUT, referenced_paths, split_path  # noqa: E402
 
-from cbf_transport_bringup import bag  # noqa: E402
-from cbf_transport_bringup.flight import flight_from_bag  # noqa: E402
+from cbf_transport_analysis.run_arrays import flight_from_bag  # noqa: E402
 from cbf_transport_common import topics as T  # noqa: E402
+from cbf_transport_recording import bag  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = 1.0
@@ -31,7 +31,7 @@ def viz_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp('viz')
     cfg = tmp / 'scenario.yaml'
     cfg.write_text(yaml.safe_dump({'base': str(CONFIG / 'paper.yaml')}))
-    res = subprocess.run([sys.executable, '-u', '-m', 'cbf_transport_bringup.launcher', '--config',
+    res = subprocess.run([sys.executable, '-u', '-m', 'cbf_transport_launch.launcher', '--config',
                           str(cfg), '--out', str(tmp / 'out'), '--quiet', '--viz',
                           '--duration', str(DURATION)],
                          capture_output=True, text=True, timeout=240, start_new_session=True)

@@ -59,7 +59,7 @@ class Layout:
         self.cls = cls
         self.sizes = dict(sizes or {})
         self.strings = dict(strings or {})
-        self._fmt: list[str] = []         # format of the current data segment
+        self.fmt: list[str] = []         # format of the current data segment
         self._segments: list[tuple[int, str, int]] = []    # (offset, format, number of values)
         self._seg_start = 0
         self._nvals = 0
@@ -81,24 +81,24 @@ class Layout:
     def _align(self, n: int) -> None:
         pad = -self.offset % n
         if pad:
-            self._fmt.append(f'{pad}x')
+            self.fmt.append(f'{pad}x')
             self.padding.append((self.offset, pad))
             self.offset += pad
 
     def _close_segment(self) -> None:
-        if self._fmt:
-            self._segments.append((self._seg_start, ''.join(self._fmt), self._nvals_seg))
-        self._fmt = []
+        if self.fmt:
+            self._segments.append((self._seg_start, ''.join(self.fmt), self._nvals_seg))
+        self.fmt = []
         self._nvals_seg = 0
         self._seg_start = self.offset
 
     def _prim(self, ch: str, name: str) -> None:
-        if not self._fmt:
+        if not self.fmt:
             self._seg_start = self.offset
             self._nvals_seg = 0
         n = struct.calcsize(ch)
         self._align(n)
-        self._fmt.append(ch)
+        self.fmt.append(ch)
         self.offset += n
         self._nvals_seg += 1
         self._nvals += 1

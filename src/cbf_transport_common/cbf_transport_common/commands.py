@@ -29,7 +29,7 @@ class CommandNotFound(LookupError):
 @dataclass(frozen=True)
 class Command:
     name: str          # the executable's name, e.g. ``cbf_launch``
-    package: str       # its ROS package, e.g. ``cbf_transport_bringup``
+    package: str       # its ROS package, e.g. ``cbf_transport_launch``
     path: str          # <prefix>/lib/<package>/<name>
 
     @property

@@ -106,7 +106,7 @@ def sweep() -> list[dict]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='python -m cbf_transport_mujoco.bench', description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(prog='cbf_mujoco_bench', description=__doc__.split('\n\n')[0])
     ap.add_argument('--runs', type=int, default=5, help='runs per timing (default 5)')
     ap.add_argument('--calls', type=int, default=400, help='calls per run (default 400 = 2 s of plant time)')
     ap.add_argument('--sweep', action='store_true', help='also print the agreement table per integrator and step')

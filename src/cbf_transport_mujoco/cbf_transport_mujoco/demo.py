@@ -72,7 +72,7 @@ def contact_figure(path: Path) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog='python -m cbf_transport_mujoco.demo', description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(prog='cbf_mujoco_demo', description=__doc__.split('\n\n')[0])
     ap.add_argument('--out', type=Path, required=True, help='folder for the PNG files')
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)

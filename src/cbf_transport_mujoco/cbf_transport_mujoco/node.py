@@ -16,13 +16,8 @@ from .model import MujocoParams
 from .plant import MujocoPlant
 
 
-def make_plant(system, params, disturbances, state0, thrust0, mujoco: MujocoParams | None = None) -> MujocoPlant:
-    """``MujocoPlant.from_params`` with the ``mujoco`` section's settings (the ``PlantNode`` factory)."""
-    return MujocoPlant.from_params(system, params, disturbances, state0, thrust0, mujoco)
-
-
 def make_node() -> PlantNode:
-    return PlantNode('mujoco_plant', make_plant, what='the tendon model',
+    return PlantNode('mujoco_plant', MujocoPlant.from_params, what='the tendon model',
                      sections={'mujoco': MujocoParams.from_section})
 
 

@@ -144,10 +144,11 @@ class MujocoPlant:
     @classmethod
     def from_params(cls, system: SystemParams, params: PlantParams, disturbances: DisturbanceFn,
                     initial_state: PlantState, initial_thrust: np.ndarray | None = None,
-                    mujoco_params: MujocoParams | None = None) -> 'MujocoPlant':
-        """A plant with the control period and substeps of the ``simulator`` section ``params``."""
+                    mujoco: MujocoParams | None = None) -> 'MujocoPlant':
+        """A plant with the control period and substeps of the ``simulator`` section ``params`` and
+        the ``mujoco`` section's settings (its node's and the in-process loop's constructor)."""
         return cls(system, disturbances, params.control_period_ns, params.substeps, initial_state,
-                   initial_thrust, mujoco_params)
+                   initial_thrust, mujoco)
 
     # --- state -----------------------------------------------------------------------------
     @property

@@ -1,7 +1,7 @@
 """How large a step the plant and the controllers can take: the fastest motion of the system,
 the accuracy of one RK4 step on it, and the stability of a feedback loop sampled with a
 zero-order hold. Pure functions of numbers (no rclpy, no numba); the scenario checks
-(``cbf_transport_bringup.scenario_rules``) refuse a rate beyond them.
+(``cbf_transport_scenario.rules``) refuse a rate beyond them.
 
 Fastest motions [rad/s]:
 

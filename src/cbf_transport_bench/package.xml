@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>cbf_transport_bench</name>
+  <version>0.1.0</version>
+  <description>Speed and smoke checks: where the time of a control step goes (cbf_bench), the floor of the layout, the cost of the 3D view, a message round trip.</description>
+  <maintainer email="maintainers@cbf-transport.example.org">cbf_transport maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>cbf_transport_common</exec_depend>
+  <exec_depend>cbf_transport_inprocess</exec_depend>
+  <exec_depend>cbf_transport_launch</exec_depend>
+  <exec_depend>cbf_transport_msgs</exec_depend>
+  <exec_depend>cbf_transport_scenario</exec_depend>
+  <exec_depend>cbf_transport_sim</exec_depend>
+  <exec_depend>cbf_transport_viz</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,161 @@
+"""``cbf_collision_study``: how aggressive must the paper's scenario be before the team collides
+without the CBF, and what the CBF does there.
+
+Three one-parameter studies of the default controller on ``config/paper.yaml`` (paper start,
+disturbances on), each run with and without the CBF, in process (``closed_loop``):
+
+* ``trajectory.speed`` k: the paper's path flown k times faster (its lateral acceleration grows
+  as k^2);
+* ``trajectory.amplitude`` A of the sine [m];
+* ``disturbances.scale``: every disturbance of section 5.1 multiplied.
+
+Only the path and the disturbances change; no gain is touched. For each run: min D over all
+pairs (< 0 is a collision), min h_i (< 0: a cable left its cone), RMS position error after
+``run.window_start``. Writes ``collision_study.json``, ``collision_study.md`` (a table) and
+``collision_study.png`` into ``--out``; ``--jobs`` runs that many processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+STUDIES = {
+    'speed': ('trajectory', 'speed', 'path speed k (the paper path flown k times faster)',
+              [1.0, 1.25, 1.5, 1.75, 2.0, 2.125, 2.25, 2.375, 2.5]),
+    'amplitude': ('trajectory', 'amplitude', 'sine amplitude A [m]',
+                  [2.5, 3.5, 4.5, 5.5, 6.0, 6.5, 7.0, 7.5]),
+    'disturbance': ('disturbances', 'scale', 'disturbance scale',
+                    [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0]),
+}
+
+
+def _one(job: tuple) -> dict:
+    config, section, key, value, cbf, duration = job
+    from cbf_transport_inprocess import closed_loop as rr
+    sets = {section: {key: value}, 'trajectory': {'feasibility': 'warn'}}     # beyond the limits on purpose
+    sets['trajectory'].update({key: value} if section == 'trajectory' else {})
+    cfg = rr.load(config, rr.overrides_for(cbf=cbf, duration=duration, sets=sets))
+    res = rr.run(cfg)
+    m = res.metrics(cfg['run'].window_start)
+    return {'key': f'{section}.{key}', 'value': value, 'cbf': cbf, 'diverged': m['diverged'],
+            'end_time': m['end_time'], 'min_D': m['min_D'], 'min_h': m['min_h'],
+            'position_rms': m['position_rms'], 'slack_steps': m['slack_steps'],
+            'cbf_active_steps': m['cbf_active_steps'], 'min_D_per_pair': m['min_D_per_pair']}
+
+
+def run_study(config: str, names: list[str], duration: float | None, jobs: int) -> list[dict]:
+    work = [(config, STUDIES[n][0], STUDIES[n][1], v, cbf, duration)
+            for n in names for v in STUDIES[n][3] for cbf in (True, False)]
+    rows: list[dict] = []
+    t0 = time.monotonic()
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for k, row in enumerate(pool.map(_one, work), 1):
+            rows.append(row)
+            rate = k / (time.monotonic() - t0)
+            print(f'[collision] {k}/{len(work)} {row["key"]}={row["value"]:g} CBF '
+                  f'{"on " if row["cbf"] else "off"}: min D {row["min_D"]:+.3f} m, min h '
+                  f'{row["min_h"]:+.4f}, RMS {100 * row["position_rms"]:.1f} cm '
+                  f'(ETA {(len(work) - k) / rate:.0f} s)', file=sys.stderr, flush=True)
+    return rows
+
+
+def _cm(x: float) -> str:
+    return 'lost' if not math.isfinite(x) or x > 1.0 else f'{100 * x:.1f}'
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown: one line per (key, value), with and without the CBF side by side."""
+    lines = ['| parameter | value | min D with / without CBF [m] | min h with / without | '
+             'RMS after 5 s with / without [cm] |', '|---|---|---|---|---|']
+    by = {(r['key'], r['value'], r['cbf']): r for r in rows}
+    for key, value in dict.fromkeys((r['key'], r['value']) for r in rows):
+        on, off = by[(key, value, True)], by[(key, value, False)]
+
+        def d(r):
+            s = f'{r["min_D"]:+.3f}'
+            return f'**{s}**' if r['min_D'] < 0 else s
+        lines.append(f'| {key} | {value:g} | {d(on)} / {d(off)} | {on["min_h"]:+.4f} / {off["min_h"]:+.4f} '
+                     f'| {_cm(on["position_rms"])} / {_cm(off["position_rms"])} |')
+    return '\n'.join(lines)
+
+
+def figure(rows: list[dict], names: list[str], out: Path) -> Path:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(3, len(names), figsize=(4.6 * len(names), 8.4), squeeze=False,
+                             layout='constrained', sharey='row')
+    fig.suptitle('Default controller, paper start: how aggressive before the UAVs collide?', fontsize=13)
+    for c, n in enumerate(names):
+        section, key, label, _ = STUDIES[n]
+        for cbf, style in ((True, dict(color='tab:blue', marker='o', label='with CBF')),
+                           (False, dict(color='tab:red', marker='s', ls='--', label='without CBF'))):
+            rs = sorted((r for r in rows if r['key'] == f'{section}.{key}' and r['cbf'] == cbf),
+                        key=lambda r: r['value'])
+            x = [r['value'] for r in rs]
+            axes[0, c].plot(x, [r['min_D'] for r in rs], **style)
+            axes[1, c].plot(x, [r['min_h'] for r in rs], **style)
+            axes[2, c].plot(x, [100 * min(r['position_rms'], 10.0) if math.isfinite(r['position_rms'])
+                                else 1000.0 for r in rs], **style)
+        for r, ylabel in enumerate(('min D over all pairs [m]', 'min h_i', 'RMS error after 5 s [cm]')):
+            axes[r, c].set_ylabel(ylabel)
+            axes[r, c].grid(alpha=0.3)
+        axes[2, c].set_yscale('log')
+        axes[2, c].set_xlabel(label)
+    for r, zero in ((0, 'collision below'), (1, 'cone left below')):   # after autoscaling every column
+        lo, hi = axes[r, 0].get_ylim()
+        for ax in axes[r]:
+            ax.axhline(0.0, color='k', lw=1, ls=':')
+            ax.axhspan(min(lo, -0.02), 0.0, color='tab:red', alpha=0.08, lw=0, label=zero)
+        axes[r, 0].set_ylim(min(lo, -0.02), hi)
+    for ax in axes[0]:
+        ax.legend(fontsize=8)
+    p = out / 'collision_study.png'
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
+    return p
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='cbf_collision_study', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    ap.add_argument('--study', action='append', choices=sorted(STUDIES),
+                    help='which studies to run (repeatable; default: all)')
+    ap.add_argument('--duration', type=float, help='plant seconds per run (default: the config)')
+    ap.add_argument('--jobs', type=int, default=2, help='processes (default 2)')
+    ap.add_argument('--out', type=Path, default=Path('out/collision_study'), help='output folder')
+    a = ap.parse_args(argv)
+    if a.jobs < 1:
+        ap.error(f'--jobs must be >= 1, got {a.jobs}')
+    config = a.config
+    if config is None:
+        from cbf_transport_scenario.options import default_config
+        config = str(default_config())
+    names = a.study or list(STUDIES)
+    a.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    rows = run_study(config, names, a.duration, a.jobs)
+    (a.out / 'collision_study.json').write_text(json.dumps(rows, indent=1))
+    md = table(rows)
+    (a.out / 'collision_study.md').write_text(md + '\n')
+    fig = figure(rows, names, a.out)
+    print(md)
+    print(f'[collision] {len(rows)} runs in {time.monotonic() - t0:.0f} s; {fig}, '
+          f'{a.out / "collision_study.md"}', file=sys.stderr)
+    first = {}
+    for r in sorted(rows, key=lambda r: (r['key'], r['value'])):
+        if not r['cbf'] and r['min_D'] < 0 and r['key'] not in first:
+            first[r['key']] = r['value']
+    for k, v in first.items():
+        print(f'[collision] without the CBF the first collision is at {k} = {v:g}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

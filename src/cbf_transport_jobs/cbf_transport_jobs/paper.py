@@ -1,0 +1,64 @@
+"""``cbf_paper``: the main job -- the paper's scenario (section 5.1) end to end.
+
+Runs the distributed node graph twice on the same config and gains, with the conic CBF and
+without it (only ``controller.cbf.enabled`` differs), records both runs, and turns the bags into
+the paper's figures and a table of metrics, all in one output folder named at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from cbf_transport_common.validation import ConfigError
+from cbf_transport_launch import launcher
+from cbf_transport_scenario import options
+from cbf_transport_scenario.scenario_file import load_config
+
+STATE_FAILED = 4    # cbf_transport_msgs/PlantStatus.STATE_FAILED (bags are read without the workspace)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog='cbf_paper', description=__doc__.split('\n\n')[0])
+    options.add_run_options(ap)
+    ap.add_argument('--out', type=Path, help='output folder (default: out/paper-<time>)')
+    ap.add_argument('--quiet', action='store_true', default=True,
+                    help='stream only warnings and errors of the nodes (default)')
+    ap.add_argument('--verbose', dest='quiet', action='store_false', help='stream every node log line')
+    a = ap.parse_args(argv)
+    if a.no_cbf:
+        ap.error('cbf_paper always runs both with and without the CBF; use cbf_launch --no-cbf for one run')
+    out = a.out or Path('out') / time.strftime('paper-%Y%m%d-%H%M%S')
+    config = a.config or options.default_config()
+    runs = {'cbf': True, 'no_cbf': False}
+    t0 = time.monotonic()
+    bags = {}
+    for name, cbf in runs.items():
+        a.no_cbf = not cbf
+        try:
+            cfg = load_config(config, options.build_overrides(a))
+        except ConfigError as exc:
+            print(f'[paper] config error: {exc}', file=sys.stderr)
+            return launcher.EXIT_CONFIG
+        print(f'[paper] run "{name}": {cfg.path}, variant {cfg["controller"].variant}, CBF '
+              f'{"on" if cbf else "off"}, {cfg.run.duration:g} s of plant time', flush=True)
+        code = launcher.Launcher(cfg, out / name, quiet=a.quiet).run()
+        if code != launcher.EXIT_OK:
+            print(f'[paper] run "{name}" failed (exit {code}); its logs are in {out / name / "logs"}',
+                  file=sys.stderr)
+            return code
+        bags[name] = out / name / 'bag'
+    from cbf_transport_analysis import analyze as analysis
+    code = analysis.main([str(bags['cbf']), str(bags['no_cbf']), '--labels', 'with CBF', 'without CBF',
+                          '--out', str(out / 'analysis'), '--window-start', str(cfg.run.window_start)])
+    print(f'[paper] done in {time.monotonic() - t0:.0f} s of wall time. Everything is in {out.resolve()}:')
+    print(f'[paper]   bags:     {bags["cbf"]}  {bags["no_cbf"]}')
+    print(f'[paper]   figures:  {out / "analysis"}/*.png')
+    print(f'[paper]   metrics:  {out / "analysis" / "metrics.json"}')
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>cbf_transport_launch</name>
+  <version>0.1.0</version>
+  <description>Launching the node graph of a scenario: the nodes as processes, the recorder, progress, the end-of-run report, the real-time preflight.</description>
+  <maintainer email="maintainers@cbf-transport.example.org">cbf_transport maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>cbf_transport_common</exec_depend>
+  <exec_depend>cbf_transport_msgs</exec_depend>
+  <exec_depend>cbf_transport_recording</exec_depend>
+  <exec_depend>cbf_transport_scenario</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <!-- the nodes it starts (by executable, not by import) -->
+  <exec_depend>cbf_transport_control</exec_depend>
+  <exec_depend>cbf_transport_sim</exec_depend>
+  <exec_depend>cbf_transport_viz</exec_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
