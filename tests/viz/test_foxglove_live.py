@@ -12,7 +12,7 @@ import struct
 import time
 
 import pytest
-from test_markers import SYSTEM, make_step
+from scenes import SYSTEM, make_step
 
 pytest.importorskip('foxglove')
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import bagsynth as S
 import numpy as np
 import pytest
-from test_markers import SYSTEM
+from scenes import SYSTEM
 
 from cbf_transport_common import topics as T
 from cbf_transport_recording import bag

@@ -352,7 +352,7 @@ def test_synthetic_run_writes_every_graph_topic(tmp_path):
 def test_bag_with_marker_arrays_loads(tmp_path):
     """Sequences inside sequences (a MarkerArray's markers, each with its own points) load as
     object arrays, and a run's bag that also holds the 3D scene still gives its Flight."""
-    from test_markers import SYSTEM, make_step
+    from scenes import SYSTEM, make_step
 
     from cbf_transport_analysis.run_arrays import flight_from_bag
     from cbf_transport_common import topics as T

@@ -13,14 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from rosutil import CONFIG
+from test_foxglove_layout import LAYOUT, referenced_paths, split_path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bringup'))
-from rosutil import CONFIG  # noqa: E402
-from test_foxglove_layout import LAYOUT, referenced_paths, split_path  # noqa: E402
-
-from cbf_transport_analysis.run_arrays import flight_from_bag  # noqa: E402
-from cbf_transport_common import topics as T  # noqa: E402
-from cbf_transport_recording import bag  # noqa: E402
+from cbf_transport_analysis.run_arrays import flight_from_bag
+from cbf_transport_common import topics as T
+from cbf_transport_recording import bag
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 DURATION = 1.0

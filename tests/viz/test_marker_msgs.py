@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
-from test_markers import SYSTEM, make_step
+from scenes import SYSTEM, make_step
 from visualization_msgs.msg import Marker as MarkerMsg
 from visualization_msgs.msg import MarkerArray
 

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from test_markers import SYSTEM
+from scenes import SYSTEM
 
 from cbf_transport_common import geometry, separation
 from cbf_transport_common.states import RELEASED, CableState, PayloadState, TeamState, UavFeedback
