@@ -48,7 +48,7 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     assert int(st['slack_steps'][-1]) == 0
     assert np.all(np.abs(f.tension[f.t > 8.2, 1]) < 1e-9)
     assert np.min(f.tension[f.t < 7.9, 1]) > 1.0
-    assert np.all(f.extra['status'][f.t > 8.2, 1] == 2)          # RELEASED in the team state
+    assert np.all(f.status[f.t > 8.2, 1] == 2)          # RELEASED in the team state
     # UAV 2's thrusts: every step up to the kill is in the bag (nothing already recorded is lost)
     th2 = t_of(run['/uav2/thrust_command'])
     assert th2.max() >= 7.99 and len(th2) >= 1600

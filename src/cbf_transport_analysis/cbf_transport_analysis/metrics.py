@@ -1,4 +1,5 @@
-"""The metrics of a run, from its :class:`flight.Flight` (a bag or an in-process run), and the one
+"""The metrics of a run, from its :class:`run_arrays.Flight` (a bag or an in-process run), the
+run's outcome by the one set of thresholds (the scenario's ``outcome`` section), and the one
 table they are printed in (no rclpy).
 
 Definitions: RMS and max tracking errors use the steps with ``t >= window_start`` whose reference
@@ -15,13 +16,17 @@ import math
 
 import numpy as np
 
+from cbf_transport_common.states import AllocatorStatus, SafetyStatus
+
 from .run_arrays import Flight
 
-QP_FALLBACKS = (2, 3, 5)      # SafetyStatus.QP_INFEASIBLE_FALLBACK, QP_ERROR_FALLBACK, QP_SAFE_HOLD
-SPLIT_ACTIVE = 2              # AllocatorStatus.SPLIT_CONSTRAINED_ACTIVE and above
+QP_FALLBACKS = (SafetyStatus.QP_INFEASIBLE_FALLBACK, SafetyStatus.QP_ERROR_FALLBACK, SafetyStatus.QP_SAFE_HOLD)
+#: The ``outcome`` section's defaults (``scenario_file.OutcomeParams``), for a bag without a scenario.
+DEFAULT_OUTCOME = {'lost_barrier': -0.9, 'lost_error': 1.0, 'cone_tolerance': 1.0e-3, 'tracking_error': 0.3}
 
 
-def _first(t: np.ndarray, flags: np.ndarray) -> float:
+def first_time(t: np.ndarray, flags: np.ndarray) -> float:
+    """Time of the first step whose flag is set (NaN if none)."""
     k = np.flatnonzero(flags[:len(t)])
     return float(t[k[0]]) if k.size else math.nan
 
@@ -31,14 +36,19 @@ def _nanmin(a) -> float:
     return float(np.nanmin(a)) if a.size and np.any(np.isfinite(a)) else math.nan
 
 
-def flight_metrics(f: Flight, window_start: float = 5.0) -> dict:
-    """The metrics of one run (see the module docstring); NaN where the run carries no data."""
+def flight_metrics(f: Flight, window_start: float = 5.0, outcome: dict | None = None) -> dict:
+    """The metrics of one run (see the module docstring) and its :func:`verdict` by ``outcome``
+    (the ``outcome`` section: a dict or ``OutcomeParams``; default the scenario's in a bag, else
+    the section's defaults); NaN where the run carries no data."""
+    if outcome is None:
+        outcome = (f.extra.get('scenario') or {}).get('outcome')
+    oc = outcome_thresholds(outcome)
     n = f.n
     ep, ea = f.position_error, f.attitude_error
     w = (f.t >= window_start) & np.isfinite(ep)
     qt = f.qp_time[np.isfinite(f.qp_time) & (f.qp_time > 0.0)]
     dt = float(f.t[1] - f.t[0]) if f.steps > 1 else 0.0
-    return {
+    m = {
         'label': f.label, 'cbf': f.cbf, 'steps': int(f.steps),
         'end_time': float(f.t[-1]) if f.steps else 0.0,
         'covered_time': float(f.t[-1] - f.t[0] + dt) if f.steps > 1 else 0.0,
@@ -49,8 +59,8 @@ def flight_metrics(f: Flight, window_start: float = 5.0) -> dict:
         'collision_steps': int(np.sum(np.any(f.D < 0.0, axis=1))),
         'min_tension': _nanmin(f.tension[1:]) if f.steps > 1 else math.nan,
         'slack_steps': int(np.sum(np.any(f.slack, axis=1))),
-        'first_slack_time': _first(f.t, np.any(f.slack, axis=1)),
-        'first_cone_exit_time': _first(f.t, np.any(f.h < -1e-3, axis=1)) if n else math.nan,
+        'first_slack_time': first_time(f.t, np.any(f.slack, axis=1)),
+        'first_cone_exit_time': first_time(f.t, np.any(f.h < -oc['cone_tolerance'], axis=1)) if n else math.nan,
         'position_rms': float(np.sqrt(np.mean(ep[w] ** 2))) if np.any(w) else math.nan,
         'position_max': float(np.max(ep[w])) if np.any(w) else math.nan,
         'attitude_rms_deg': float(np.degrees(np.sqrt(np.mean(ea[w] ** 2)))) if np.any(w) else math.nan,
@@ -59,13 +69,59 @@ def flight_metrics(f: Flight, window_start: float = 5.0) -> dict:
         'cbf_active_steps': int(np.sum(np.any(f.cbf_active, axis=1))) if n else 0,
         'relaxed_steps': int(np.sum(np.any(np.nan_to_num(f.relaxation) > 1e-9, axis=1))) if n else 0,
         'fallback_steps': int(np.sum(np.any(np.isin(f.qp_status, QP_FALLBACKS), axis=1))) if n else 0,
-        'split_active_steps': int(np.sum(f.split_status >= SPLIT_ACTIVE)),
+        'split_active_steps': int(np.sum(f.split_status >= AllocatorStatus.SPLIT_CONSTRAINED_ACTIVE)),
         'max_thrust': _nanmax_norm(f.thrust),
         'qp_solves': int(qt.size),
         'qp_time_median_us': float(np.median(qt) * 1e6) if qt.size else 0.0,
         'qp_time_p99_us': float(np.percentile(qt, 99) * 1e6) if qt.size else 0.0,
         'window_start': float(window_start),
+        'diverged': bool(f.diverged),
     }
+    m.update(verdict(m, oc))
+    return m
+
+
+def outcome_thresholds(outcome=None) -> dict:
+    """The ``outcome`` section (a dict, an ``OutcomeParams`` or None: the defaults) as a dict."""
+    oc = dict(DEFAULT_OUTCOME)
+    if isinstance(outcome, dict):
+        oc.update({k: float(v) for k, v in outcome.items() if k in DEFAULT_OUTCOME})
+    elif outcome is not None:
+        oc.update({k: float(getattr(outcome, k)) for k in DEFAULT_OUTCOME})
+    return oc
+
+
+def verdict(m: dict, outcome=None) -> dict:
+    """The run's outcome by one set of thresholds (``outcome``: the scenario's ``outcome`` section as
+    a dict or ``OutcomeParams``; None: its defaults): ``completed`` (the plant did not diverge),
+    ``lost`` (diverged, a cable below ``lost_barrier``, or an error above ``lost_error`` after the
+    window start), ``cone_kept`` (min h >= -``cone_tolerance``), ``apart`` (min D > 0), ``tracked``
+    (max error after the window start <= ``tracking_error``), ``success`` (completed, not lost,
+    cone kept, apart, tracked) and ``outcome``, the same in a few words."""
+    oc = outcome_thresholds(outcome)
+
+    def holds(x, test):
+        return isinstance(x, (int, float)) and not math.isnan(x) and bool(test(x))
+    out = {'completed': not m.get('diverged', False)}
+    below = holds(m['min_h'], lambda v: v < oc['lost_barrier'])
+    far = holds(m['position_max'], lambda v: v > oc['lost_error'])
+    out['lost'] = (not out['completed']) or below or far
+    out['cone_kept'] = holds(m['min_h'], lambda v: v >= -oc['cone_tolerance'])
+    out['apart'] = holds(m['min_D'], lambda v: v > 0.0)
+    out['tracked'] = holds(m['position_max'], lambda v: v <= oc['tracking_error'])
+    out['success'] = out['completed'] and not out['lost'] and out['cone_kept'] and out['apart'] and out['tracked']
+    if not out['completed']:
+        text = f"diverged at {m['end_time']:.2f} s"
+        notes = [f'{what} from {m[key]:.2f} s' for key, what in (
+            ('first_cone_exit_time', 'h < 0'), ('first_slack_time', 'slack'),
+            ('first_refused_time', 'thrust refused')) if not math.isnan(m.get(key, math.nan))]
+        text += ' (' + ', '.join(notes) + ')' if notes else ''
+    elif out['lost']:
+        text = 'lost (' + ('a cable below the horizontal' if below else f"error above {oc['lost_error']:g} m") + ')'
+    else:
+        text = f"ran {m['covered_time']:.1f} s"
+    out['outcome'] = text
+    return out
 
 
 def _nanmax_norm(u: np.ndarray) -> float:
@@ -79,19 +135,6 @@ def fmt(x, nd: int = 3) -> str:
     return str(x)
 
 
-def outcome(m: dict) -> str:
-    """What happened to the run, in a few words."""
-    if m.get('diverged'):
-        out = f"diverged at {m['end_time']:.2f} s"
-        notes = [f'{what} from {m[key]:.2f} s' for key, what in (
-            ('first_cone_exit_time', 'h < 0'), ('first_slack_time', 'slack'),
-            ('first_refused_time', 'thrust refused')) if not math.isnan(m.get(key, math.nan))]
-        return out + (' (' + ', '.join(notes) + ')' if notes else '')
-    if (m['min_h'] < -0.9) or (m['position_max'] > 1.0):
-        return 'lost (cable below horizontal or error > 1 m)'
-    return f"ran {m['covered_time']:.1f} s"
-
-
 def metrics_table(rows: list[dict], first: tuple[str, ...] = ('label',)) -> str:
     """A Markdown table of :func:`flight_metrics` dicts (one per run); ``first``: the columns
     that name the run (keys of the dicts)."""
@@ -102,12 +145,12 @@ def metrics_table(rows: list[dict], first: tuple[str, ...] = ('label',)) -> str:
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     for m in rows:
         d = m['min_D_per_pair']
-        lost = outcome(m).startswith(('lost', 'diverged'))
+        lost = m['lost']
 
         def cm(x):
             return 'lost' if lost or math.isnan(x) else fmt(100 * x, 2)
         cells = [*(('on' if m[k] else 'off') if k == 'cbf' else str(m.get(k, '')) for k in first),
-                 outcome(m), fmt(m['min_h'], 4), *(fmt(d.get(p, math.nan)) for p in pairs),
+                 m['outcome'], fmt(m['min_h'], 4), *(fmt(d.get(p, math.nan)) for p in pairs),
                  fmt(m['min_tension'], 2), str(m['slack_steps']), cm(m['position_rms']),
                  cm(m['position_max']), str(m['cbf_active_steps']), str(m['relaxed_steps']),
                  fmt(m['max_thrust'], 1)]

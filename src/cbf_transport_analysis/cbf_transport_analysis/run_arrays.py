@@ -11,9 +11,11 @@ world frame unless noted; values a run does not carry are NaN (telemetry sent ev
 From a bag: the payload, cables, UAVs, tensions and the CBF flag come from ``/team/state``;
 ``thrust`` from ``/uav<i>/thrust_command``; ``mu_d`` from ``/uav<i>/allocator_command``; the
 reference and the split status from ``/allocator/status``; the QP's status, time and relaxation
-from ``/uav<i>/safety_status``. ``h`` and ``D`` are computed from the team state with the cone
-angle and UAV size of the scenario the recorder stored in the bag's metadata
-(``cbf_transport.scenario``). ``cable_length``, ``D_kind`` and ``log_time_ns`` (the bag time of
+from ``/uav<i>/safety_status``. ``h``, ``D`` and the tensions are the project's one definition
+(``cbf_transport_common.cone`` and ``separation.team_separation_arrays``, with the cone angle and
+UAV size of the scenario the recorder stored in the bag's metadata, ``cbf_transport.scenario``):
+a released cable's h and tension, and its UAV's pairs in D, are NaN (it left the team), in a bag
+and in an in-process run alike. ``cable_length``, ``D_kind`` and ``log_time_ns`` (the bag time of
 each row's team state) come from a bag only (None for an in-process run). A bag's ``/viz/*``
 topics (the 3D scene) are not read.
 """
@@ -27,12 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
+from cbf_transport_common import cone
 from cbf_transport_common import topics as T
 from cbf_transport_common.geometry import quaternion_to_rotation
-from cbf_transport_common.separation import separations
+from cbf_transport_common.separation import team_separation_arrays
+from cbf_transport_common.states import PlantStatus, SafetyStatus
 from cbf_transport_recording import bag as bagmod
 
-QP_DISABLED = 4          # cbf_transport_msgs/SafetyStatus.QP_DISABLED
 SCENARIO_KEY = 'cbf_transport.scenario'
 
 
@@ -51,9 +54,9 @@ class Flight:
     q: np.ndarray                 # (K, N, 3) cable directions
     omega: np.ndarray             # (K, N, 3)
     uav_position: np.ndarray      # (K, N, 3)
-    tension: np.ndarray           # (K, N) [N]
+    tension: np.ndarray           # (K, N) [N] (NaN: the cable is released) (NaN: released)
     slack: np.ndarray             # (K, N) bool
-    h: np.ndarray                 # (K, N) barrier q_i . e3 - cos(theta_c)
+    h: np.ndarray                 # (K, N) barrier q_i . e3 - cos(theta_c) (cone.barrier; NaN: released)
     D: np.ndarray                 # (K, P) separations, pairs in ``pairs`` order (NaN: pair gone)
     pairs: list                   # [(i, j), ...] 1-based, sorted
     thrust: np.ndarray            # (K, N, 3) u_i sent for the step
@@ -64,6 +67,8 @@ class Flight:
     relaxation: np.ndarray        # (K, N) slack of the CBF row
     split_status: np.ndarray      # (K,) SPLIT_* (-1 unknown)
     estimates_held: np.ndarray    # (K,) bool
+    status: np.ndarray | None = None   # (K, N) states.ACTIVE / STOPPED / RELEASED
+    diverged: bool = False        # the plant stopped because its state diverged (PlantStatus.STATE_FAILED)
     cbf: bool | None = True       # the CBF was enabled
     label: str = ''
     source: str = ''              # bag path or config path
@@ -92,23 +97,19 @@ class Flight:
         return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def separation_rows(uav_position: np.ndarray, q: np.ndarray, length: np.ndarray, present: np.ndarray,
-                    uav_size: float, uav_thickness: float) -> tuple[list, np.ndarray, np.ndarray]:
-    """D (K, P) of every pair from the UAV positions and cables (anchor ``x_i - l_i q_i``) and
-    its kind (K, P) (``separation.UAV_UAV`` or ``CABLE_UAV``); ``present`` (K, N) False for a UAV
-    that left the team (released): its pairs are NaN, kind -1."""
-    K, N = uav_position.shape[:2]
+def team_arrays(uav_position: np.ndarray, q: np.ndarray, length: np.ndarray, status: np.ndarray,
+                tension: np.ndarray, system: dict) -> tuple[list, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The run's measures from its per-step states (a bag's team states or the in-process rows):
+    ``(pairs, D (K, P), D_kind (K, P), h (K, N), tension (K, N))`` by the one definition of each
+    (``team_separation_arrays`` with the anchors ``x_i - l_i q_i``, ``cone.barrier``,
+    ``cone.attached_only``); ``system`` the scenario's ``system`` section."""
+    N = uav_position.shape[1]
     pairs = [(i + 1, j + 1) for i in range(N) for j in range(i + 1, N)]
-    col = {p: c for c, p in enumerate(pairs)}
-    D = np.full((K, len(pairs)), np.nan)
-    kind = np.full((K, len(pairs)), -1, dtype=int)
     anchors = uav_position - length[..., None] * q
-    for k in range(K):
-        keep = np.flatnonzero(present[k])
-        for a, b, d, kd in separations(uav_position[k, keep], anchors[k, keep], uav_size, uav_thickness):
-            c = col[tuple(sorted((int(keep[a - 1]) + 1, int(keep[b - 1]) + 1)))]
-            D[k, c], kind[k, c] = d, kd
-    return pairs, D, kind
+    D, kind = team_separation_arrays(uav_position, anchors, status, float(system['uav_size']),
+                                     float(system['uav_thickness']))
+    h = cone.barrier(q, float(system.get('cone_half_angle', math.pi / 16)), status)
+    return pairs, D, kind, h, cone.attached_only(tension, status)
 
 
 def scenario_of(run: bagmod.Run) -> dict | None:
@@ -149,7 +150,6 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
                               f'{SCENARIO_KEY} in its metadata): pass the scenario file '
                               '(cbf_analyze --config FILE)')
     system = sc['system']
-    cos_tc = math.cos(float(system.get('cone_half_angle', math.pi / 16)))
     stamps_all = team['stamp_ns'].astype(np.int64)
     n = team['uavs.uav_index'].shape[1]
     answered = set()
@@ -169,8 +169,7 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
     status = team['uavs.status'][rows].astype(int)
     length = team['uavs.cable_length'][rows].astype(float)
     upos = v3(team, 'uavs.position')
-    pairs, D, D_kind = separation_rows(upos, q, length, status != 2, float(system['uav_size']),
-                               float(system['uav_thickness']))
+    pairs, D, D_kind, h, tension = team_arrays(upos, q, length, status, team['uavs.tension'][rows], system)
     K = len(stamps)
     thrust, mu_d = np.full((K, n, 3), np.nan), np.full((K, n, 3), np.nan)
     qp_status, qp_time, relax = np.full((K, n), -1), np.full((K, n), np.nan), np.full((K, n), np.nan)
@@ -191,7 +190,7 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
             known = np.isfinite(s['st'])
             qp_status[known, i] = s['st'][known].astype(int)
             qp_time[:, i], relax[:, i] = s['t'], s['r']
-            safety_active[:, i] = (np.nan_to_num(s['a']) > 0) & (qp_status[:, i] != QP_DISABLED)
+            safety_active[:, i] = (np.nan_to_num(s['a']) > 0) & (qp_status[:, i] != SafetyStatus.QP_DISABLED)
     cbf_on = bool(sc.get('controller', {}).get('cbf', {}).get('enabled', True))
     if have_safety:
         cbf_active = safety_active
@@ -214,13 +213,13 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
         t=stamps * 1e-9, x=v3(team, 'payload_position'), v=v3(team, 'payload_velocity'), R=R,
         Omega=v3(team, 'payload_angular_velocity'), x_ref=al['x'], v_ref=al['v'], R_ref=R_ref,
         q=q, omega=v3(team, 'uavs.cable_angular_velocity'), uav_position=upos,
-        tension=team['uavs.tension'][rows].astype(float), slack=team['uavs.slack'][rows].astype(bool),
-        h=q[:, :, 2] - cos_tc, D=D, pairs=pairs, thrust=thrust, mu_d=mu_d, qp_status=qp_status,
+        tension=tension, slack=team['uavs.slack'][rows].astype(bool), h=h, D=D, pairs=pairs, thrust=thrust, mu_d=mu_d, qp_status=qp_status,
         qp_time=qp_time, cbf_active=cbf_active, relaxation=relax,
         split_status=np.where(np.isfinite(al['split']), al['split'], -1).astype(int),
-        estimates_held=np.nan_to_num(al['held']) > 0, cbf=cbf_on, label=label or run.path.name,
+        estimates_held=np.nan_to_num(al['held']) > 0, status=status,
+        diverged=_last_status(run).get('state') == PlantStatus.STATE_FAILED, cbf=cbf_on, label=label or run.path.name,
         source=str(run.path),
-        extra={'status': status, 'counts': dict(run.counts), 'clean_close': run.clean_close,
+        extra={'counts': dict(run.counts), 'clean_close': run.clean_close,
                'problems': list(run.problems), 'scenario': sc,
                'wall_s': _wall(run), 'plant_status': _last_status(run)},
         cable_length=length, D_kind=D_kind, log_time_ns=team['log_time_ns'].astype(np.int64)[rows])

@@ -64,6 +64,9 @@ class GraphParams(FaultSettings):
         viz_rate: the plant publishes ``/viz/team_state`` (a copy of the team state for the
             live 3D view) every ``round(control_rate / viz_rate)`` steps, only while something
             subscribes [Hz of plant time]; 0 = never.
+        kill_at: plant time [s] at which this node crashes on purpose (``faults.kill``): it
+            SIGKILLs itself when its first input stamped at or after it arrives
+            (``lifetime.InjectedCrash``); < 0 = never.
         uav_loss: what the plant does with a lost UAV: ``hold`` = its thrust is zero and its
             mass stays on its cable (hangs from the payload); ``drop`` = its cable is released
             from the payload (the others go on as a smaller team); ``hover`` = its autopilot
@@ -71,6 +74,9 @@ class GraphParams(FaultSettings):
     """
 
     duration: float = spec(0.0, lo=0.0, what='plant time at which the run ends, in s; 0 = until stopped')
+    kill_at: float = spec(-1.0, what=(
+        'plant time [s] at which this node SIGKILLs itself (faults.kill: an injected crash at a reproducible '
+        'step); < 0 = never'))
     record: bool = spec(False, what='a recorder subscribes to every topic')
     discovery_timeout: float = spec(30.0, lo=0.0, lo_open=True, what='wall seconds to wait for peers')
     lockstep: bool = spec(True, what='true when the plant steps in lockstep with the controllers')
@@ -93,3 +99,9 @@ def expected_subscribers(topic_kind: str, n: int, record: bool) -> int:
     """
     base = {'team_state': 1 + n, 'allocator_command': 1, 'thrust_command': 1}.get(topic_kind, 0)
     return base + (1 if record else 0)
+
+
+def run_ended(graph: GraphParams, last_stamp_ns: int) -> bool:
+    """Whether the newest team state (stamped ``last_stamp_ns``) was the run's last: the plant is
+    quiet after it by design, which is not a fault."""
+    return bool(graph.duration) and last_stamp_ns >= round(graph.duration * 1e9)

@@ -5,6 +5,9 @@ Two mechanisms, used by every process the project starts:
 * :func:`die_with_parent` -- a ``preexec_fn`` for ``subprocess.Popen``: the kernel sends the child
   ``sig`` (``prctl(PR_SET_PDEATHSIG)``) when the process that started it dies, however it dies
   (SIGKILL included), so no node is left orphaned.
+* :func:`InjectedCrash` -- a node's reproducible crash for fault studies (``faults.kill``): the
+  node SIGKILLs itself when its input first reaches a plant time, so a lockstep run loses it at
+  the same step every time, whatever the machine.
 * :func:`call_forwarding` -- run a child in the foreground, in this process's group (so it keeps
   the terminal), pass on SIGTERM and SIGHUP sent to this process and wait for the child to end
   (the ``ros2_ws/cbf run`` wrapper). SIGINT is not passed on: Ctrl-C at a terminal reaches the
@@ -60,3 +63,23 @@ def call_forwarding(args: list[str], env: dict | None = None) -> int:
         for s, h in old.items():
             signal.signal(s, h)
     return 128 - code if code < 0 else code
+
+
+class InjectedCrash:
+    """``faults.kill`` inside a node: :meth:`check` SIGKILLs this process (no clean-up, as a real
+    crash) once a message stamped at or after ``at`` seconds of plant time arrives (``at`` < 0:
+    never). The line ``say`` prints first tells the launcher that the death was the injected one."""
+
+    MARK = 'faults.kill: SIGKILL'
+
+    def __init__(self, at: float, say=print):
+        self.at_ns = round(at * 1e9) if at >= 0 else None
+        self.say = say
+
+    def check(self, stamp_ns: int) -> None:
+        if self.at_ns is not None and stamp_ns >= self.at_ns:
+            self.say(f'{self.MARK} at plant t = {stamp_ns * 1e-9:.3f} s (the injected crash)')
+            import sys
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.kill(os.getpid(), signal.SIGKILL)

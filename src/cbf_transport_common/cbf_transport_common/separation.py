@@ -79,6 +79,28 @@ def separation_arrays(uav_positions: np.ndarray, attachment_points_world: np.nda
     return D, kind, first, second
 
 
+def team_separation_arrays(uav_positions: np.ndarray, attachment_points_world: np.ndarray, status,
+                           s: float, w: float) -> tuple[np.ndarray, np.ndarray]:
+    """D of every pair of the **team** (:func:`separation_arrays`, pairs (1,2), (1,3), ...), the one
+    definition every report of a run uses: a UAV whose cable is released (``status`` RELEASED,
+    (..., N)) has left the team, so its pairs are NaN with kind -1. Returns ``(D, kind)``, (..., P)."""
+    from .states import RELEASED
+    D, kind, _, _ = separation_arrays(uav_positions, attachment_points_world, s, w)
+    st = np.asarray(status)
+    iu, ju = np.triu_indices(st.shape[-1], 1)
+    gone = (st[..., iu] == RELEASED) | (st[..., ju] == RELEASED)
+    return np.where(gone, np.nan, D), np.where(gone, -1, kind)
+
+
+def team_separations(uav_positions: np.ndarray, attachment_points_world: np.ndarray, status, s: float,
+                     w: float) -> list[tuple[int, int, float, int]]:
+    """:func:`separations` of one step without the pairs of a released UAV (:func:`team_separation_arrays`)."""
+    from .states import RELEASED
+    gone = {k + 1 for k, st in enumerate(status) if int(st) == RELEASED}
+    return [p for p in separations(uav_positions, attachment_points_world, s, w)
+            if p[0] not in gone and p[1] not in gone]
+
+
 def _index(pairs: np.ndarray, like: np.ndarray) -> np.ndarray:
     """Indices (P,) or (..., P) broadcast for ``take_along_axis`` on ``like`` (..., N, 3)."""
     return np.broadcast_to(pairs[..., None], like.shape[:-2] + (pairs.shape[-1], 3))

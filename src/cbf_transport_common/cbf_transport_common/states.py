@@ -161,6 +161,27 @@ class SafetyStatus:
     QP_SAFE_HOLD = 5
 
 
+class PlantStatus:
+    """``cbf_transport_msgs/PlantStatus.STATE_*`` (for code that reads bags without the workspace)."""
+
+    STATE_WAITING = 0
+    STATE_RUNNING = 1
+    STATE_FINISHED = 2
+    STATE_ALL_LOST = 3
+    STATE_FAILED = 4
+    STATE_STOPPED = 5
+
+
+class AllocatorStatus:
+    """``cbf_transport_msgs/AllocatorStatus.SPLIT_*``."""
+
+    SPLIT_MIN_NORM = 0
+    SPLIT_CONSTRAINED = 1
+    SPLIT_CONSTRAINED_ACTIVE = 2
+    SPLIT_FALLBACK = 3
+    SPLIT_DEGRADED = 4
+
+
 @dataclass
 class PathSegment:
     """One polynomial segment of a live path (``cbf_transport_msgs/PathSegment``): coefficients in

@@ -35,7 +35,8 @@ from rclpy.node import Node
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
-from cbf_transport_common.graph import GraphParams, expected_subscribers
+from cbf_transport_common.graph import GraphParams, expected_subscribers, run_ended
+from cbf_transport_common.lifetime import InjectedCrash
 from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos, spin_node
 from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.system import SystemParams
@@ -52,6 +53,8 @@ class AllocatorNode(Node):
         self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, ControllerParams.from_section, 'controller')
         self.graph = declare_config(self, GraphParams.from_section, 'graph')
+        self.crash = InjectedCrash(self.graph.kill_at, self.get_logger().info)
+        self.last_stamp = -1                      # stamp of the newest team state [ns]
         trajectory = declare_config(
             self, lambda sec: trajectory_from_section(sec, self.system, self.params), 'trajectory')
         if getattr(trajectory, 'feasibility_note', None):
@@ -90,6 +93,8 @@ class AllocatorNode(Node):
         now = time.monotonic()
         self.last_state_rx = now
         stamp = cv.stamp_ns_of_bytes(data)
+        self.crash.check(stamp)                   # faults.kill: before it is answered
+        self.last_stamp = stamp
         self.times.mark('state_rx', stamp, now)
         if self.graph.duration and stamp >= round(self.graph.duration * 1e9):
             # the final state of the run: the plant will not step again, so it is not answered
@@ -145,7 +150,7 @@ class AllocatorNode(Node):
     def _watch(self):
         now = time.monotonic()
         limit = self.graph.peer_timeout
-        if self.last_state_rx is not None and now - self.last_state_rx > limit:
+        if self.last_state_rx is not None and now - self.last_state_rx > limit and not run_ended(self.graph, self.last_stamp):
             self.get_logger().error(f'the plant is silent: no state for {now - self.last_state_rx:.1f} s '
                                     f'(graph.peer_timeout {limit:g} s); nothing to compute',
                                     throttle_duration_sec=5.0)

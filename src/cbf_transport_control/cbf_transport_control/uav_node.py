@@ -35,7 +35,8 @@ from rclpy.node import Node
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
-from cbf_transport_common.graph import GraphParams, expected_subscribers
+from cbf_transport_common.graph import GraphParams, expected_subscribers, run_ended
+from cbf_transport_common.lifetime import InjectedCrash
 from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos, spin_node
 from cbf_transport_common.schema import Schema, spec
 from cbf_transport_common.steptimes import StepTimes
@@ -61,6 +62,9 @@ class UavNode(Node):
         self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, ControllerParams.from_section, 'controller')
         self.graph = declare_config(self, GraphParams.from_section, 'graph')
+        self.crash = InjectedCrash(self.graph.kill_at, self.get_logger().info)
+        self.last_stamp = -1                      # stamp of the newest team state [ns]
+        self.waited_first = False                 # real time: said once that the first command is awaited
         self.index = i = declare_config(self, UavKeys.from_section, 'uav').index
         if i > self.system.n:
             raise ConfigError(f'node {self.get_fully_qualified_name()}: uav.index {i} > the '
@@ -105,6 +109,7 @@ class UavNode(Node):
 
     def _put(self, data: bytes, slot, convert):
         stamp = cv.stamp_ns_of_bytes(data)
+        self.crash.check(stamp)                   # faults.kill: before it is answered
         now = time.monotonic()
         try:
             value = convert(data)
@@ -126,6 +131,7 @@ class UavNode(Node):
                 return
         else:
             self.last_state_rx = now
+            self.last_stamp = stamp
             if self.first_state_rx is None:
                 self.first_state_rx = now
             if self.lockstep:
@@ -148,7 +154,7 @@ class UavNode(Node):
                     f'graph.peer_timeout = {limit:g} s: the allocator is silent; sending the safe '
                     'hold (current cable geometry) until it commands again')
                 self._try_step()
-        if self.last_state_rx is not None and now - self.last_state_rx > limit:
+        if self.last_state_rx is not None and now - self.last_state_rx > limit and not run_ended(self.graph, self.last_stamp):
             self.get_logger().error(f'UAV {self.index}: the plant is silent: no state for '
                                     f'{now - self.last_state_rx:.1f} s (graph.peer_timeout {limit:g} s)',
                                     throttle_duration_sec=5.0)
@@ -196,9 +202,15 @@ class UavNode(Node):
                     thrust, safety = self.core.step(payload, cable, d['command'])
                 else:
                     thrust, safety = self._hold(stamp, cable, 'allocator silent')
-            elif self.command is None or time.monotonic() - self.command_rx > self.graph.peer_timeout:
-                age = 'no command yet' if self.command is None else \
-                    f'newest command {time.monotonic() - self.command_rx:.2f} s old'
+            elif self.command is None:
+                # real time, the start: the allocator's first command is on its way (a normal state)
+                if not self.waited_first:
+                    self.waited_first = True
+                    self.get_logger().info(f'UAV {self.index}: waiting for the allocator\'s first command: '
+                                           f'holding the cable geometry until it comes (t = {stamp * 1e-9:.3f} s)')
+                thrust, safety = self.core.hold(stamp, cable)
+            elif time.monotonic() - self.command_rx > self.graph.peer_timeout:
+                age = f'newest command {time.monotonic() - self.command_rx:.2f} s old'
                 thrust, safety = self._hold(stamp, cable, f'stale allocator command ({age})')
             else:
                 cmd = dataclasses.replace(self.command, stamp_ns=stamp)

@@ -40,10 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cbf_transport_analysis.metrics import flight_metrics, fmt, metrics_table
-from cbf_transport_analysis.run_arrays import Flight
+from cbf_transport_analysis.metrics import first_time, flight_metrics, fmt, metrics_table
+from cbf_transport_analysis.run_arrays import Flight, team_arrays
 from cbf_transport_common import observation
-from cbf_transport_common.separation import separation_arrays
+from cbf_transport_common.mismatch import system_section
 from cbf_transport_common.states import SafetyStatus
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_control import allocator_kernels as AK
@@ -92,19 +92,19 @@ class ClosedLoopRun(Flight):
     allocator_cpu: np.ndarray = None       # (K,) [s] CPU time of this thread in the allocator's step
     uav_cpu: np.ndarray = None             # (K, N) [s] CPU time in the UAV's step (both measured every
     #                                        CPU_EVERY-th step, NaN in the others: the clock costs 1 us)
-    diverged: bool = False
     reason: str = ''
     rejected: int = 0
     variant: str = ''
     start: str = ''
     wall_time: float = 0.0
     path_answers: list = field(default_factory=list)   # answers to the live paths (``run(live=...)``)
+    window_start: float = 5.0     # the scenario's run.window_start [s]
 
-    def metrics(self, window_start: float = 5.0) -> dict:
+    def metrics(self, window_start: float | None = None) -> dict:
         """:func:`metrics.flight_metrics` plus the run's own: divergence, refused commands, the
         RK-stage tension (tension minima exclude step 0, observed under the zero thrust the plant
         assumes before the first command) and the cost of the control code."""
-        m = flight_metrics(self, window_start)
+        m = flight_metrics(self, self.window_start if window_start is None else window_start)
         K = len(self.t)
 
         def stat(a, f):
@@ -115,7 +115,7 @@ class ClosedLoopRun(Flight):
             'reason': self.reason, 'rejected_commands': int(self.rejected),
             'min_tension_stage': float(np.min(self.stage_min_tension)) if K else math.nan,
             'stage_slack_steps': int(np.sum(self.stage_slack)),
-            'first_refused_time': _first(self.t, self.refused),
+            'first_refused_time': first_time(self.t, self.refused),
             'allocator_step_median_us': stat(self.allocator_time, np.median),
             'allocator_step_p99_us': stat(self.allocator_time, lambda a: np.percentile(a, 99)),
             'uav_step_median_us': stat(self.uav_time, np.median),
@@ -126,12 +126,6 @@ class ClosedLoopRun(Flight):
             'uav_cpu_p99_us': stat(self.uav_cpu, lambda a: np.percentile(a, 99)),
             'wall_time_s': float(self.wall_time)})
         return m
-
-
-def _first(t: np.ndarray, flags: np.ndarray) -> float:
-    """Time of the first step whose flag is set (nan if none)."""
-    k = np.flatnonzero(flags[:len(t)])
-    return float(t[k[0]]) if k.size else math.nan
 
 
 def plant_factory(cfg):
@@ -246,15 +240,16 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
     f = observation.fields(obs[:K], n)
     U, A, C = uout[:K], aout[:K], cmds[:K]
     status = U[:, :, UK.O_STATUS].astype(int)
-    D, _, _, _ = separation_arrays(f['uav_position'], f['attachment_points'], system.uav_size,
-                                   system.uav_thickness)
+    length = np.broadcast_to(np.asarray(system.cable_length, dtype=float), f['status'].shape)
+    status_i = f['status'].astype(int)
+    pairs, D, D_kind, h, tension = team_arrays(f['uav_position'], f['q'], length, status_i, f['tension'],
+                                               system_section(system))
     return ClosedLoopRun(
         t=stamps[:K] * 1e-9, x=f['x'].copy(), v=f['v'].copy(), R=f['R'].copy(), Omega=f['Omega'].copy(),
         x_ref=A[:, AK.R_X:AK.R_X + 3].copy(), v_ref=A[:, AK.R_V:AK.R_V + 3].copy(),
         R_ref=A[:, AK.R_R:AK.R_R + 9].reshape(K, 3, 3).copy(),
         q=f['q'].copy(), omega=f['omega'].copy(), uav_position=f['uav_position'].copy(),
-        tension=f['tension'].copy(), slack=f['slack'], h=f['q'][:, :, 2] - math.cos(system.cone_half_angle),
-        D=D.reshape(K, n * (n - 1) // 2), pairs=[(i + 1, j + 1) for i in range(n) for j in range(i + 1, n)],
+        tension=tension, slack=f['slack'], h=h, D=D, pairs=pairs, D_kind=D_kind, status=status_i,
         thrust=U[:, :, UK.O_U:UK.O_U + 3].copy(), mu_d=C[:, :, AK.C_MU:AK.C_MU + 3].copy(), qp_status=status,
         qp_time=U[:, :, UK.O_TSOLVE].copy(),
         cbf_active=(U[:, :, UK.O_ACTIVE] != 0.0) & (status != SafetyStatus.QP_DISABLED),
@@ -265,7 +260,8 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
         diverged=diverged, reason=reason, rejected=rejected,
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
         label=f'{ctrl.variant} CBF {"on" if ctrl.cbf.enabled else "off"}', source=str(cfg.path),
-        wall_time=wall, path_answers=answers)
+        wall_time=wall, path_answers=answers, window_start=float(cfg['run'].window_start),
+        extra={'scenario': {'outcome': cfg.params['outcome']['outcome']}})
 
 
 @kernel

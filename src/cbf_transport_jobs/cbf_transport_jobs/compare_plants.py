@@ -1,5 +1,4 @@
-"""Both plants through the node graph, side by side: ``python -m cbf_transport_jobs.compare_plants
---out DIR`` (also ``mujoco_compare``).
+"""``cbf_compare_plants --out DIR``: both plants through the node graph, side by side.
 
 Each case runs twice with the launcher (``cbf_transport_launch.launcher.Launcher``, lockstep,
 recorded): once on the project's rigid-cable plant (``cbf_transport_sim/simulator_node``) and once
@@ -45,7 +44,6 @@ from cbf_transport_scenario.scenario_file import load_config
 PLANTS = {'rigid': {'package': 'cbf_transport_sim', 'executable': 'simulator_node'},
           'mujoco': {'package': 'cbf_transport_mujoco', 'executable': 'mujoco_plant'}}
 PLANT_LABEL = {'rigid': 'rigid cables (simulator_node)', 'mujoco': 'MuJoCo tendons (mujoco_plant)'}
-RELEASED = 2                    # cbf_transport_msgs/UavState.STATUS_RELEASED
 STATES = {0: 'WAITING', 1: 'RUNNING', 2: 'FINISHED', 3: 'ALL_LOST', 4: 'FAILED', 5: 'STOPPED'}
 
 
@@ -95,20 +93,20 @@ def config_dir() -> Path:
 
 def scenario(case: Case, plant: str, duration: float | None = None):
     """The checked config of ``case`` on ``plant`` (``duration`` [s] overrides the run's)."""
-    from cbf_transport_scenario.scenario_file import deep_update
-    over = deep_update(case.overrides, {'launch': {'plant': PLANTS[plant]}})
+    from cbf_transport_common.paramfile import merge
+    over = merge(case.overrides, {'launch': {'plant': PLANTS[plant]}})
     if duration is not None and case.name == 'paper':
-        over = deep_update(over, {'run': {'duration': float(duration)}})
+        over = merge(over, {'run': {'duration': float(duration)}})
     return load_config(config_dir() / case.config, over)
 
 
 def run_case(case: Case, plant: str, out: Path, duration: float | None = None, reuse: bool = False) -> int | None:
     """Run ``case`` on ``plant`` with the launcher into ``out`` (None: reused an existing bag)."""
+    from cbf_transport_common.outputs import prepare_output
     from cbf_transport_launch.launcher import Launcher
     if reuse and (out / 'bag').exists():
         return None
-    if (out / 'bag').exists():
-        raise SystemExit(f'[compare] {out / "bag"} exists: pass another --out, or --reuse to analyse it')
+    prepare_output(out)
     print(f'[compare] {case.name} on the {plant} plant -> {out}', file=sys.stderr, flush=True)
     return Launcher(scenario(case, plant, duration), out, quiet=True).run()
 
@@ -129,9 +127,6 @@ def contact_times(bag: Path) -> np.ndarray:
 
 def analyse(case: Case, plant: str, out: Path, exit_code: int | None) -> Result:
     f = flight_from_bag(out / 'bag', label=f'{case.title}: {PLANT_LABEL[plant]}')
-    released = f.extra['status'] == RELEASED
-    f.h[released] = np.nan              # a released cable is not a cable: no cone, no tension
-    f.tension[released] = np.nan
     window = float(f.extra['scenario'].get('run', {}).get('window_start', 5.0))
     m = flight_metrics(f, window)
     m['min_tension_all'] = float(np.nanmin(f.tension)) if f.steps else math.nan

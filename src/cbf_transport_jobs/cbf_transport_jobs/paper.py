@@ -12,12 +12,11 @@ import sys
 import time
 from pathlib import Path
 
+from cbf_transport_common.outputs import prepare_output
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_launch import launcher
 from cbf_transport_scenario import options
 from cbf_transport_scenario.scenario_file import load_config
-
-STATE_FAILED = 4    # cbf_transport_msgs/PlantStatus.STATE_FAILED (bags are read without the workspace)
 
 
 def main(argv=None) -> int:
@@ -30,7 +29,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.no_cbf:
         ap.error('cbf_paper always runs both with and without the CBF; use cbf_launch --no-cbf for one run')
-    out = a.out or Path('out') / time.strftime('paper-%Y%m%d-%H%M%S')
+    out = prepare_output(a.out or Path('out') / time.strftime('paper-%Y%m%d-%H%M%S'))
     config = a.config or options.default_config()
     runs = {'cbf': True, 'no_cbf': False}
     t0 = time.monotonic()

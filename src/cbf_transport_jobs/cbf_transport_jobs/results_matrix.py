@@ -8,13 +8,11 @@ import sys
 import time
 from pathlib import Path
 
+from cbf_transport_common.outputs import prepare_output
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_launch import launcher
 from cbf_transport_scenario import options
 from cbf_transport_scenario.scenario_file import load_config
-
-STATE_FAILED = 4    # cbf_transport_msgs/PlantStatus.STATE_FAILED (bags are read without the workspace)
-
 
 #: (variant, split mode, CBF, start): both variants with and without the CBF on both starts,
 #: and the constrained split (the central safety layer) on the paper start.
@@ -34,7 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument('--duration', type=options.duration_arg, help='plant seconds of each run')
     ap.add_argument('--out', type=Path, help='output folder (default: out/results-<time>)')
     a = ap.parse_args(argv)
-    out = a.out or Path('out') / time.strftime('results-%Y%m%d-%H%M%S')
+    out = prepare_output(a.out or Path('out') / time.strftime('results-%Y%m%d-%H%M%S'))
     config = a.config or options.default_config()
     rows = []
     t0 = time.monotonic()
@@ -56,8 +54,7 @@ def main(argv=None) -> int:
             return code
         f = flight_from_bag(out / name / 'bag')
         m = flight_metrics(f, cfg.run.window_start)
-        m.update(variant=variant, split=split, start=start,
-                 diverged=f.extra['plant_status'].get('state') == STATE_FAILED)
+        m.update(variant=variant, split=split, start=start)
         rows.append(m)
     table = metrics_table(rows, first=('variant', 'split', 'cbf', 'start'))
     (out / 'results.md').write_text(table + '\n')

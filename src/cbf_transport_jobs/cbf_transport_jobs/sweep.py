@@ -222,10 +222,10 @@ def _takes_n_workers(client) -> bool:
 
 
 # -- tables and report ------------------------------------------------------------------------------
-def table(plan: Plan, oc: Outcome, track_tol: float):
+def table(plan: Plan, oc: Outcome):
     """The rows of every run with a result, in plan order (a pandas DataFrame)."""
     import pandas as pd
-    rows = [row_of(r, oc.results[r.key], track_tol) for r in plan.runs if r.key in oc.results]
+    rows = [row_of(r, oc.results[r.key]) for r in plan.runs if r.key in oc.results]
     return pd.DataFrame(rows)
 
 
@@ -302,8 +302,6 @@ def main(argv=None) -> int:
                     help='use the Dask scheduler at ADDRESS (e.g. tcp://127.0.0.1:8786) instead')
     ap.add_argument('--window-start', type=float, default=None,
                     help='errors (RMS, max) are taken after this plant time [s] (default: the config)')
-    ap.add_argument('--track-tol', type=float, default=0.3,
-                    help='max position error after the window start counted as tracking [m] (0.3)')
     ap.add_argument('--no-figures', action='store_true', help='skip the figures')
     ap.add_argument('--no-compute', action='store_true',
                     help='compute nothing: table and figures of the runs cached so far')
@@ -319,8 +317,6 @@ def main(argv=None) -> int:
         workers = 2 if a.workers is None else a.workers
         if workers < 1:
             raise ConfigError(f'--workers {workers}: need at least 1')
-        if not a.track_tol > 0:
-            raise ConfigError(f'--track-tol {a.track_tol}: must be > 0 m')
         plan = make_plan(a.config, a.grid, a.sample, a.samples, a.seeds, a.seed_start, a.cbf, a.duration,
                          a.sample_seed, parse_set(a.set), a.window_start)
     except ConfigError as exc:
@@ -345,7 +341,7 @@ def main(argv=None) -> int:
     with open(a.out / 'reports.jsonl', 'a') as f:   # every invocation's report, oldest first
         f.write(json.dumps(rep) + '\n')
     print(report_text(rep), file=sys.stderr, flush=True)
-    df = table(plan, oc, a.track_tol)
+    df = table(plan, oc)
     if len(df):
         for p in write_table(df, a.out):
             _say(f'table: {p} ({len(df)} rows)')

@@ -41,7 +41,6 @@ from cbf_transport_scenario.scenario_file import config_from_data, load_scenario
 CBF_KEY = 'controller.cbf.enabled'
 SEED_KEYS = ('disturbances.seed', 'mismatch.seed')
 DISTRIBUTIONS = ('uniform', 'loguniform', 'choice')
-H_TOLERANCE = 1e-3      # a cable with h < -1e-3 has left its cone (as first_cone_exit_time)
 
 
 class SweepError(ConfigError):
@@ -374,20 +373,6 @@ def is_timing(column: str) -> bool:
     return column in TIMING_COLUMNS or column.endswith('_us')
 
 
-def verdict(m: dict, track_tol: float) -> dict:
-    """Outcome flags of one run's metrics: ``completed`` (no divergence), ``cone_kept`` (min h >=
-    -1e-3), ``apart`` (min D > 0: no UAVs in contact), ``tracked`` (max position error after the
-    window start <= ``track_tol`` m) and ``success`` (all four)."""
-    def ok(x, test):
-        return bool(isinstance(x, (int, float)) and not math.isnan(x) and test(x))
-    out = {'completed': not m['diverged'],
-           'cone_kept': ok(m['min_h'], lambda v: v >= -H_TOLERANCE),
-           'apart': ok(m['min_D'], lambda v: v > 0.0),
-           'tracked': ok(m['position_max'], lambda v: v <= track_tol)}
-    out['success'] = all(out.values())
-    return out
-
-
 def flat_metrics(m: dict) -> dict:
     """``ClosedLoopRun.metrics()`` with its list and dict entries spread into columns
     (``min_h_per_cable`` -> ``min_h_1``.., ``min_D_per_pair`` -> ``min_D_1-2``..)."""
@@ -402,12 +387,12 @@ def flat_metrics(m: dict) -> dict:
     return out
 
 
-def row_of(spec: RunSpec, result: dict, track_tol: float) -> dict:
-    """One table row: key, seed, CBF, swept values, outcome flags, every metric, task time."""
+def row_of(spec: RunSpec, result: dict) -> dict:
+    """One table row: key, seed, CBF, swept values, every metric (the outcome flags of
+    ``metrics.verdict`` among them), task time."""
     m = result['metrics']
     row = {'run_key': spec.key, 'seed': spec.seed, 'cbf': spec.cbf, 'sample': spec.sample}
     row.update({k: v for k, v in spec.values.items()})
-    row.update(verdict(m, track_tol))
     row.update(flat_metrics(m))
     row['task_s'] = float(result.get('task_s', math.nan))
     row['cpu_s'] = float(result.get('cpu_s', math.nan))

@@ -16,9 +16,10 @@ node dies, the launcher says which and with what status, stops the rest (the rec
 the bag with everything up to then) and exits 1. A bad config file stops the launch before any
 node starts (exit 2).
 
-Faults: ``faults.kill`` / ``--kill-at uav2:8.0`` SIGKILLs a node once the plant time reaches
-8 s (the run goes on; that node's topics are left out of the published-vs-recorded check, its
-counts died with it). When the plant reports that fewer than 3 UAVs are left, the payload's
+Faults: ``faults.kill`` / ``--kill-at uav2:8.0`` makes that node SIGKILL itself at its first input
+stamped 8 s or later (``graph.kill_at``: a crash at a reproducible step, so a lockstep run loses
+it at the same plant time on every machine); the run goes on, and that node's topics are left
+out of the published-vs-recorded check (its counts died with it). When the plant reports that fewer than 3 UAVs are left, the payload's
 attitude is uncontrollable: the launcher says so, lets the fail-safe run for 0.5 s of plant
 time (so the bag shows it) and ends the run with exit 1.
 
@@ -39,6 +40,8 @@ from pathlib import Path
 
 from cbf_transport_common import topics
 from cbf_transport_common.domain import local_discovery, reserve_domain_id
+from cbf_transport_common.lifetime import InjectedCrash
+from cbf_transport_common.outputs import prepare_output
 from cbf_transport_common.paramfile import write_params_file
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_msgs.msg import PlantStatus
@@ -75,20 +78,20 @@ class Launcher:
         self.failure: str | None = None
         # host_for(node name) -> (command prefix, extra environment), e.g. a network namespace
         self.host_for = host_for
-        # (plant time, what, action) run once when the plant time reaches it
-        self.actions: list[tuple[float, str, object]] = [
-            (t, f'SIGKILL {name} (faults.kill)', lambda name=name: self._kill(name))
-            for name, t in cfg['faults'].kill]
+        # faults.kill: the node SIGKILLs itself at its first input stamped >= t (graph.kill_at)
+        self.kills = dict(cfg['faults'].kill)
         self.killed: set[str] = set()
         self.too_few_since: float | None = None
         self.too_few_left = 0
 
-    def _kill(self, name: str) -> None:
-        for nd in self.nodes:
-            if nd.name == name:
-                nd.expected_exit = True
-                self.killed.add(name)
-                nd.signal(signal.SIGKILL)
+    def kill_at(self, name: str) -> float:
+        """The plant time at which node ``name`` crashes on purpose (``faults.kill``; -1: never)."""
+        return float(self.kills.get(name, -1.0))
+
+    def _injected(self, nd: ManagedNode) -> bool:
+        """Whether ``nd`` died of its injected crash (SIGKILL after printing the mark)."""
+        return (nd.name in self.kills and nd.proc.returncode == -signal.SIGKILL
+                and any(InjectedCrash.MARK in line for line in nd.lines))
 
     # -- building the graph ---------------------------------------------------------------------
     def _plan(self) -> None:
@@ -133,19 +136,19 @@ class Launcher:
                                                          *ros_args('visualizer', '', f)], out / 'logs' / 'visualizer.log'))
         exe = program(ln.uav)
         for i in range(1, n + 1):
-            p = cfg.node_params('uav', counts_dir=counts)
+            p = cfg.node_params('uav', counts_dir=counts, kill_at=self.kill_at(f'uav{i}'))
             p['uav'] = {'index': i}
             f = write_params_file(params / f'uav{i}.yaml', f'/uav{i}/uav_controller', p)
             self.nodes.append(ManagedNode(f'uav{i}', [*rt.get('uav', []), *exe,
                                                       *ros_args('uav_controller', f'/uav{i}', f)],
                                           out / 'logs' / f'uav{i}.log'))
         f = write_params_file(params / 'allocator.yaml', '/allocator',
-                              cfg.node_params('allocator', counts_dir=counts))
+                              cfg.node_params('allocator', counts_dir=counts, kill_at=self.kill_at('allocator')))
         self.nodes.append(ManagedNode('allocator', [*rt.get('allocator', []), *program(ln.allocator),
                                                     *ros_args('allocator', '', f)],
                                       out / 'logs' / 'allocator.log'))
         f = write_params_file(params / 'simulator.yaml', '/simulator',
-                              cfg.node_params('plant', counts_dir=counts))
+                              cfg.node_params('plant', counts_dir=counts, kill_at=self.kill_at('simulator')))
         self.nodes.append(ManagedNode('simulator', [*rt.get('simulator', []), *program(ln.plant),
                                                     *ros_args('simulator', '', f)],
                                       out / 'logs' / 'simulator.log'))
@@ -209,6 +212,12 @@ class Launcher:
     def _dead(self) -> ManagedNode | None:
         for nd in self.nodes:
             if nd.proc is not None and not nd.alive() and not nd.expected_exit:
+                if self._injected(nd):
+                    nd.expected_exit = True
+                    self.killed.add(nd.name)
+                    _say(f'fault at plant t = {self.kill_at(nd.name):.3f} s: {nd.name} SIGKILLed itself '
+                         '(faults.kill); the run goes on without it')
+                    continue
                 return nd
         return None
 
@@ -253,11 +262,6 @@ class Launcher:
             if self._plant_silent(t_start):
                 return EXIT_FAILED
             st = self.status
-            while self.actions and st is not None and self._t() >= min(self.actions)[0]:
-                act = min(self.actions, key=lambda a: a[0])
-                self.actions.remove(act)
-                _say(f'fault at plant t = {self._t():.3f} s: {act[1]}')
-                act[2]()
             if st is not None:
                 left = self.cfg.system.n - len(st.stopped_uavs)
                 if left < 3 and self.too_few_since is None:
@@ -407,7 +411,7 @@ def main(argv=None) -> int:
         return EXIT_CONFIG
     for w in getattr(cfg, 'warnings', []):
         _say(f'WARNING: {w}')
-    out = a.out or Path('out') / time.strftime('run-%Y%m%d-%H%M%S')
+    out = prepare_output(a.out or Path('out') / time.strftime('run-%Y%m%d-%H%M%S'))
     try:
         host_for = None
         if a.hosts:

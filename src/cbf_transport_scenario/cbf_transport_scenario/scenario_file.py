@@ -21,6 +21,8 @@ section         reader                                nodes that get it as ROS p
 ``controller``  ``ControllerParams``                  allocator, UAV nodes
 ``launch``      :class:`LaunchParams` (here)          launcher
 ``faults``      :class:`FaultParams` (here)           launcher (kills); ``graph.*`` of every node
+``outcome``     :class:`OutcomeParams` (here)         the analysis (when a run is lost, left a
+                                                      cone, tracked)
 =============== ===================================== =========================================
 
 Sections declared by other packages (``cbf_transport_common.registry``, entry-point group
@@ -67,6 +69,22 @@ class RunParams(Schema):
     viz_rate: float = spec(30.0, lo=0.0, hi=10_000.0, what=(
         'Hz of plant time of the team state sent to the live 3D view (only while something '
         'subscribes); 0 = off'))
+
+
+@dataclass(frozen=True)
+class OutcomeParams(Schema):
+    """The ``outcome`` section: the one set of thresholds by which every tool (``cbf_analyze``, the
+    in-process run, the sweeps, the studies) judges a run (``cbf_transport_analysis.metrics.verdict``)."""
+
+    lost_barrier: float = spec(-0.9, lo=-2.0, hi=0.0, what=(
+        'a cable whose barrier h falls below this (about the horizontal) means the run is lost'))
+    lost_error: float = spec(1.0, lo=0.0, lo_open=True, what=(
+        'a payload position error above this many metres after run.window_start means the run is lost'))
+    cone_tolerance: float = spec(1.0e-3, lo=0.0, hi=0.1, what=(
+        'a cable with h below -cone_tolerance has left its cone (the tolerance of the numerics)'))
+    tracking_error: float = spec(0.3, lo=0.0, lo_open=True, what=(
+        'the run tracked its path when the largest position error after run.window_start is at most '
+        'this many metres'))
 
 
 @dataclass(frozen=True)
@@ -182,6 +200,7 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
         'controller': ControllerParams.from_section,
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
+        'outcome': OutcomeParams.from_section,
         'mismatch': ModelMismatch.from_section,
     }
     for name, declared in config_sections().items():

@@ -56,9 +56,10 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.graph import GraphParams, expected_subscribers
+from cbf_transport_common.lifetime import InjectedCrash
 from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos
-from cbf_transport_common.separation import separations
-from cbf_transport_common.states import ACTIVE, RELEASED, STOPPED, TeamState, UavFeedback
+from cbf_transport_common.separation import team_separations
+from cbf_transport_common.states import ACTIVE, STOPPED, TeamState, UavFeedback
 from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.system import SystemParams
 from cbf_transport_msgs.msg import PlantStatus, Separations, ThrustCommand
@@ -77,6 +78,7 @@ class PlantNode(Node):
         self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, PlantParams.from_section, 'simulator')
         self.graph = declare_config(self, GraphParams.from_section, 'graph')
+        self.crash = InjectedCrash(self.graph.kill_at, self.get_logger().info)
         n = self.n = self.system.n
         dist = declare_config(self, lambda s: disturbances_from_section(s, n), 'disturbances')
         init = declare_config(self, InitialConditions.from_section, 'initial')
@@ -343,6 +345,7 @@ class PlantNode(Node):
         return TeamState(self.plant.stamp_ns, self.plant.steps, payload, cables, self.applied)
 
     def _publish(self):
+        self.crash.check(self.plant.stamp_ns)      # faults.kill: before the state of that step goes out
         team = self.team_state()
         stamp = team.stamp_ns
         self.times.mark('state_tx', stamp)
@@ -363,12 +366,12 @@ class PlantNode(Node):
             self._publish_status()
 
     def separations(self, team: TeamState):
-        """D of every pair of attached UAVs (released ones have left the team)."""
-        keep = [c for c in team.cables if c.status != RELEASED]
-        x = np.array([c.uav_position for c in keep])
-        anchors = np.array([c.uav_position - c.length * c.direction for c in keep])
-        pairs = separations(x, anchors, self.system.uav_size, self.system.uav_thickness)
-        return [(keep[a - 1].uav_index, keep[b - 1].uav_index, d, kind) for a, b, d, kind in pairs]
+        """D of every pair of the team (``separation.team_separations``: released UAVs have left it)."""
+        x = np.array([c.uav_position for c in team.cables])
+        anchors = np.array([c.uav_position - c.length * c.direction for c in team.cables])
+        index = [c.uav_index for c in team.cables]
+        return [(index[a - 1], index[b - 1], d, kind) for a, b, d, kind in team_separations(
+            x, anchors, [c.status for c in team.cables], self.system.uav_size, self.system.uav_thickness)]
 
     def _publish_status(self):
         note = self.problem

@@ -109,7 +109,7 @@ def step_of(f: Flight, k: int) -> FlightStep:
     x = f.uav_position[k].copy()
     length = f.cable_length[k] if f.cable_length is not None else np.full(f.n, np.nan)
     anchors = x - length[:, None] * f.q[k]
-    status = f.extra.get('status')
+    status = f.status
     if status is not None:
         gone = np.asarray(status[k]) == RELEASED
         x[gone] = anchors[gone] = np.nan

@@ -22,9 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cbf_transport_common import cone
 from cbf_transport_common.schema import Schema, spec
-from cbf_transport_common.separation import separations
-from cbf_transport_common.states import RELEASED, TeamState
+from cbf_transport_common.separation import team_separations
+from cbf_transport_common.states import TeamState
 from cbf_transport_common.system import SystemParams
 
 from . import markers as mk
@@ -63,22 +64,23 @@ def sample_path(trajectory, duration: float, dt: float = PATH_DT) -> np.ndarray:
 
 
 def team_step(team: TeamState, system: SystemParams) -> mk.FlightStep:
-    """A team state as the marker core's step: h_i = q_i . e3 - cos(theta_c); a released UAV
-    (it left the team) is not drawn and has no pairs."""
+    """A team state as the marker core's step, with the project's one definition of h_i
+    (``cone.barrier``) and D (``separation.team_separations``): a released UAV (it left the
+    team) is not drawn and has no pairs."""
     cables = team.cables
     x = np.array([c.uav_position for c in cables], dtype=float)
     q = np.array([c.direction for c in cables], dtype=float)
+    status = [c.status for c in cables]
     anchors = x - np.array([c.length for c in cables], dtype=float)[:, None] * q
-    keep = [k for k, c in enumerate(cables) if c.status != RELEASED]
-    pairs = [(cables[keep[a - 1]].uav_index, cables[keep[b - 1]].uav_index, d, kind)
-             for a, b, d, kind in separations(x[keep], anchors[keep], system.uav_size,
-                                              system.uav_thickness)] if len(keep) > 1 else []
-    gone = [k for k in range(len(cables)) if k not in keep]
+    index = [c.uav_index for c in cables]
+    pairs = [(index[a - 1], index[b - 1], d, kind)
+             for a, b, d, kind in team_separations(x, anchors, status, system.uav_size, system.uav_thickness)]
+    gone = cone.released_mask(status)
     x[gone] = anchors[gone] = np.nan
     p = team.payload
     orientation = p.orientation if p.orientation is not None else p.rotation
     return mk.FlightStep(int(team.stamp_ns), np.asarray(p.position, dtype=float), orientation, q, x,
-                         anchors, q[:, 2] - math.cos(system.cone_half_angle), pairs)
+                         anchors, cone.barrier(q, system.cone_half_angle), pairs)
 
 
 class LiveScene:
