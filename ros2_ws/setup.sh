@@ -122,4 +122,19 @@ if [ "$FORCE" = 1 ] || [ "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_key" ] ||
 else
   say "workspace build up to date"
 fi
+# 4. the compiled kernels (numba, cached beside the sources): compile them once here, so that no
+# node of the first run spends its start-up compiling (five at once on two cores took minutes)
+warm_key=$(cat "$STAMPS/build" 2>/dev/null)
+if [ "${CBF_PLANT_JIT:-1}" != 0 ] && { [ "$FORCE" = 1 ] || [ "$(cat "$STAMPS/kernels" 2>/dev/null)" != "$warm_key" ]; }; then
+  say "compiling the plant's and the controllers' kernels (once per checkout: about 30 s)"
+  (
+    export VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH"
+    set +u
+    # shellcheck disable=SC1091
+    . "$WS/install/setup.bash"
+    set -u
+    "$PY" -m cbf_transport_inprocess.warm > "$WS/log/last_warm.txt" 2>&1 || { tail -20 "$WS/log/last_warm.txt" >&2; exit 1; }
+  ) || fail "compiling the kernels failed (last lines above; full output in ros2_ws/log/last_warm.txt)."
+  echo "$warm_key" > "$STAMPS/kernels"
+fi
 say "ready in $(( $(date +%s) - t0 )) s; environment: ros2_ws/cbf shell"

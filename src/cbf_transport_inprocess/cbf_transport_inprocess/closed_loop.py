@@ -44,7 +44,7 @@ from cbf_transport_analysis.metrics import first_time, flight_metrics, fmt, metr
 from cbf_transport_analysis.run_arrays import Flight, team_arrays
 from cbf_transport_common import observation
 from cbf_transport_common.mismatch import system_section
-from cbf_transport_common.states import SafetyStatus
+from cbf_transport_common.states import ACTIVE, STOPPED, SafetyStatus
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_control import allocator_kernels as AK
 from cbf_transport_control import uav_kernels as UK
@@ -128,6 +128,63 @@ class ClosedLoopRun(Flight):
         return m
 
 
+class Faults:
+    """``faults.kill`` of UAV nodes and ``faults.uav_loss`` in process, as the graph does them:
+    UAV j crashes at its first input stamped at or after its kill time (``graph.kill_at``), so its
+    command of that step never comes; the plant then declares it lost at that step (after
+    ``lockstep_timeout`` of wall time in the graph; at once here) and integrates the step without
+    it -- ``hold``: zero thrust, ``hover``: m_j g e3, ``drop``: its cable released -- and from the
+    next step on the team state marks it STOPPED (or RELEASED). Fewer than 3 UAVs left end the run
+    0.5 s of plant time later, as the launcher ends it. A kill of the allocator or the plant has no
+    in-process equivalent (a ``ConfigError``)."""
+
+    def __init__(self, cfg, plant, n: int):
+        f = cfg['faults']
+        self.plant, self.n, self.mode = plant, n, f.uav_loss
+        self.kills = {}
+        for name, t in f.kill:
+            if not name.startswith('uav'):
+                raise ConfigError(f'{cfg.path}: faults.kill {name}:{t:g}: the in-process run can lose UAVs, not the '
+                                  f'{name} (run it through the graph: cbf_launch)')
+            self.kills[int(name[3:])] = round(t * 1e9)
+        self.lost: set[int] = set()
+        self.since: dict[int, int] = {}         # plant time [ns] of each loss
+        self.mass = np.asarray(cfg['system'].uav_mass, dtype=float) * float(cfg['system'].gravity)
+        self.too_few_until: int | None = None
+        self.too_few_reason = ''
+
+    def mark(self, o, L) -> None:
+        """A lost UAV whose cable is still on reads STOPPED in the team state."""
+        for j in self.lost:
+            if o[L.STATUS + j - 1] == ACTIVE:
+                o[L.STATUS + j - 1] = STOPPED
+
+    def before_apply(self, stamp: int, held, fb):
+        """Declare the UAVs whose kill time has come lost; returns what to keep of their held
+        thrust and feedback (their commands of this step never arrive)."""
+        for j, t in self.kills.items():
+            if j not in self.lost and stamp >= t:
+                self.lost.add(j)
+                if self.mode == 'drop' and len(self.plant.released) < self.n - 1:
+                    self.plant.release(j)
+                if self.n - len(self.lost) < 3 and self.too_few_until is None:
+                    self.too_few_until = stamp + 500_000_000
+                    self.too_few_reason = (f'only {self.n - len(self.lost)} UAV(s) left at t = {stamp * 1e-9:.3f} s: '
+                                           'the attitude is uncontrollable; the run was ended after 0.5 s')
+                self.since[j] = stamp
+        return {j: fb[j - 1].copy() for j in self.lost}
+
+    def after_apply(self, kept, held, fb) -> None:
+        for j, f in kept.items():
+            held[j - 1] = (0.0, 0.0, self.mass[j - 1]) if self.mode == 'hover' else (0.0, 0.0, 0.0)
+            fb[j - 1] = f
+
+    def blank(self, t_ns, thrust) -> None:
+        """A lost UAV sent nothing from its loss on: its thrust rows are NaN, as in a bag."""
+        for j, since in self.since.items():
+            thrust[t_ns >= since, j - 1] = np.nan
+
+
 def plant_factory(cfg):
     """The in-process constructor of the plant the scenario's ``launch.plant`` names, from the
     plants the packages declare (``cbf_transport_common.registry``), with its own config sections
@@ -189,11 +246,13 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
     clock, cpu = time.perf_counter, time.thread_time
     diverged, reason = False, ''
     pending = sorted(live, key=lambda p: p[0])
+    faults = Faults(cfg, plant, n)
     answers = []
     K = 0
     wall0 = clock()
     for k in range(steps):
         o = observe(obs[k])
+        faults.mark(o, L)
         stamp = stamps[k] = plant.stamp_ns
         while pending and pending[0][0] <= stamp * 1e-9:
             answers.append(alloc.replace_reference(pending.pop(0)[1]))
@@ -215,7 +274,9 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
         t_uav[k] = (clock() - t0) / n
         if sampled:
             c_uav[k] = (cpu() - c0) / n
+        kept = faults.before_apply(stamp, held, fb)
         r = _apply_commands(out, n, max_thrust, held, fb, offsets)
+        faults.after_apply(kept, held, fb)
         if r:
             rejected += r
             refused[k] = True
@@ -224,6 +285,10 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
             diverged, reason = True, (f'state blew up at t = {stamp * 1e-9:.3f} s (position error {ep:.1f} m, '
                                       f'max |omega_i| {w_max:.1f} rad/s)')
             stage[k] = math.nan
+            break
+        if faults.too_few_until is not None and stamp >= faults.too_few_until:
+            reason = faults.too_few_reason
+            K = k
             break
         try:
             plant.step(held)
@@ -244,13 +309,15 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
     status_i = f['status'].astype(int)
     pairs, D, D_kind, h, tension = team_arrays(f['uav_position'], f['q'], length, status_i, f['tension'],
                                                system_section(system))
+    thrust = U[:, :, UK.O_U:UK.O_U + 3].copy()
+    faults.blank(stamps[:K], thrust)
     return ClosedLoopRun(
         t=stamps[:K] * 1e-9, x=f['x'].copy(), v=f['v'].copy(), R=f['R'].copy(), Omega=f['Omega'].copy(),
         x_ref=A[:, AK.R_X:AK.R_X + 3].copy(), v_ref=A[:, AK.R_V:AK.R_V + 3].copy(),
         R_ref=A[:, AK.R_R:AK.R_R + 9].reshape(K, 3, 3).copy(),
         q=f['q'].copy(), omega=f['omega'].copy(), uav_position=f['uav_position'].copy(),
         tension=tension, slack=f['slack'], h=h, D=D, pairs=pairs, D_kind=D_kind, status=status_i,
-        thrust=U[:, :, UK.O_U:UK.O_U + 3].copy(), mu_d=C[:, :, AK.C_MU:AK.C_MU + 3].copy(), qp_status=status,
+        thrust=thrust, mu_d=C[:, :, AK.C_MU:AK.C_MU + 3].copy(), qp_status=status,
         qp_time=U[:, :, UK.O_TSOLVE].copy(),
         cbf_active=(U[:, :, UK.O_ACTIVE] != 0.0) & (status != SafetyStatus.QP_DISABLED),
         relaxation=U[:, :, UK.O_SLACK].copy(), split_status=A[:, AK.S_SPLIT].astype(int),
@@ -364,6 +431,8 @@ def main(argv=None) -> int:
         print(f'[reference] config error: {exc}', file=sys.stderr)
         return 2
     rows = []
+    for note in dict.fromkeys(x for cfg in cfgs for x in cfg.notes):
+        print(f'[reference] {note}', file=sys.stderr)
     for w in dict.fromkeys(w for cfg in cfgs for w in getattr(cfg, 'warnings', [])):
         print(f'[reference] WARNING: {w}', file=sys.stderr)
     for cfg in cfgs:

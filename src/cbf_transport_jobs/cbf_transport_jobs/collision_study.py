@@ -11,18 +11,20 @@ disturbances on), each run with and without the CBF, in process (``closed_loop``
 
 Only the path and the disturbances change; no gain is touched. For each run: min D over all
 pairs (< 0 is a collision), min h_i (< 0: a cable left its cone), RMS position error after
-``run.window_start``. Writes ``collision_study.json``, ``collision_study.md`` (a table) and
-``collision_study.png`` into ``--out``; ``--jobs`` runs that many processes.
+``run.window_start``. The runs are three one-key sweeps run as ``cbf_sweep`` runs them (the same
+plan, cache and Dask workers: ``sweep.run_plan``; an interrupted study resumes from
+``--out/runs``). Writes ``collision_study.json``, ``collision_study.md`` (a table) and
+``collision_study.png`` into ``--out``; ``--workers`` worker processes (``--scheduler`` a cluster).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 STUDIES = {
@@ -35,33 +37,33 @@ STUDIES = {
 }
 
 
-def _one(job: tuple) -> dict:
-    config, section, key, value, cbf, duration = job
-    from cbf_transport_inprocess import closed_loop as rr
-    sets = {section: {key: value}, 'trajectory': {'feasibility': 'warn'}}     # beyond the limits on purpose
-    sets['trajectory'].update({key: value} if section == 'trajectory' else {})
-    cfg = rr.load(config, rr.overrides_for(cbf=cbf, duration=duration, sets=sets))
-    res = rr.run(cfg)
-    m = res.metrics(cfg['run'].window_start)
-    return {'key': f'{section}.{key}', 'value': value, 'cbf': cbf, 'diverged': m['diverged'],
-            'end_time': m['end_time'], 'min_D': m['min_D'], 'min_h': m['min_h'],
-            'position_rms': m['position_rms'], 'slack_steps': m['slack_steps'],
-            'cbf_active_steps': m['cbf_active_steps'], 'min_D_per_pair': m['min_D_per_pair']}
+def plan(config: str, names: list[str], duration: float | None):
+    """One sweep plan (``sweep_plan.make_plan``) holding the runs of every study of ``names``,
+    each a one-key grid with the CBF on and off, beyond the path limits on purpose."""
+    from .sweep_plan import make_plan
+    plans = [make_plan(config, grid=[f'{STUDIES[n][0]}.{STUDIES[n][1]}=' + ','.join(f'{v:g}' for v in STUDIES[n][3])],
+                       cbf='both', duration=duration, sets={'trajectory': {'feasibility': 'warn'}})
+             for n in names]
+    runs = [r for p in plans for r in p.runs]
+    return dataclasses.replace(plans[0], runs=runs, keys=sorted({k for p in plans for k in p.keys}))
 
 
-def run_study(config: str, names: list[str], duration: float | None, jobs: int) -> list[dict]:
-    work = [(config, STUDIES[n][0], STUDIES[n][1], v, cbf, duration)
-            for n in names for v in STUDIES[n][3] for cbf in (True, False)]
-    rows: list[dict] = []
-    t0 = time.monotonic()
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        for k, row in enumerate(pool.map(_one, work), 1):
-            rows.append(row)
-            rate = k / (time.monotonic() - t0)
-            print(f'[collision] {k}/{len(work)} {row["key"]}={row["value"]:g} CBF '
-                  f'{"on " if row["cbf"] else "off"}: min D {row["min_D"]:+.3f} m, min h '
-                  f'{row["min_h"]:+.4f}, RMS {100 * row["position_rms"]:.1f} cm '
-                  f'(ETA {(len(work) - k) / rate:.0f} s)', file=sys.stderr, flush=True)
+def run_study(config: str, names: list[str], duration: float | None, out: Path, workers: int = 2,
+              scheduler: str | None = None) -> list[dict]:
+    """The rows of the studies ``names``: one per run, with its swept key and value."""
+    from .sweep import run_plan
+    p = plan(config, names, duration)
+    oc = run_plan(p, out, workers=workers, scheduler=scheduler)
+    if oc.errors:
+        raise RuntimeError(f'{len(oc.errors)} runs failed: {next(iter(oc.errors.values()))}')
+    rows = []
+    for r in p.runs:
+        (key, value), = r.values.items()
+        m = oc.results[r.key]['metrics']
+        rows.append({'key': key, 'value': value, 'cbf': r.cbf, 'diverged': m['diverged'],
+                     'end_time': m['end_time'], 'min_D': m['min_D'], 'min_h': m['min_h'],
+                     'position_rms': m['position_rms'], 'slack_steps': m['slack_steps'],
+                     'cbf_active_steps': m['cbf_active_steps'], 'min_D_per_pair': m['min_D_per_pair']})
     return rows
 
 
@@ -128,11 +130,12 @@ def main(argv=None) -> int:
     ap.add_argument('--study', action='append', choices=sorted(STUDIES),
                     help='which studies to run (repeatable; default: all)')
     ap.add_argument('--duration', type=float, help='plant seconds per run (default: the config)')
-    ap.add_argument('--jobs', type=int, default=2, help='processes (default 2)')
+    ap.add_argument('--workers', type=int, default=2, help='Dask worker processes (default 2)')
+    ap.add_argument('--scheduler', default=None, metavar='ADDRESS', help='use the Dask scheduler at ADDRESS')
     ap.add_argument('--out', type=Path, default=Path('out/collision_study'), help='output folder')
     a = ap.parse_args(argv)
-    if a.jobs < 1:
-        ap.error(f'--jobs must be >= 1, got {a.jobs}')
+    if a.workers < 1:
+        ap.error(f'--workers must be >= 1, got {a.workers}')
     config = a.config
     if config is None:
         from cbf_transport_scenario.options import default_config
@@ -140,7 +143,20 @@ def main(argv=None) -> int:
     names = a.study or list(STUDIES)
     a.out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    rows = run_study(config, names, a.duration, a.jobs)
+    import signal
+
+    from cbf_transport_common.validation import ConfigError
+
+    from .sweep import _interrupt
+    signal.signal(signal.SIGTERM, _interrupt)       # SIGTERM stops the workers as Ctrl-C does
+    try:
+        rows = run_study(config, names, a.duration, a.out, a.workers, a.scheduler)
+    except ConfigError as exc:
+        print(f'[collision] config error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('[collision] interrupted: the runs so far are cached in', a.out / 'runs', file=sys.stderr)
+        return 130
     (a.out / 'collision_study.json').write_text(json.dumps(rows, indent=1))
     md = table(rows)
     (a.out / 'collision_study.md').write_text(md + '\n')

@@ -159,6 +159,8 @@ class Launcher:
             raise ConfigError(f'the bag {self.bag_path} exists already: pass another --out or --bag, '
                               'or remove it (nothing was started)')
         (self.out / 'logs').mkdir(parents=True, exist_ok=True)
+        for note in self.cfg.notes:
+            _say(note)
         if self.cfg['simulator'].mode == 'realtime' and self.cfg.launch.preflight == 'auto':
             rate = self.cfg['simulator'].control_rate
             _say(f'preflight: can this machine hold {rate:g} Hz in real time? A {self.cfg.launch.preflight_duration:g} s '

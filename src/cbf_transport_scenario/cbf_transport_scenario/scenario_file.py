@@ -37,7 +37,9 @@ The plant (simulator node, in-process plant) integrates the true ``system``; the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+import os
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -58,6 +60,9 @@ class RunParams(Schema):
     """The ``run`` section: what one run does."""
 
     duration: float = spec(20.0, lo=0.0, lo_open=True, what='plant seconds to run, e.g. 20')
+    min_duration: float = spec(0.0, lo=0.0, what=(
+        'the shortest run that still shows what the scenario is about (e.g. a fault and what follows), '
+        'in plant seconds: CBF_MAX_DURATION never shortens the run below it'))
     record: bool = spec(True, what='write a rosbag of every topic')
     storage: str = spec('mcap', choices=('mcap', 'sqlite3'), what='bag storage')
     flush_interval: float = spec(1.0, lo=0.0, lo_open=True, what=(
@@ -235,6 +240,8 @@ class ScenarioConfig:
     data: dict
     objects: dict            # section -> params object
     params: dict             # section -> {section: {key: value}} as ROS parameters
+    warnings: list = field(default_factory=list)   # what is allowed but likely not meant (rules.WARNINGS)
+    notes: list = field(default_factory=list)      # what the environment changed (CBF_MAX_DURATION)
 
     @property
     def system(self) -> SystemParams:
@@ -349,9 +356,41 @@ def load_scenario(path: str | Path) -> dict:
     return data
 
 
+#: The environment variable that shortens every run (:func:`duration_cap`).
+MAX_DURATION_ENV = 'CBF_MAX_DURATION'
+
+
+def duration_cap(data: dict, where: str, env: dict | None = None) -> tuple[dict, str]:
+    """``CBF_MAX_DURATION=S`` in the environment: every run lasts at most S plant seconds, but not
+    less than its ``run.min_duration``; its metrics window then starts at half the run at the
+    latest. The one mechanism that makes every command a short run (the docs' commands in CI, a
+    quick try). Returns the contents to read and a note saying what changed ('' if nothing)."""
+    raw = (os.environ if env is None else env).get(MAX_DURATION_ENV, '').strip()
+    if not raw:
+        return data, ''
+    try:
+        cap = float(raw)
+    except ValueError:
+        cap = math.nan
+    if not cap > 0 or not math.isfinite(cap):
+        raise ConfigError(f'{MAX_DURATION_ENV}={raw!r}: expected plant seconds > 0 (e.g. 3), or unset it '
+                          'for the runs as configured')
+    run = dict(data.get('run') or {})
+    duration = float(run.get('duration', RunParams.duration))
+    new = min(duration, max(cap, float(run.get('min_duration', 0.0))))
+    if new >= duration:
+        return data, ''
+    run['duration'] = new
+    window = float(run.get('window_start', RunParams.window_start))
+    run['window_start'] = min(window, 0.5 * new)
+    return dict(data, run=run), (f'{MAX_DURATION_ENV}={raw}: {where}: run.duration {duration:g} -> {new:g} s, '
+                                 f'metrics from {run["window_start"]:g} s')
+
+
 def load_config(path: str | Path, overrides: dict | None = None) -> ScenarioConfig:
-    """Read and check a scenario file (plus ``overrides``, applied on top of its contents). An
-    error about an overridden key says that its value came from the override, not the file."""
+    """Read and check a scenario file (plus ``overrides``, applied on top of its contents, and the
+    environment's ``CBF_MAX_DURATION``: :func:`duration_cap`). An error about an overridden key
+    says that its value came from the override, not the file."""
     try:
         return config_from_data(merge(load_scenario(path), overrides or {}), str(path))
     except ConfigError as exc:
@@ -370,7 +409,9 @@ def _dotted_keys(tree: dict, prefix: str = '') -> list[str]:
 
 
 def config_from_data(data: dict, where: str) -> ScenarioConfig:
-    """Check the contents ``data`` of the scenario file ``where`` (errors name ``where``)."""
+    """Check the contents ``data`` of the scenario file ``where`` (errors name ``where``), with the
+    environment's ``CBF_MAX_DURATION`` applied (:func:`duration_cap`)."""
+    data, note = duration_cap(data, where)
     top = Section(data, where, '')
     objects: dict = {}
     params: dict = {}
@@ -391,7 +432,7 @@ def config_from_data(data: dict, where: str) -> ScenarioConfig:
         sec = Section(system_section(objects['controller_system']), where, 'system')
         SystemParams.from_section(sec)
         params['controller_system'] = trace_to_params(sec.trace)
-    cfg = ScenarioConfig(where, data, objects, params)
+    cfg = ScenarioConfig(where, data, objects, params, notes=[note] if note else [])
     cfg.warnings = [w for w in (warn(objects, where) for warn in WARNINGS) if w]
     note = getattr(objects['trajectory'], 'feasibility_note', None)
     if note:
