@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,36 @@ import numpy as np
 from cbf_transport_recording.bag import load_run
 
 from .run_arrays import flight_from_bag
+
+
+def fault_summary(flight) -> dict:
+    """The fault's figures from a run's arrays alone (a bag or the in-process run, the same numbers):
+    the lost UAVs (status not ACTIVE at some step), ``last_command_t`` (the last step a lost UAV
+    answered: its last finite thrust), ``lost_t`` (the first team state marking it lost), the
+    payload error before the fault (``pre_rms``, over the 3 s before), its peak after the fault
+    (``peak_error``, ``peak_t``), ``recovery_s`` (from the fault until the error stays under
+    ``recovery_threshold`` = 2 x the pre-fault RMS), each survivor's min h after the fault, and min D."""
+    status = flight.status
+    lost = [i + 1 for i in range(flight.n) if np.any(status[:, i] != 0)]
+    if not lost:
+        return {'lost': []}
+    j = lost[0] - 1
+    answered = np.flatnonzero(np.all(np.isfinite(flight.thrust[:, j]), axis=1))
+    t_f = float(flight.t[answered[-1]]) if answered.size else float(flight.t[0])
+    lost_t = float(flight.t[np.flatnonzero(status[:, j] != 0)[0]])
+    t, err = flight.t, flight.position_error
+    pre, sel = err[(t > max(t_f - 3.0, 0.0)) & (t <= t_f)], t > t_f
+    post, tp = err[sel], t[sel]
+    pre_rms = float(np.sqrt(np.mean(pre ** 2))) if len(pre) else math.nan
+    thr = max(2.0 * pre_rms if len(pre) else 0.05, 0.01)
+    above = np.nonzero(post > thr)[0]
+    rec = (float(tp[above[-1] + 1] - t_f) if len(above) and above[-1] + 1 < len(tp) else
+           (0.0 if not len(above) else math.nan))
+    return {'lost': lost, 'last_command_t': t_f, 'lost_t': lost_t, 'pre_rms': pre_rms,
+            'peak_error': float(np.nanmax(post)), 'peak_t': float(tp[np.nanargmax(post)]),
+            'recovery_threshold': thr, 'recovery_s': rec,
+            'min_h_after': {i: float(np.nanmin(flight.h[sel, i - 1])) for i in range(1, flight.n + 1) if i not in lost},
+            'min_D': float(np.nanmin(flight.D))}
 
 
 def fault_metrics(run, flight) -> dict:

@@ -61,6 +61,8 @@ def flight_metrics(f: Flight, window_start: float = 5.0, outcome: dict | None = 
         'slack_steps': int(np.sum(np.any(f.slack, axis=1))),
         'first_slack_time': first_time(f.t, np.any(f.slack, axis=1)),
         'first_cone_exit_time': first_time(f.t, np.any(f.h < -oc['cone_tolerance'], axis=1)) if n else math.nan,
+        'first_fallen_time': first_time(f.t, np.any(f.h < oc['lost_barrier'], axis=1)) if n else math.nan,
+        'first_far_time': first_time(f.t, w & (np.nan_to_num(ep) > oc['lost_error'])),
         'position_rms': float(np.sqrt(np.mean(ep[w] ** 2))) if np.any(w) else math.nan,
         'position_max': float(np.max(ep[w])) if np.any(w) else math.nan,
         'attitude_rms_deg': float(np.degrees(np.sqrt(np.mean(ea[w] ** 2)))) if np.any(w) else math.nan,
@@ -110,14 +112,20 @@ def verdict(m: dict, outcome=None) -> dict:
     out['apart'] = holds(m['min_D'], lambda v: v > 0.0)
     out['tracked'] = holds(m['position_max'], lambda v: v <= oc['tracking_error'])
     out['success'] = out['completed'] and not out['lost'] and out['cone_kept'] and out['apart'] and out['tracked']
-    if not out['completed']:
+    # when it was lost: the first step past a threshold (the same in a bag and in process, whatever
+    # each does after it), else where the run stopped
+    times = [(m.get('first_fallen_time', math.nan), 'a cable below the horizontal'),
+             (m.get('first_far_time', math.nan), f"error above {oc['lost_error']:g} m")]
+    times = sorted((t, why) for t, why in times if not math.isnan(t))
+    out['lost_time'] = times[0][0] if out['lost'] and times else (m['end_time'] if out['lost'] else math.nan)
+    if out['lost'] and times:
+        text = f'lost at {times[0][0]:.2f} s ({times[0][1]})'
+    elif not out['completed']:
         text = f"diverged at {m['end_time']:.2f} s"
         notes = [f'{what} from {m[key]:.2f} s' for key, what in (
             ('first_cone_exit_time', 'h < 0'), ('first_slack_time', 'slack'),
             ('first_refused_time', 'thrust refused')) if not math.isnan(m.get(key, math.nan))]
         text += ' (' + ', '.join(notes) + ')' if notes else ''
-    elif out['lost']:
-        text = 'lost (' + ('a cable below the horizontal' if below else f"error above {oc['lost_error']:g} m") + ')'
     else:
         text = f"ran {m['covered_time']:.1f} s"
     out['outcome'] = text
@@ -149,10 +157,15 @@ def metrics_table(rows: list[dict], first: tuple[str, ...] = ('label',)) -> str:
 
         def cm(x):
             return 'lost' if lost or math.isnan(x) else fmt(100 * x, 2)
+
+        def kept(text: str) -> str:
+            # after the loss each tool stops at its own point (the plant's divergence, the
+            # in-process loop's): values over the whole run would be of that point, not the run's
+            return '-' if lost else text
         cells = [*(('on' if m[k] else 'off') if k == 'cbf' else str(m.get(k, '')) for k in first),
-                 m['outcome'], fmt(m['min_h'], 4), *(fmt(d.get(p, math.nan)) for p in pairs),
-                 fmt(m['min_tension'], 2), str(m['slack_steps']), cm(m['position_rms']),
-                 cm(m['position_max']), str(m['cbf_active_steps']), str(m['relaxed_steps']),
-                 fmt(m['max_thrust'], 1)]
+                 m['outcome'], kept(fmt(m['min_h'], 4)), *(kept(fmt(d.get(p, math.nan))) for p in pairs),
+                 kept(fmt(m['min_tension'], 2)), kept(str(m['slack_steps'])), cm(m['position_rms']),
+                 cm(m['position_max']), kept(str(m['cbf_active_steps'])), kept(str(m['relaxed_steps'])),
+                 kept(fmt(m['max_thrust'], 1))]
         lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines)

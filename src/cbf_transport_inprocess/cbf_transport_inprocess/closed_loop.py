@@ -99,6 +99,7 @@ class ClosedLoopRun(Flight):
     wall_time: float = 0.0
     path_answers: list = field(default_factory=list)   # answers to the live paths (``run(live=...)``)
     window_start: float = 5.0     # the scenario's run.window_start [s]
+    plant_summary: dict = field(default_factory=dict)   # a plant's own counters (MuJoCo: contacts)
 
     def metrics(self, window_start: float | None = None) -> dict:
         """:func:`metrics.flight_metrics` plus the run's own: divergence, refused commands, the
@@ -328,7 +329,9 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
         label=f'{ctrl.variant} CBF {"on" if ctrl.cbf.enabled else "off"}', source=str(cfg.path),
         wall_time=wall, path_answers=answers, window_start=float(cfg['run'].window_start),
-        extra={'scenario': {'outcome': cfg.params['outcome']['outcome']}})
+        extra={'scenario': {'outcome': cfg.params['outcome']['outcome']}},
+        plant_summary={k: getattr(plant, k) for k in ('contact_steps', 'first_contact', 'max_penetration')
+                       if hasattr(plant, k)})
 
 
 @kernel

@@ -90,7 +90,10 @@ class PathClient:
         self.answers[a.id] = a
 
     def _on_plant(self, m) -> None:
-        self.plant_t = cv.stamp_ns_of(m) * 1e-9
+        # the topic is transient local: a late subscriber first gets the history, oldest first,
+        # and may get it interleaved with the live statuses; the plant's time is the newest stamp
+        t = cv.stamp_ns_of(m) * 1e-9
+        self.plant_t = t if self.plant_t is None else max(self.plant_t, t)
 
     def allocator_listening(self) -> bool:
         """The allocator (not only the recorder) subscribes to the path topic, and this client's
