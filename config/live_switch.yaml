@@ -11,6 +11,7 @@
 # The same run in process, with its figure: python -m cbf_transport_bringup.live_figure
 run:
   duration: 34.0          # ours: 8 s of the sine, the transition and the 20 s figure eight [s]
+  min_duration: 14.0      # ours: a short run (CBF_MAX_DURATION) still takes both paths of the README's example
   window_start: 5.0       # ours: RMS/max tracking errors after the start [s]
 
 trajectory:

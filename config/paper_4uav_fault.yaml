@@ -10,6 +10,7 @@ base: paper.yaml            # everything not set here is config/paper.yaml's
 
 run:
   duration: 16.0            # ours: 8 s before the fault, 8 s after
+  min_duration: 9.5         # ours: a short run (CBF_MAX_DURATION) still shows the loss and the re-split
 
 system:
   attachment_points:        # ours: 4 UAVs at the 4 top corners of the box [m; body]

@@ -3,7 +3,7 @@ metrics of recorded runs (no rclpy).
 
 Each bag becomes a :class:`flight.Flight` (``flight_from_bag``), is measured by
 ``metrics.flight_metrics`` (definitions there) and drawn by ``figures.make_figures``. Writes the
-PNG figures and ``metrics.json`` into ``DIR`` (default ``<parent of the first bag>/analysis``) and
+PNG figures, ``metrics.json`` and ``metrics.md`` (the table) into ``DIR`` (default ``<parent of the first bag>/analysis``) and
 prints the table (``metrics.metrics_table``). The bag's own facts go into ``metrics.json`` too:
 messages per topic, whether the recorder closed it cleanly, the wall time it covers, and the
 plant's last status.
@@ -72,6 +72,7 @@ def analyze(bags: list[Path | str], out: Path | str | None = None, labels: list[
     (outdir / 'metrics.json').write_text(json.dumps(doc, indent=2) + '\n')
     doc['out'] = str(outdir)
     doc['table'] = metrics_table(results)
+    (outdir / 'metrics.md').write_text(doc['table'] + '\n')
     return doc
 
 

@@ -1,0 +1,166 @@
+"""The docs are a contract: every command they show runs as written, in a fresh clone, and says
+what the docs say it says (README.md, docs/*.md, the packages' READMEs; docs/results/ holds dated
+records of measurements and is not run).
+
+A clone of this repository's HEAD is set up from nothing but the clone (``ros2_ws/setup.sh``: its
+own build, install and compiled kernels; the pinned dependencies from the venv of this checkout,
+``CBF_VENV``, which holds no command of the workspace); then every block of every doc runs in
+its own ``bash``, in reading order, from the clone's root, with ``CBF_MAX_DURATION`` set (the one
+documented way to make every run short). A block fails the test when a command exits non-zero,
+or when the output the doc shows for it is not in what it printed. The main job is checked
+further: ``ros2_ws/cbf paper`` ends with the folder it names holding both bags, the figures, the
+metrics and the animation, the run with the CBF inside its cones and the one without leaving them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from doccmds import SKIP_MARK, blocks, output_matches
+
+ROOT = Path(__file__).resolve().parents[2]
+SHORT = '3'          # CBF_MAX_DURATION of every run [plant s]
+DOCS = ['README.md', *sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'docs').glob('*.md')),
+        *sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'src').glob('*/README.md'))]
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def _user_env(clone: Path) -> dict:
+    """A fresh login's environment: no workspace sourced, no venv active, no domain chosen."""
+    keep = ('HOME', 'USER', 'LANG', 'LC_ALL', 'TERM', 'TMPDIR', 'SHELL', 'PIP_FIND_LINKS', 'PIP_DEFAULT_TIMEOUT')
+    env = {k: os.environ[k] for k in keep if k in os.environ}
+    env['PATH'] = os.pathsep.join(p for p in os.environ.get('PATH', '').split(os.pathsep)
+                                  if '/ros2_ws/' not in p and '.venv' not in p)
+    env['CBF_VENV'] = str(ROOT / 'ros2_ws' / '.venv')
+    env['CBF_MAX_DURATION'] = SHORT
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    return env
+
+
+@pytest.fixture(scope='module')
+def clone(tmp_path_factory):
+    dest = tmp_path_factory.mktemp('fresh') / 'cbf_transport'
+    r = subprocess.run(['git', 'clone', '--quiet', '--no-hardlinks', str(ROOT), str(dest)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    head = subprocess.run(['git', '-C', str(ROOT), 'rev-parse', 'HEAD'], capture_output=True, text=True).stdout
+    assert subprocess.run(['git', '-C', str(dest), 'rev-parse', 'HEAD'], capture_output=True,
+                          text=True).stdout == head
+    assert not (dest / 'ros2_ws' / 'install').exists() and not (dest / 'ros2_ws' / 'build').exists()
+    setup = subprocess.run(['bash', 'ros2_ws/setup.sh'], cwd=dest, env=_user_env(dest), capture_output=True,
+                           text=True, timeout=1200)
+    assert setup.returncode == 0, setup.stderr[-4000:]
+    assert 'building the workspace' in setup.stderr and 'compiling' in setup.stderr, setup.stderr[-2000:]
+    yield dest
+    shutil.rmtree(dest.parent, ignore_errors=True)
+
+
+def run_block(clone: Path, commands: list[str], timeout: float = 900) -> subprocess.CompletedProcess:
+    """The block as one bash script: stops at the first failing line and names it."""
+    script = 'set -o pipefail\ntrap \'echo "[doc test] FAILED: $BASH_COMMAND" >&2\' ERR\nset -e\n' + '\n'.join(commands) + '\n'
+    return subprocess.run(['bash', '-c', script], cwd=clone, env=_user_env(clone), capture_output=True, text=True,
+                          timeout=timeout, start_new_session=True)
+
+
+@pytest.fixture(scope='module')
+def ran(clone):
+    """Every doc's blocks, run in order: {doc: [(block, completed process), ...]}."""
+    out = {}
+    for doc in DOCS:
+        results = []
+        for b in blocks(clone / doc):
+            if b.commands:
+                results.append((b, run_block(clone, b.commands)))
+            else:
+                results.append((b, None))
+        out[doc] = results
+    return out
+
+
+@pytest.mark.parametrize('doc', DOCS)
+def test_every_command_of_the_doc_runs_as_written(ran, doc):
+    failed = []
+    for b, r in ran[doc]:
+        if r is None:
+            continue
+        text = r.stdout + r.stderr
+        if r.returncode != 0:
+            failed.append(f'{b.where}: exit {r.returncode}: {b.commands}\n{text[-3000:]}')
+            continue
+        missing = output_matches(b.expected, text)
+        if missing is not None:
+            failed.append(f'{b.where}: the doc shows "{missing}" but the command printed:\n{text[-3000:]}')
+        bad = [ln for ln in text.splitlines() if re.search(r'\[(ERROR|WARN)\]|^WARNING|Traceback', ln)]
+        if bad and not any(w in ' '.join(b.commands) for w in (
+                'fault', 'printed', 'link_faults', 'compare_plants', 'live_switch', 'cbf_results', 'collision', 'sweep')):
+            failed.append(f'{b.where}: a normal run printed errors or warnings: {bad[:5]}')
+    assert not failed, '\n\n'.join(failed)
+
+
+def test_the_readme_runs_the_main_job_and_every_block_is_run_or_marked(ran):
+    readme = ran['README.md']
+    cmds = [c for b, _ in readme for c in b.commands]
+    assert 'ros2_ws/cbf paper' in ' '.join(cmds)
+    skipped = [c for b, _ in readme for c in b.skipped]
+    assert all(SKIP_MARK in c for c in skipped) and any('ros2_ws/cbf test' in c for c in skipped)
+    assert len(cmds) >= 15, cmds
+
+
+def test_the_main_job_leaves_bags_figures_metrics_and_the_animation(ran, clone):
+    (b, r), = [(b, r) for b, r in ran['README.md'] if any(c.startswith('ros2_ws/cbf paper') for c in b.commands)]
+    folder = re.search(r'Everything is in (\S+):', r.stdout)
+    assert folder, r.stdout[-2000:]
+    out = Path(folder.group(1))
+    assert out.is_relative_to(clone / 'out'), out
+    for run in ('cbf', 'no_cbf'):
+        assert (out / run / 'bag' / 'metadata.yaml').is_file()
+    figures = sorted(p.name for p in (out / 'analysis').glob('*.png'))
+    assert {'barrier.png', 'cable_angles.png', 'position.png', 'separation_23.png'} <= set(figures), figures
+    assert (out / 'flight.gif').stat().st_size > 50_000
+    runs = json.loads((out / 'analysis' / 'metrics.json').read_text())['runs']
+    with_cbf, without = runs
+    assert with_cbf['cbf'] and not without['cbf']
+    assert with_cbf['min_h'] >= 0.0 > without['min_h'], (with_cbf['min_h'], without['min_h'])
+    assert with_cbf['end_time'] >= float(SHORT) - 0.01
+    # the 3D scene was recorded with both runs
+    counts = json.loads((out / 'cbf' / 'bag' / 'counts.json').read_text()) if (out / 'cbf' / 'bag' / 'counts.json').exists() else None
+    meta = (out / 'cbf' / 'bag' / 'metadata.yaml').read_text()
+    assert '/viz/markers' in meta, counts
+
+
+def test_every_user_command_answers_help(clone):
+    listing = run_block(clone, ['ros2_ws/cbf run'])
+    assert listing.returncode == 0, listing.stderr
+    names = re.findall(r'^\s+(cbf_\w+)\s', listing.stdout, re.M)
+    assert len(names) >= 18 and 'cbf_paper' in names and 'cbf_launch' in names, listing.stdout
+    r = run_block(clone, [f'ros2_ws/cbf run {n} --help > /dev/null' for n in names], timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_a_name_that_exists_nowhere_lists_the_commands(clone):
+    r = run_block(clone, ['ros2_ws/cbf run cbf_no_such_command'])
+    assert r.returncode == 127
+    assert "no command 'cbf_no_such_command'" in r.stderr and 'cbf_launch' in r.stderr and 'cbf_paper' in r.stderr
+
+
+def test_commands_run_twice_into_the_same_folder(clone):
+    r = run_block(clone, ['ros2_ws/cbf run cbf_launch --no-record --duration 0.5 --out out/twice',
+                          'ros2_ws/cbf run cbf_launch --duration 0.5 --out out/twice',
+                          'ros2_ws/cbf run cbf_launch --duration 0.5 --out out/twice'])
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (clone / 'out' / 'twice' / 'bag').is_dir() and (clone / 'out' / 'twice.previous' / 'bag').is_dir()
+    assert 'moved it to' in r.stderr
+    tracked = subprocess.run(['git', 'status', '--porcelain'], cwd=clone, capture_output=True, text=True).stdout
+    assert not [ln for ln in tracked.splitlines() if not ln[3:].startswith('out/')], tracked
+
+
+if __name__ == '__main__':
+    sys.exit(pytest.main([__file__, '-v']))
