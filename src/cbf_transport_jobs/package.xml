@@ -16,6 +16,7 @@
   <exec_depend>cbf_transport_recording</exec_depend>
   <exec_depend>cbf_transport_scenario</exec_depend>
   <exec_depend>cbf_transport_sim</exec_depend>
+  <exec_depend>cbf_transport_viz</exec_depend>
   <exec_depend>rclpy</exec_depend>
 
   <export>

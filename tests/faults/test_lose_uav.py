@@ -30,7 +30,7 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     cfg.write_text(yaml.safe_dump(data))
     code, log, out = launch(tmp_path, cfg)
     assert code == 0, log[-4000:]
-    assert 'fault at plant t = 8.0' in log and 'SIGKILL uav2' in log
+    assert 'fault at plant t = 8.000 s: uav2 SIGKILLed itself' in log
     run = load_run(out / 'bag')
     assert run['/team/state'].count == 2101        # the run went on to the end
     f = flight_from_bag(out / 'bag')
@@ -46,7 +46,8 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     # left never go slack (a released cable is not a slack one)
     st = run['/plant/status']
     assert int(st['slack_steps'][-1]) == 0
-    assert np.all(np.abs(f.tension[f.t > 8.2, 1]) < 1e-9)
+    assert np.all(np.isnan(f.tension[f.t > 8.2, 1]))         # a released cable is no tension of the team
+    assert np.all(np.abs(run['/team/state']['uavs.tension'][t_of(run['/team/state']) > 8.2, 1]) < 1e-9)
     assert np.min(f.tension[f.t < 7.9, 1]) > 1.0
     assert np.all(f.status[f.t > 8.2, 1] == 2)          # RELEASED in the team state
     # UAV 2's thrusts: every step up to the kill is in the bag (nothing already recorded is lost)
@@ -59,6 +60,19 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     # the three survivors' cables stay in the cone (h_i >= 0) after the fault
     for i in (1, 3, 4):
         assert np.min(f.h[f.t > 8.0, i - 1]) > -0.01
+    # the crash is at a reproducible step: the in-process run of the same scenario loses UAV 2 at
+    # the same step and equals the graph's run to round-off
+    from cbf_transport_inprocess import closed_loop
+    from cbf_transport_scenario.scenario_file import load_config
+    ref = closed_loop.run(load_config(cfg))
+    assert ref.steps == f.steps
+    for name in ('x', 'q', 'tension', 'h', 'D'):
+        a, b = getattr(ref, name), getattr(f, name)
+        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+        assert np.nanmax(np.abs(a - b)) < 1e-9, (name, np.nanmax(np.abs(a - b)))
+    sent = np.isfinite(f.mu_d)           # the allocator sends the lost UAV nothing: those are NaN in the bag
+    assert not sent[f.t > 8.01, 1].any() and sent[f.t < 8.0].all()
+    assert np.max(np.abs(ref.mu_d[sent] - f.mu_d[sent])) < 1e-9
 
 
 def test_three_uavs_lose_one_fail_safe_and_loudly(tmp_path):

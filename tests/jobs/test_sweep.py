@@ -12,10 +12,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from cbf_transport_analysis.metrics import verdict
 from cbf_transport_common.paramfile import merge
 from cbf_transport_inprocess.closed_loop import run
 from cbf_transport_jobs import sweep
-from cbf_transport_jobs.sweep_plan import SweepError, flat_metrics, is_timing, make_plan, row_of, verdict
+from cbf_transport_jobs.sweep_plan import SweepError, flat_metrics, is_timing, make_plan, row_of
 from cbf_transport_scenario.scenario_file import config_from_data
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -25,7 +26,7 @@ PAPER = ROOT / 'config' / 'paper.yaml'
 def _direct(plan, spec) -> dict:
     """The run of ``spec`` computed here, directly, as a row of the table."""
     cfg = config_from_data(merge(plan.data, spec.overrides), plan.config)
-    return row_of(spec, {'metrics': run(cfg).metrics(cfg.run.window_start)}, 0.3)
+    return row_of(spec, {'metrics': run(cfg).metrics(cfg.run.window_start)})
 
 
 def _assert_same_row(got: dict, want: dict):
@@ -115,7 +116,7 @@ def test_a_killed_worker_loses_nothing_and_seeds_repeat(tmp_path):
     oc = sweep.run_plan(plan, tmp_path, workers=2, progress=False, on_result=kill_busy_worker)
     assert killed, 'no worker was busy after the first result'
     assert not oc.errors and oc.computed == 4
-    df = sweep.table(plan, oc, 0.3)
+    df = sweep.table(plan, oc)
     assert len(df) == 4
     rows = df.to_dict('records')
     for spec, got in zip(plan.runs, rows):
@@ -215,14 +216,28 @@ def test_plan_of_grid_samples_and_seeds():
     assert plan.window_start == 0.0 and plan.notes
 
 
-def test_verdict_and_flat_metrics():
-    m = {'diverged': False, 'min_h': -0.0005, 'min_D': 0.2, 'position_max': 0.1,
-         'min_h_per_cable': [0.1, -0.0005, 0.2], 'min_D_per_pair': {'1-2': 0.3, '1-3': 0.2, '2-3': 0.4}}
-    assert verdict(m, 0.3) == {'completed': True, 'cone_kept': True, 'apart': True, 'tracked': True, 'success': True}
-    assert not verdict({**m, 'min_D': -0.01}, 0.3)['success']
-    assert not verdict({**m, 'min_h': -0.01}, 0.3)['cone_kept']
-    assert not verdict({**m, 'position_max': float('nan')}, 0.3)['tracked']
-    assert not verdict({**m, 'position_max': 0.5}, 0.3)['tracked']
+def test_verdict_by_the_outcome_thresholds_and_flat_metrics():
+    """One set of thresholds (the scenario's ``outcome`` section) decides every flag, each just
+    inside and just outside its limit."""
+    m = {'diverged': False, 'min_h': -0.0005, 'min_D': 0.2, 'position_max': 0.1, 'end_time': 20.0,
+         'covered_time': 20.0, 'min_h_per_cable': [0.1, -0.0005, 0.2], 'min_D_per_pair': {'1-2': 0.3, '1-3': 0.2, '2-3': 0.4}}
+    oc = {'lost_barrier': -0.9, 'lost_error': 1.0, 'cone_tolerance': 1e-3, 'tracking_error': 0.3}
+    v = verdict(m, oc)
+    assert {k: v[k] for k in ('completed', 'lost', 'cone_kept', 'apart', 'tracked', 'success')} == {
+        'completed': True, 'lost': False, 'cone_kept': True, 'apart': True, 'tracked': True, 'success': True}
+    assert v['outcome'] == 'ran 20.0 s'
+    eps = 1e-9
+    assert verdict({**m, 'min_h': -1e-3 + eps}, oc)['cone_kept'] and not verdict({**m, 'min_h': -1e-3 - eps}, oc)['cone_kept']
+    assert verdict({**m, 'min_D': eps}, oc)['apart'] and not verdict({**m, 'min_D': 0.0}, oc)['apart']
+    assert verdict({**m, 'position_max': 0.3}, oc)['tracked'] and not verdict({**m, 'position_max': 0.3 + eps}, oc)['tracked']
+    assert not verdict({**m, 'position_max': float('nan')}, oc)['tracked']
+    assert not verdict({**m, 'min_h': -0.9 + eps}, oc)['lost'] and verdict({**m, 'min_h': -0.9 - eps}, oc)['lost']
+    assert not verdict({**m, 'position_max': 1.0}, oc)['lost'] and verdict({**m, 'position_max': 1.0 + eps}, oc)['lost']
+    assert verdict({**m, 'diverged': True}, oc)['lost'] and not verdict({**m, 'diverged': True}, oc)['success']
+    # another threshold moves the flag with it
+    assert verdict({**m, 'position_max': 0.5}, {**oc, 'tracking_error': 0.6})['tracked']
+    lost = verdict({**m, 'min_h': -1.5, 'first_fallen_time': 0.31}, oc)
+    assert lost['lost'] and lost['lost_time'] == 0.31 and lost['outcome'].startswith('lost at 0.31 s')
     f = flat_metrics(m)
     assert f['min_h_2'] == -0.0005 and f['min_D_1-3'] == 0.2 and 'min_D_per_pair' not in f
     assert is_timing('qp_time_p99_us') and is_timing('wall_time_s') and not is_timing('min_D')
