@@ -30,7 +30,8 @@ SHORT = '3'          # CBF_MAX_DURATION of every run [plant s]
 DOCS = ['README.md', *sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'docs').glob('*.md')),
         *sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'src').glob('*/README.md'))]
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow]
+# the README's commands take about ten minutes on this machine: more than the suite's 600 s a test
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(2400)]
 
 
 def _user_env(clone: Path) -> dict:
@@ -70,25 +71,20 @@ def run_block(clone: Path, commands: list[str], timeout: float = 900) -> subproc
                           timeout=timeout, start_new_session=True)
 
 
-@pytest.fixture(scope='module')
-def ran(clone):
-    """Every doc's blocks, run in order: {doc: [(block, completed process), ...]}."""
-    out = {}
-    for doc in DOCS:
-        results = []
-        for b in blocks(clone / doc):
-            if b.commands:
-                results.append((b, run_block(clone, b.commands)))
-            else:
-                results.append((b, None))
-        out[doc] = results
-    return out
+_RAN: dict = {}
+
+
+def ran(clone: Path, doc: str) -> list:
+    """The doc's blocks, run in order (once per module): [(block, completed process or None)]."""
+    if doc not in _RAN:
+        _RAN[doc] = [(b, run_block(clone, b.commands) if b.commands else None) for b in blocks(clone / doc)]
+    return _RAN[doc]
 
 
 @pytest.mark.parametrize('doc', DOCS)
-def test_every_command_of_the_doc_runs_as_written(ran, doc):
+def test_every_command_of_the_doc_runs_as_written(clone, doc):
     failed = []
-    for b, r in ran[doc]:
+    for b, r in ran(clone, doc):
         if r is None:
             continue
         text = r.stdout + r.stderr
@@ -105,8 +101,8 @@ def test_every_command_of_the_doc_runs_as_written(ran, doc):
     assert not failed, '\n\n'.join(failed)
 
 
-def test_the_readme_runs_the_main_job_and_every_block_is_run_or_marked(ran):
-    readme = ran['README.md']
+def test_the_readme_runs_the_main_job_and_every_block_is_run_or_marked(clone):
+    readme = ran(clone, 'README.md')
     cmds = [c for b, _ in readme for c in b.commands]
     assert 'ros2_ws/cbf paper' in ' '.join(cmds)
     skipped = [c for b, _ in readme for c in b.skipped]
@@ -114,8 +110,8 @@ def test_the_readme_runs_the_main_job_and_every_block_is_run_or_marked(ran):
     assert len(cmds) >= 15, cmds
 
 
-def test_the_main_job_leaves_bags_figures_metrics_and_the_animation(ran, clone):
-    (b, r), = [(b, r) for b, r in ran['README.md'] if any(c.startswith('ros2_ws/cbf paper') for c in b.commands)]
+def test_the_main_job_leaves_bags_figures_metrics_and_the_animation(clone):
+    (b, r), = [(b, r) for b, r in ran(clone, 'README.md') if any(c.startswith('ros2_ws/cbf paper') for c in b.commands)]
     folder = re.search(r'Everything is in (\S+):', r.stdout)
     assert folder, r.stdout[-2000:]
     out = Path(folder.group(1))
@@ -131,9 +127,8 @@ def test_the_main_job_leaves_bags_figures_metrics_and_the_animation(ran, clone):
     assert with_cbf['min_h'] >= 0.0 > without['min_h'], (with_cbf['min_h'], without['min_h'])
     assert with_cbf['end_time'] >= float(SHORT) - 0.01
     # the 3D scene was recorded with both runs
-    counts = json.loads((out / 'cbf' / 'bag' / 'counts.json').read_text()) if (out / 'cbf' / 'bag' / 'counts.json').exists() else None
-    meta = (out / 'cbf' / 'bag' / 'metadata.yaml').read_text()
-    assert '/viz/markers' in meta, counts
+    for run in ('cbf', 'no_cbf'):
+        assert '/viz/markers' in (out / run / 'bag' / 'metadata.yaml').read_text()
 
 
 def test_every_user_command_answers_help(clone):
