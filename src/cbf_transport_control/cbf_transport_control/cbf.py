@@ -51,9 +51,16 @@ axis, so the second-order condition cannot be met there by any input.
 The rows are computed by the compiled kernels of ``uav_kernels.py`` (the UAV's step calls them
 there); the functions here return ``a`` as a (3,) array. ``barrier``, ``barrier_rate``,
 ``tilt_state``, ``tilt_barrier`` and ``tilt_rate_condition`` are references for the tests.
+
+The measurement-robust and sampled-data margins (docs/paper/measurement_robust_cbf.md) are here as
+reference functions: :func:`robust_margin` (the tightening ``M``), :func:`certified_row` (the
+tightened row with its certified bound on ``|u~|``) and :func:`feedforward_accel_bound`.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -131,3 +138,210 @@ def tilt_rate_condition(q, omega, omega_dot, tau: float, gamma: float, sin_theta
     p = qd[:2] * tau + np.asarray(q, dtype=float)[:2]
     pd = qd[:2] + tau * qdd[:2]
     return -2.0 * float(p @ pd) + gamma * (sin_theta_c ** 2 - float(p @ p))
+
+
+# --- the measurement-robust and sampled-data margins (docs/paper/measurement_robust_cbf.md) --------
+# Reference functions only: the compiled step (uav_kernels.py) does not call them (yet).
+
+@dataclass(frozen=True)
+class RowConstants:
+    """The constants of one UAV's row (``controller.cbf`` and ``system``; SI units).
+
+    ``barrier``: ``tilt`` (used where the estimate's ``q_z > 0``, else ``hocbf``, as the compiled
+    step does) or ``hocbf``; ``m`` [kg], ``l`` [m]; ``delta`` the bound of ``|Delta_xi|`` [N];
+    ``bound`` ``tight`` or ``paper``; ``tau`` [s], ``gamma`` [1/s] of the tilt barrier;
+    ``alpha``, ``beta`` [1/s] of the HOCBF; ``sin_theta_c``, ``cos_theta_c`` of the cone.
+    """
+
+    barrier: str = 'tilt'
+    m: float = 1.0
+    l: float = 1.0
+    delta: float = 0.5
+    bound: str = 'tight'
+    tau: float = 0.15
+    gamma: float = 6.0
+    alpha: float = 6.0
+    beta: float = 6.0
+    sin_theta_c: float = math.sin(math.pi / 16)
+    cos_theta_c: float = math.cos(math.pi / 16)
+
+
+@dataclass(frozen=True)
+class ErrorBounds:
+    """What the margin covers (the doc's symbols in brackets).
+
+    ``eps_q`` [-]: ``|q - q^|`` (``eps_q``); ``eps_omega`` [rad/s]: ``|omega - omega^|``;
+    ``eps_accel`` [m/s^2]: ``|a^ - A|``, the feed-forward acceleration error (``eps_a``,
+    :func:`feedforward_accel_bound`); ``tension_cmd`` [N]: ``|c^| = |q^ . mu^d - m l |omega^|^2|``;
+    ``hold`` [s]: the hold ``T`` of the command (1 / control rate; 0: no sampled-data margin);
+    ``latency`` [s]: latency **not** compensated by the estimator (``T_h = T + L``);
+    ``tension_max`` [N]: bound of the tension on the hold (``N = tension_max + m l W^2``);
+    ``force_rate`` [N/s]: bound of ``|F'| = |Delta' - m A'|`` on the hold (``F_d``).
+    """
+
+    eps_q: float = 0.0
+    eps_omega: float = 0.0
+    eps_accel: float = 0.0
+    tension_cmd: float = 0.0
+    hold: float = 0.0
+    latency: float = 0.0
+    tension_max: float = 20.0
+    force_rate: float = 0.0
+
+
+@dataclass(frozen=True)
+class Margin:
+    """The tightening ``M = measurement + sampled`` of a row (units of its condition) and the
+    bounds it was built from: ``d_b`` (``D_b``), ``d_a`` (``D_a``), ``eps_f`` [N], and the
+    rate and perpendicular force bounds on the hold ``omega_max`` [rad/s], ``force_max`` [N]."""
+
+    measurement: float
+    sampled: float
+    d_b: float
+    d_a: float
+    eps_f: float
+    omega_max: float
+    force_max: float
+
+    @property
+    def total(self) -> float:
+        return self.measurement + self.sampled
+
+
+def uses_tilt(q, c: RowConstants) -> bool:
+    """Whether the compiled step takes the tilt row at ``q`` (tilt barrier and ``q_z > 0``)."""
+    if c.barrier not in ('tilt', 'hocbf'):
+        raise ValueError(f"barrier must be 'tilt' or 'hocbf', got {c.barrier!r}")
+    return c.barrier == 'tilt' and float(q[2]) > 0.0
+
+
+def row(q, omega, c: RowConstants) -> tuple[np.ndarray, float, float]:
+    """``(a, b0, bnd)`` of the row the compiled step imposes at ``(q, omega)`` (:func:`tilt_row`
+    or :func:`hocbf_row` by :func:`uses_tilt`)."""
+    if uses_tilt(q, c):
+        return tilt_row(q, omega, c.m, c.l, c.tau, c.gamma, c.sin_theta_c, c.delta, c.bound)
+    return hocbf_row(q, omega, c.m, c.l, c.alpha, c.beta, c.cos_theta_c, c.delta, c.bound)
+
+
+def _norm(v) -> float:
+    return math.sqrt(float(np.dot(v, v)))
+
+
+def _hold_bounds(w0: float, p0: float, th: float, ml: float, e: ErrorBounds) -> tuple[float, float]:
+    """The least fixed point ``(W, P)`` of section 4 (bounds of ``|omega|`` [rad/s] and of the
+    perpendicular force [N] on a hold of ``th`` s), or ``(inf, inf)`` when it does not settle."""
+    w, p = w0, p0
+    for _ in range(200):
+        w_n = w0 + th * p / ml
+        p_n = p0 + th * (w * (e.tension_max + ml * w * w + p) + e.force_rate)
+        if not (w_n < 1e6 and p_n < 1e9):
+            break
+        if abs(w_n - w) <= 1e-13 * (1.0 + w_n) and abs(p_n - p) <= 1e-13 * (1.0 + p_n):
+            return w_n, p_n
+        w, p = w_n, p_n
+    return math.inf, math.inf
+
+
+def robust_margin(q_hat, omega_hat, u_bound: float, c: RowConstants, e: ErrorBounds) -> Margin:
+    """The margin ``M`` of (R) in docs/paper/measurement_robust_cbf.md: if the row at the
+    estimate ``(q^, omega^)`` holds as ``a^ . u~ <= b0^ - bnd^ - M`` with ``|u~| <= u_bound`` [N],
+    the barrier condition of the true state holds at ``t_k`` (``Margin.measurement``, eq. MR) and
+    on the whole hold ``T_h = hold + latency`` (``Margin.sampled``, eq. SD), under the
+    assumptions of section 7. ``q_hat`` unit (3,), ``omega_hat`` [rad/s; world] (3,).
+    """
+    q = np.asarray(q_hat, dtype=float).reshape(3)
+    w = np.asarray(omega_hat, dtype=float).reshape(3)
+    eq, ew = float(e.eps_q), float(e.eps_omega)
+    ml = c.m * c.l
+    W = _norm(w)
+    s = np.cross(w, q)                              # q' at the estimate
+    g = w * float(w @ q) - q * float(w @ w)          # hat(omega)^2 q
+    e_s = ew + W * eq
+    e_g = (W + ew) ** 2 * eq + (2.0 * W + ew) * ew
+    eps_f = abs(e.tension_cmd) * eq + c.m * e.eps_accel
+    a, _, bnd = row(q, w, c)
+    tilt = uses_tilt(q, c)
+    if tilt:
+        k = 2.0 * c.tau / ml
+        p = q[:2] + c.tau * s[:2]
+        pn = _norm(p)
+        e_p = eq + c.tau * e_s
+        d_b = (2.0 * (pn * e_s + e_p * _norm(s[:2]) + e_p * e_s)
+               + 2.0 * c.tau * (pn * e_g + e_p * _norm(g[:2]) + e_p * e_g)
+               + c.gamma * (2.0 * pn * e_p + e_p * e_p))
+        d_a = k * (e_p + eq * pn)
+        a_sup = math.inf
+    else:
+        d_b = e_g + (c.alpha + c.beta) * e_s + c.alpha * c.beta * eq
+        d_a = eq / ml
+        a_sup = 1.0 / ml
+    m_mr = max(0.0, d_b + d_a * u_bound + min(_norm(a) + d_a, a_sup) * (c.delta + eps_f) - bnd)
+    th = float(e.hold) + float(e.latency)
+    w_max, p_max = W + ew, u_bound + c.delta + eps_f
+    if th <= 0.0:
+        return Margin(m_mr, 0.0, d_b, d_a, eps_f, w_max, p_max)
+    w_max, p_max = _hold_bounds(w_max, p_max, th, ml, e)
+    if not math.isfinite(w_max):
+        return Margin(m_mr, math.inf, d_b, d_a, eps_f, w_max, p_max)
+    n_par = e.tension_max + ml * w_max * w_max
+    q2 = math.sqrt((p_max / ml) ** 2 + w_max ** 4)
+    q3 = (w_max * (n_par + 3.0 * p_max) + e.force_rate) / ml + w_max ** 3
+    if tilt:
+        p1 = w_max + c.tau * q2
+        p2 = q2 + c.tau * q3
+        p0 = pn + e_p + th * p1
+        phi1 = 2.0 * p1 * p1 + 2.0 * p0 * p2 + 2.0 * c.gamma * p0 * p1
+    else:
+        phi1 = q3 + (c.alpha + c.beta) * q2 + c.alpha * c.beta * w_max
+    return Margin(m_mr, th * phi1, d_b, d_a, eps_f, w_max, p_max)
+
+
+@dataclass(frozen=True)
+class CertifiedRow:
+    """The tightened row ``a . u~ <= b`` (``b = b0 - bnd - margin.total``) and the bound
+    ``u_bound`` [N] on ``|u~|`` it assumed; ``certified``: the projection of the nominal input
+    onto the row satisfies ``|u~*| <= u_bound`` (section 5), so the row's guarantee applies to
+    it. A QP whose box moves the solution must check ``|u~*| <= u_bound`` again."""
+
+    a: np.ndarray
+    b: float
+    margin: Margin
+    u_bound: float
+    certified: bool
+
+
+def certified_row(q_hat, omega_hat, u_nom, c: RowConstants, e: ErrorBounds,
+                  max_iter: int = 100) -> CertifiedRow:
+    """Section 5 of docs/paper/measurement_robust_cbf.md: the row at the estimate tightened by
+    :func:`robust_margin` with the smallest bound ``U`` found by ``U <- g(U)`` from ``|u~_nom|``,
+    ``g(U) = |u~_nom| + max(0, a . u~_nom - b(U)) / |a|`` (the norm of the projection of
+    ``u~_nom`` [N] onto the row is at most ``g(U)``); certified when ``g(U) <= U``."""
+    u_nom = np.asarray(u_nom, dtype=float).reshape(3)
+    a, b0, bnd = row(q_hat, omega_hat, c)
+    na, un = _norm(a), _norm(u_nom)
+    u_bound = un
+    for _ in range(max_iter):
+        m = robust_margin(q_hat, omega_hat, u_bound, c, e)
+        b = b0 - bnd - m.total
+        excess = max(0.0, float(a @ u_nom) - b)
+        if not math.isfinite(b) or (excess > 0.0 and na == 0.0):
+            return CertifiedRow(a, b, m, u_bound, False)
+        g = un + (excess / na if excess > 0.0 else 0.0)
+        if g <= u_bound:
+            return CertifiedRow(a, b, m, u_bound, True)
+        u_bound = g * (1.0 + 1e-9) + 1e-12
+    return CertifiedRow(a, b, m, u_bound, False)
+
+
+def feedforward_accel_bound(rho, Omega_hat, Omega_dot, eps_R: float, eps_Omega: float,
+                            eps_xdd: float = 0.0, eps_Omega_dot: float = 0.0) -> float:
+    """A bound of ``|a^ - A|`` [m/s^2] (``eps_a`` of the doc, section 1): the error of eq. (10)'s
+    ``x_L'' + g e3 + R (Omega x (Omega x rho) + Omega' x rho)`` when ``R`` is off by at most the
+    angle ``eps_R`` [rad], ``Omega`` by ``eps_Omega`` [rad/s; body], the predicted ``x_L''`` by
+    ``eps_xdd`` [m/s^2] and ``Omega'`` by ``eps_Omega_dot`` [rad/s^2] (``rho`` [m; body],
+    ``Omega_hat`` [rad/s], ``Omega_dot`` [rad/s^2]: the controller's values)."""
+    r = _norm(rho)
+    w = _norm(Omega_hat)
+    wd = _norm(Omega_dot)
+    return (eps_xdd + eps_R * r * ((w + eps_Omega) ** 2 + wd + eps_Omega_dot)
+            + r * ((2.0 * w + eps_Omega) * eps_Omega + eps_Omega_dot))
