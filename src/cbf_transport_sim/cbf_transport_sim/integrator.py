@@ -135,13 +135,15 @@ class RK4Integrator:
         return (out if _dyn.JIT else np.array(out)), float(t_min)
 
     def steps_flat(self, y: np.ndarray, u: np.ndarray, disturbances: DisturbanceFn, t0: float,
-                   h: float, steps: int) -> tuple[np.ndarray, float]:
-        """``steps`` steps of length ``h`` from ``(t0, y)`` with ``u`` held, in one kernel call:
-        the same numbers as ``steps`` calls of :meth:`step_flat` at ``t0 + j h`` (the sample
-        times are computed by the same expressions); returns ``(y_new, min stage tension)``."""
+                   h: float, steps: int, first: int = 0) -> tuple[np.ndarray, float]:
+        """``steps`` steps of length ``h`` from ``(t0 + first h, y)`` with ``u`` held, in one kernel
+        call: the same numbers as ``steps`` calls of :meth:`step_flat` at ``t0 + j h``,
+        ``j = first .. first + steps - 1`` (the sample times are computed by the same
+        expressions, so a run split into several calls with ``first`` equals one call, bit for
+        bit); returns ``(y_new, min stage tension)``."""
         n = self.n
         times = []
-        for j in range(steps):
+        for j in range(first, first + steps):
             t = t0 + j * h
             times += (t, t + 0.5 * h, t + h)
         d = sample_flat(disturbances, times)

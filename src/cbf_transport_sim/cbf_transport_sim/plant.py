@@ -22,9 +22,11 @@ from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import Section
 
 from . import dynamics as _dyn
+from .actuators import ActuatorParams, Actuators, LaggedDisturbances
 from .cable_model import PayloadCableModel
 from .dynamics import PlantState
 from .integrator import DisturbanceFn, RK4Integrator, sample_flat
+from .sensors import MocapSensor, SensorParams
 
 MODES = ('lockstep', 'realtime')
 
@@ -120,12 +122,21 @@ class Plant:
         substeps: RK4 steps per control period (>= 1).
         initial_state: the state at ``stamp_ns = 0`` (copied, and projected onto the manifold).
         initial_thrust: the thrust (N, 3) taken as "last applied" before the first
-            :meth:`step` (only used for the tension :meth:`observe` reports at stamp 0);
-            default zeros.
+            :meth:`step` (only used for the tension :meth:`observe` reports at stamp 0, and as
+            the actuators' initial applied force); default zeros.
+        actuators: the ``actuators`` section (``actuators.py``: force limits, lag of the applied
+            force); None or inactive (``lag: 0``, no limits): the thrust is applied as commanded,
+            exactly as without the argument.
+        sensors: the ``sensors`` section (``sensors.py``); enabled: motion-capture frames of the
+            states at the substep boundaries nearest the frame instants (:meth:`frames_due`),
+            the integration unchanged bit for bit. Its rate must not exceed ``1 / h``.
 
     Construction runs the integration kernels once: with numba (``dynamics.JIT``) that compiles
     them the first time on a machine (cached on disk beside ``dynamics.py``) and loads them from
     that cache afterwards.
+
+    With actuators, :attr:`applied_force` is the force each UAV applies now (the lag's state) and
+    ``last_thrust`` (the tensions of :meth:`observe`) is that force.
 
     Counters (read them, for ``/plant/status``): ``steps``, ``slack_steps`` (control periods in
     which some tension was <= 0 at some RK stage of some substep), ``min_tension`` (smallest
@@ -134,7 +145,8 @@ class Plant:
     """
 
     def __init__(self, system: SystemParams, disturbances: DisturbanceFn, control_period_ns: int,
-                 substeps: int, initial_state: PlantState, initial_thrust: np.ndarray | None = None):
+                 substeps: int, initial_state: PlantState, initial_thrust: np.ndarray | None = None,
+                 actuators: ActuatorParams | None = None, sensors: SensorParams | None = None):
         if isinstance(control_period_ns, bool) or not isinstance(control_period_ns, (int, np.integer)) \
                 or control_period_ns <= 0:
             raise ValueError(f'Plant: control_period_ns must be an integer > 0, got {control_period_ns!r}')
@@ -158,12 +170,27 @@ class Plant:
         self.min_tension = math.inf
         self.last_min_tension = math.inf
         self.last_slack = False
+        self.actuators = None
+        if actuators is not None and actuators.active:
+            self.actuators = Actuators(actuators, self.n, self.last_thrust)
+            self.last_thrust = self.actuators.applied
+        self.sensor = None
+        if sensors is not None and sensors.enabled:
+            if sensors.rate * self.h > 1.0 + 1e-12:
+                raise ValueError(f'Plant: sensors.rate {sensors.rate} Hz exceeds the substep rate 1 / h = '
+                                 f'{1.0 / self.h:.6g} Hz (frames are captured at substep boundaries); lower '
+                                 'sensors.rate or raise simulator.substeps')
+            self.sensor = MocapSensor(sensors, self.n)
+            self._capture_if_due(0)
 
     @classmethod
     def from_params(cls, system: SystemParams, params: PlantParams, disturbances: DisturbanceFn,
-                    initial_state: PlantState, initial_thrust: np.ndarray | None = None) -> 'Plant':
-        """A plant with the control period and substeps of ``params``."""
-        return cls(system, disturbances, params.control_period_ns, params.substeps, initial_state, initial_thrust)
+                    initial_state: PlantState, initial_thrust: np.ndarray | None = None,
+                    actuators: ActuatorParams | None = None, sensors: SensorParams | None = None) -> 'Plant':
+        """A plant with the control period and substeps of ``params`` (and the ``actuators`` and
+        ``sensors`` sections, when given)."""
+        return cls(system, disturbances, params.control_period_ns, params.substeps, initial_state, initial_thrust,
+                   actuators, sensors)
 
     # --- state -----------------------------------------------------------------------------
     @property
@@ -185,12 +212,19 @@ class Plant:
         """
         u = self._check_thrust(u)
         t0 = self.t
-        y, t_min = self.integrator.steps_flat(self._y, u, self.disturbances, t0, self.h, self.substeps)
+        if self.actuators is None and self.sensor is None:
+            y, t_min = self.integrator.steps_flat(self._y, u, self.disturbances, t0, self.h, self.substeps)
+        else:
+            y, t_min = self._step_with_devices(u, t0)
         if not np.isfinite(y).all() or not math.isfinite(t_min):
             raise PlantDiverged(f'plant state became non-finite in the step from t = {t0:.9f} s '
                                 f'(thrust {u.tolist()}); the step h = {self.h} s is too large or the input absurd')
         self._y = y
-        self.last_thrust = u
+        if self.actuators is None:
+            self.last_thrust = u
+        else:
+            self.actuators.advance(self.actuators.saturate(u), self.control_period_ns * 1e-9)
+            self.last_thrust = self.actuators.applied
         self.stamp_ns += self.control_period_ns
         self.steps += 1
         self.last_min_tension = t_min
@@ -199,6 +233,67 @@ class Plant:
             self.slack_steps += 1
         if t_min < self.min_tension:
             self.min_tension = t_min
+
+    def _step_with_devices(self, u: np.ndarray, t0: float) -> tuple[np.ndarray, float]:
+        """:meth:`step`'s integration with the actuators (the saturated command, the lag's
+        deviation added at the RK4 stage times, ``actuators.LaggedDisturbances``) and the sensor
+        (the period split at the substeps where a frame is captured, ``steps_flat(first=...)``:
+        the same numbers as one call). Returns ``(y, min stage tension)``; the lag's state is
+        advanced by the caller."""
+        act, dist = self.actuators, self.disturbances
+        if act is not None:
+            u = act.saturate(u)
+            if act.tau > 0.0:
+                dist = LaggedDisturbances(dist, t0, act.applied - u, act.tau)
+        y, t_min, j, s = self._y, math.inf, 0, self.substeps
+        while j < s:
+            jc = j + 1
+            if self.sensor is not None:
+                while jc < s and not self.sensor.due(self._boundary_ns(jc), self._half_ns):
+                    jc += 1
+            else:
+                jc = s
+            y, tm = self.integrator.steps_flat(y, u, dist, t0, self.h, jc - j, first=j)
+            t_min = min(t_min, tm)
+            self._capture_if_due(jc, y)
+            j = jc
+        return y, t_min
+
+    @property
+    def _half_ns(self) -> float:
+        return 0.5 * self.control_period_ns / self.substeps
+
+    def _boundary_ns(self, j: int) -> int:
+        """Plant time of the end of substep j of the current period [ns] (rounded)."""
+        return self.stamp_ns + int(round(j * self.control_period_ns / self.substeps))
+
+    def _capture_if_due(self, j: int, y: np.ndarray | None = None) -> None:
+        """Give the sensor the state ``y`` (default: the current one) at the end of substep ``j``
+        of the current period when a frame is due there."""
+        sensor = self.sensor
+        if sensor is None or not sensor.due(self._boundary_ns(j), self._half_ns):
+            return
+        y = self._y if y is None else y
+        n = self.n
+        _, xi, vi = self.model._kinematics_flat(y)
+        rot = np.broadcast_to(np.eye(3), (n + 1, 3, 3)).copy()
+        rot[0] = np.asarray(y[6:15]).reshape(3, 3)
+        sensor.capture(self._boundary_ns(j), self._half_ns, np.vstack((np.asarray(y[0:3])[None], xi)), rot,
+                       np.vstack((np.asarray(y[3:6])[None], vi)),
+                       np.vstack((np.asarray(y[15:18])[None], np.zeros((n, 3)))))
+
+    def frames_due(self, t_ns: int | None = None) -> list:
+        """The motion-capture frames (``sensors.MocapFrame``) arrived by ``t_ns`` [ns] (default:
+        now), in capture order; ``[]`` without a sensor."""
+        if self.sensor is None:
+            return []
+        return self.sensor.frames_due(self.stamp_ns if t_ns is None else t_ns)
+
+    @property
+    def applied_force(self) -> np.ndarray:
+        """The force (N, 3) [N; world] each UAV applies now: the actuators' state, or the last
+        command without actuators."""
+        return self.last_thrust.copy()
 
     @property
     def released(self) -> set[int]:
