@@ -22,7 +22,9 @@ The model (:class:`MocapSensor`), per frame k:
 * **dropout**: each frame is lost with probability ``dropout`` (Bernoulli, independent).
 * **latency**: a frame arrives at ``capture + latency + j_k`` with ``j_k ~ U[0, jitter]``, in capture
   order: ``arrival_k = max(arrival_{k-1}, capture_k + latency + j_k)`` (a real link delivers in
-  order, so a late frame holds back the ones behind it; ``jitter < 1 / rate`` keeps that rare).
+  order, so a late frame holds back the ones behind it; ``jitter < 1 / rate``, required, makes
+  that impossible but for the grid's rounding of the capture instants, which can shorten an
+  interval by up to one substep).
 
 All randomness comes from one ``numpy.random.Generator(seed)``, drawn in a fixed order per frame
 (position noise, attitude noise, jitter, the dropout draw, then the twist noises with ``twist``):
