@@ -118,8 +118,10 @@ def test_a_late_frame_holds_back_the_next_ones():
     arrivals = np.array([f.arrival_ns for f in frames])
     own = np.array([f.capture_ns for f in frames]) + 2_000_000
     assert np.all(np.diff(arrivals) >= 0) and np.all(arrivals >= own)
-    held = arrivals[1:] > own[1:] + 8_000_000          # later than its own delay allows: held back
-    assert held.sum() > 50 and np.all(arrivals[1:][held] == arrivals[:-1][held])
+    held = np.diff(arrivals) == 0                     # arrives with the one before (own delays are all distinct)
+    assert held.sum() > 50
+    free = np.concatenate(([True], ~held))
+    assert np.all(arrivals[free] <= own[free] + 8_000_000)
 
 
 def test_same_seed_same_frames_other_seed_other_frames():
