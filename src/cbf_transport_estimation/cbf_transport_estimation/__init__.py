@@ -1,0 +1,1 @@
+"""State estimation from motion-capture frames (no rclpy): see ``team_estimator.py``."""

@@ -1,0 +1,80 @@
+"""Cable states from the estimated bodies, and their covariance by first-order propagation.
+
+For UAV i, from the payload ``(x_L, v_L, R_L, Omega_L)`` and the UAV ``(x_i, v_i)``::
+
+    d_i     = x_i - x_L - R_L rho_i,          q_i = d_i / |d_i|
+    w_i     = v_i - v_L - R_L (Omega_L x rho_i)   (the UAV's velocity relative to its attachment point)
+    omega_i = q_i x w_i / l_i
+
+(``v_i = v_L + R_L (Omega_L x rho_i) + l_i omega_i x q_i`` with ``omega_i . q_i = 0`` gives
+``q_i x (v_i - ...) = l_i omega_i``; the radial part of ``w_i``, zero for a rigid cable, is
+discarded, and ``omega_i . q_i = 0`` by construction.)
+
+Errors (first order): ``e = [dx_L, dv_L, dtheta, dOmega, dx_i, dv_i]`` (18), with
+``R_L = R^ exp(hat(dtheta))`` (``kalman.py``), so ``d(R rho) = -R hat(rho) dtheta``,
+``d(R (Omega x rho)) = -R hat(Omega x rho) dtheta - R hat(rho) dOmega``; with
+``G = (I - q q^T) / |d|``::
+
+    dq     = G (dx_i - dx_L + R hat(rho) dtheta)
+    dw     = dv_i - dv_L + R hat(Omega x rho) dtheta + R hat(rho) dOmega
+    domega = (hat(q) dw - hat(w) dq) / l
+
+:func:`cable_jacobian` returns ``J`` (6 x 18) of ``(q_i, omega_i)``; their covariance is
+``J Sigma_e J^T`` with ``Sigma_e`` block-diagonal in the three filters (their cross-covariances
+are zero: the filters are separate).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cbf_transport_common.geometry import hat
+
+
+def cable_state(x_L, v_L, R, Omega, x_i, v_i, rho, l: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(q_i, omega_i)`` (unit [-], [rad/s]; world) of the module docstring's formulas
+    (``rho`` [m; body], ``Omega`` [rad/s; body], ``l`` [m])."""
+    d = np.asarray(x_i) - np.asarray(x_L) - R @ rho
+    q = d / np.linalg.norm(d)
+    w = np.asarray(v_i) - np.asarray(v_L) - R @ np.cross(Omega, rho)
+    return q, np.cross(q, w) / l
+
+
+def cable_jacobian(x_L, v_L, R, Omega, x_i, v_i, rho, l: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(q_i, omega_i, J)``: the cable state and the Jacobian J (6 x 18) of ``(q_i, omega_i)``
+    with respect to ``e = [dx_L, dv_L, dtheta, dOmega, dx_i, dv_i]`` (module docstring)."""
+    rho = np.asarray(rho, dtype=float)
+    d = np.asarray(x_i) - np.asarray(x_L) - R @ rho
+    nd = float(np.linalg.norm(d))
+    q = d / nd
+    oxr = np.cross(Omega, rho)
+    w = np.asarray(v_i) - np.asarray(v_L) - R @ oxr
+    omega = np.cross(q, w) / l
+    G = (np.eye(3) - np.outer(q, q)) / nd
+    Rh = R @ hat(rho)
+    hq, hw = hat(q), hat(w)
+    J = np.zeros((6, 18))
+    # dq
+    J[0:3, 0:3] = -G
+    J[0:3, 6:9] = G @ Rh
+    J[0:3, 12:15] = G
+    # domega = (hat(q) dw - hat(w) dq) / l
+    J[3:6, :] = -hw @ J[0:3, :] / l
+    J[3:6, 3:6] += -hq / l
+    J[3:6, 6:9] += hq @ R @ hat(oxr) / l
+    J[3:6, 9:12] += hq @ Rh / l
+    J[3:6, 15:18] += hq / l
+    return q, omega, J
+
+
+def cable_covariance(J: np.ndarray, P_trans: np.ndarray, P_att: np.ndarray, P_uav: np.ndarray) -> np.ndarray:
+    """``J Sigma_e J^T`` (6 x 6, order q, omega) with ``Sigma_e = blockdiag(P_trans, P_att, P_uav)``
+    (each 6 x 6: payload position-velocity, attitude-angular velocity, UAV position-velocity)."""
+    out = J[:, 0:6] @ P_trans @ J[:, 0:6].T + J[:, 6:12] @ P_att @ J[:, 6:12].T + J[:, 12:18] @ P_uav @ J[:, 12:18].T
+    return 0.5 * (out + out.T)
+
+
+def bound(P: np.ndarray, k_sigma: float) -> float:
+    """``k_sigma sqrt(largest eigenvalue of P)``: the radius of the ball that holds the
+    ``k_sigma`` ellipsoid of ``P`` (same units as the square root of P's entries)."""
+    return float(k_sigma * np.sqrt(max(float(np.linalg.eigvalsh(P)[-1]), 0.0)))

@@ -1,0 +1,152 @@
+"""The per-body Kalman filters: a linear one for a position, velocity and acceleration bias, an
+error-state (multiplicative) one for an attitude, angular velocity and angular acceleration bias
+on SO(3).
+
+Each holds a mean and a 9 x 9 covariance, order (position-like, rate, bias). The model of one
+body, per axis::
+
+    p' = v,   v' = a_model + b + w_a,   b' = w_b
+
+``a_model`` is the acceleration the coupled payload-and-cables model gives under the commands
+(``predictor.py`` integrates it for the **mean**), ``b`` a slowly varying acceleration the model
+does not know (the disturbances, mostly; a random walk of density ``sigma_b``), ``w_a`` white
+(density ``sigma_a``). :meth:`predict_covariance` grows the covariance over ``dt`` by::
+
+    F = [[I, dt I, dt^2/2 I], [0, I, dt I], [0, 0, I]]
+    Q = sigma_a^2 [[dt^3/3, dt^2/2, 0], [dt^2/2, dt, 0], [0, 0, 0]]
+        + sigma_b^2 [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2, dt]]
+
+(each entry times I; for the attitude ``F[0:3, 0:3] = exp(-hat(Omega) dt)``: the body-frame error
+of ``R = R^ exp(hat(dtheta))`` rotates with the body), and :meth:`add_bias` moves the mean by
+the bias over ``dt`` (``p += b dt^2/2``, ``v += b dt``) after the model's prediction. Updates
+(a measured position or attitude, ``H = [I 0 0]``) are Joseph-form.
+
+Attitude error convention: ``R_true = R^ exp(hat(dtheta))``, ``dtheta`` a body-frame rotation vector
+[rad]; a measured attitude ``R_m`` gives the residual ``log(R^^T R_m)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cbf_transport_common.geometry import expm_so3, vee
+
+
+def log_so3(r: np.ndarray) -> np.ndarray:
+    """The rotation vector ``w`` with ``expm_so3(w) = r`` (|w| <= pi) [rad]."""
+    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(r)) - 1.0)))
+    angle = math.acos(c)
+    skew = vee(r - r.T)
+    if angle < 1e-6:
+        return 0.5 * skew * (1.0 + angle * angle / 6.0)
+    if angle > math.pi - 1e-6:         # near pi: the axis from the symmetric part
+        b = 0.5 * (r + np.eye(3))
+        k = int(np.argmax(np.diag(b)))
+        axis = b[:, k] / math.sqrt(max(b[k, k], 1e-300))
+        if float(axis @ skew) < 0.0:
+            axis = -axis
+        return axis * angle
+    return skew * (angle / (2.0 * math.sin(angle)))
+
+
+def _transition(dt: float) -> np.ndarray:
+    i = np.eye(3)
+    z = np.zeros((3, 3))
+    return np.block([[i, dt * i, 0.5 * dt * dt * i], [z, i, dt * i], [z, z, i]])
+
+
+def _process(dt: float, sigma_a: float, sigma_b: float) -> np.ndarray:
+    a, b = sigma_a * sigma_a, sigma_b * sigma_b
+    d2, d3, d4, d5 = dt * dt, dt ** 3, dt ** 4, dt ** 5
+    m = np.array([[a * d3 / 3.0 + b * d5 / 20.0, a * d2 / 2.0 + b * d4 / 8.0, b * d3 / 6.0],
+                  [a * d2 / 2.0 + b * d4 / 8.0, a * dt + b * d3 / 3.0, b * d2 / 2.0],
+                  [b * d3 / 6.0, b * d2 / 2.0, b * dt]])
+    return np.kron(m, np.eye(3))
+
+
+def _update(P: np.ndarray, y: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The correction ``K y`` (9,), the Joseph-form covariance and the normalised innovation
+    squared, for ``H = [I 0 0]`` and measurement noise ``r I``."""
+    S = P[0:3, 0:3] + r * np.eye(3)
+    K = np.linalg.solve(S, P[0:3, :]).T
+    A = np.eye(9)
+    A[:, 0:3] -= K
+    out = A @ P @ A.T + r * (K @ K.T)
+    return K @ y, 0.5 * (out + out.T), float(y @ np.linalg.solve(S, y))
+
+
+class TranslationFilter:
+    """Position ``x`` [m; world], velocity ``v`` [m/s; world] and acceleration bias ``b``
+    [m/s^2; world] of one body, covariance ``P`` (9 x 9); ``sigma_a`` [m/s^2/sqrt(Hz)] and
+    ``sigma_b`` [m/s^3/sqrt(Hz)] the noise densities (module docstring)."""
+
+    def __init__(self, x: np.ndarray, v: np.ndarray, b: np.ndarray, P: np.ndarray, sigma_a: float, sigma_b: float):
+        self.x = np.array(x, dtype=float).reshape(3)
+        self.v = np.array(v, dtype=float).reshape(3)
+        self.b = np.array(b, dtype=float).reshape(3)
+        self.P = np.array(P, dtype=float).reshape(9, 9)
+        self.sigma_a, self.sigma_b = float(sigma_a), float(sigma_b)
+
+    def copy(self) -> 'TranslationFilter':
+        return TranslationFilter(self.x, self.v, self.b, self.P, self.sigma_a, self.sigma_b)
+
+    def predict_covariance(self, dt: float) -> None:
+        """``P <- F P F^T + Q`` over ``dt`` [s] (the mean is set by the caller)."""
+        F = _transition(dt)
+        self.P = F @ self.P @ F.T + _process(dt, self.sigma_a, self.sigma_b)
+
+    def add_bias(self, dt: float) -> None:
+        """Move the mean by the bias over ``dt`` [s]: ``x += b dt^2/2``, ``v += b dt``."""
+        self.x = self.x + 0.5 * dt * dt * self.b
+        self.v = self.v + dt * self.b
+
+    def update(self, z: np.ndarray, std: float) -> float:
+        """Fuse a measured position ``z`` [m] of noise ``std`` per axis [m]; returns the
+        normalised innovation squared ``y^T S^-1 y`` (for checks)."""
+        dx, self.P, nis = _update(self.P, np.asarray(z, dtype=float).reshape(3) - self.x, std * std)
+        self.x = self.x + dx[0:3]
+        self.v = self.v + dx[3:6]
+        self.b = self.b + dx[6:9]
+        return nis
+
+
+class AttitudeFilter:
+    """Attitude ``R`` (body -> world), angular velocity ``Omega`` [rad/s; body] and angular
+    acceleration bias ``beta`` [rad/s^2; body] of the payload, covariance ``P`` (9 x 9) of the
+    error ``(dtheta, dOmega, dbeta)`` (module docstring); ``sigma_a`` [rad/s^2/sqrt(Hz)],
+    ``sigma_b`` [rad/s^3/sqrt(Hz)]."""
+
+    def __init__(self, R: np.ndarray, Omega: np.ndarray, beta: np.ndarray, P: np.ndarray, sigma_a: float,
+                 sigma_b: float):
+        self.R = np.array(R, dtype=float).reshape(3, 3)
+        self.Omega = np.array(Omega, dtype=float).reshape(3)
+        self.beta = np.array(beta, dtype=float).reshape(3)
+        self.P = np.array(P, dtype=float).reshape(9, 9)
+        self.sigma_a, self.sigma_b = float(sigma_a), float(sigma_b)
+
+    def copy(self) -> 'AttitudeFilter':
+        return AttitudeFilter(self.R, self.Omega, self.beta, self.P, self.sigma_a, self.sigma_b)
+
+    def predict_covariance(self, dt: float) -> None:
+        """``P <- F P F^T + Q`` over ``dt`` [s] at the current ``Omega``."""
+        F = _transition(dt)
+        F[0:3, 0:3] = expm_so3(-self.Omega * dt)
+        self.P = F @ self.P @ F.T + _process(dt, self.sigma_a, self.sigma_b)
+
+    def add_bias(self, dt: float) -> None:
+        """Move the mean by the bias over ``dt`` [s]: ``R <- R exp(hat(beta dt^2/2))``,
+        ``Omega += beta dt``."""
+        self.R = self.R @ expm_so3(0.5 * dt * dt * self.beta)
+        self.Omega = self.Omega + dt * self.beta
+
+    def update(self, R_meas: np.ndarray, std: float) -> float:
+        """Fuse a measured attitude ``R_meas`` of noise ``std`` per axis [rad]; returns the
+        normalised innovation squared."""
+        y = log_so3(self.R.T @ np.asarray(R_meas, dtype=float).reshape(3, 3))
+        dx, self.P, nis = _update(self.P, y, std * std)
+        self.R = self.R @ expm_so3(dx[0:3])
+        self.Omega = self.Omega + dx[3:6]
+        self.beta = self.beta + dx[6:9]
+        return nis

@@ -1,0 +1,129 @@
+"""The team estimator (``cbf_transport_estimation``) on the real plant's motion-capture frames:
+convergence on exact frames, consistency of its covariances on the lab's noisy frames, latency
+compensation, dropped frames, and its inputs refused when they cannot be used."""
+
+import math
+
+import numpy as np
+import pytest
+from est_cases import EXACT, LAB, SYSTEM, drive
+
+from cbf_transport_common.validation import ConfigError, Section
+from cbf_transport_estimation.params import EstimatorParams
+from cbf_transport_estimation.team_estimator import TeamEstimator
+from cbf_transport_sim.sensors import SensorParams
+
+
+def test_exact_frames_converge_to_the_truth():
+    """No noise, no latency, no disturbance: the model is exact, and after a few frames every
+    estimate (payload, cables) is the truth to round-off; q_i is a unit vector."""
+    d = drive(0.6, sensors=EXACT, params=EstimatorParams(position_noise=1e-6, attitude_noise=1e-6),
+              disturbances=False, moving=True, warm=0.0)
+    first = [float(np.max(np.abs(np.asarray(getattr(d, k)[0])))) for k in ('v', 'Omega', 'omega')]
+    assert min(first) > 0.1                           # it starts at rest, the team does not
+    # after 12 frames (0.1 s) the poses are right to 1e-6 and the rates to 1e-4 (from 0.3-0.5 m/s
+    # or rad/s), from 0.3 s on to 2e-7 and 3e-5: the acceleration biases are still settling, and
+    # the estimates between frames carry their error over up to 8 ms of prediction
+    for start, tol_pose, tol_rate in ((20, 1e-6, 1e-4), (60, 2e-7, 3e-5)):
+        for name, tol in (('x', tol_pose), ('R', tol_pose), ('q', tol_pose), ('v', tol_rate), ('Omega', tol_rate),
+                          ('omega', tol_rate)):
+            err = float(np.max(np.abs(np.asarray(getattr(d, name))[start:])))
+            assert err < tol, (name, start, err)
+    p, cables, _ = d.estimator.estimate(d.plant.stamp_ns)
+    for c in cables:
+        assert abs(np.linalg.norm(c.direction) - 1.0) < 1e-14 and abs(float(c.direction @ c.angular_velocity)) < 1e-14
+        np.testing.assert_allclose(c.uav_position, p.position + p.rotation @ SYSTEM.attachment_points[c.uav_index - 1]
+                                   + c.length * c.direction, atol=1e-14)
+
+
+def test_noisy_frames_stay_within_their_bounds():
+    """The lab's frames (120 Hz, 10 ms, 1 mm, 0.5 deg, 1 % lost) under the paper's disturbances:
+    the errors of q_i and omega_i are within the k-sigma bounds eps_q, eps_omega (the inputs of
+    the CBF margin) at > 97 % of the steps, and the payload's NEES averages near its 3 degrees
+    of freedom."""
+    d = drive(3.0, moving=False)
+    eq = np.linalg.norm(np.asarray(d.q), axis=2)
+    ew = np.linalg.norm(np.asarray(d.omega), axis=2)
+    eps_q = np.array([i['eps_q'] for i in d.info])
+    eps_w = np.array([i['eps_omega'] for i in d.info])
+    assert np.mean(eq <= eps_q) > 0.97 and np.mean(ew <= eps_w) > 0.97
+    nees_x = np.array([e @ np.linalg.solve(i['cov_x_L'], e) for e, i in zip(d.x, d.info)])
+    nees_R = np.array([e @ np.linalg.solve(i['cov_R_L'], e) for e, i in zip(d.R, d.info)])
+    for nees in (nees_x, nees_R):
+        assert 1.0 < float(np.mean(nees)) < 4.5
+        assert np.mean(nees > 11.34) < 0.03          # chi-square(3) 99 % point
+    # and the estimate is better than one frame: below the measurement noise
+    assert d.rms('x') < math.sqrt(3) * 0.001 and d.rms('R') < math.sqrt(3) * math.radians(0.5)
+
+
+def test_consistent_on_a_swinging_team_too():
+    d = drive(2.0, moving=True)
+    eq = np.linalg.norm(np.asarray(d.q), axis=2)
+    ew = np.linalg.norm(np.asarray(d.omega), axis=2)
+    assert np.mean(eq <= np.array([i['eps_q'] for i in d.info])) > 0.95
+    assert np.mean(ew <= np.array([i['eps_omega'] for i in d.info])) > 0.95
+
+
+def test_latency_compensation():
+    """10 ms late frames, the team swinging: the estimate predicted to t_k is far closer to the
+    truth at t_k than the filters' own (late) state."""
+    d = drive(2.0, moving=True)
+    assert all(i['age'] >= 0.010 - 1e-12 for i in d.info)
+    assert d.rms('x') < 0.1 * d.rms('x_late')
+    assert d.rms('q') < 0.25 * d.rms('q_late')
+
+
+def test_dropped_frames_and_a_silent_sensor():
+    """A third of the frames lost: every delivered frame is used, the estimate stays within its
+    (wider) bounds; when the frames stop, the estimate ages, its bounds grow and it goes stale."""
+    sensors = SensorParams(**{**LAB.__dict__, 'dropout': 0.33, 'seed': 4})
+    d = drive(2.0, sensors=sensors, stop_frames=1.5)
+    s = d.plant.sensor
+    assert abs(s.dropped / s.captured - 0.33) < 0.1
+    assert d.estimator.frames_used + s.pending <= s.captured - s.dropped
+    assert d.estimator.frames_ignored == 0
+    before = [k for k, i in enumerate(d.info) if i['stamp_ns'] < 1.5e9]
+    eq = np.linalg.norm(np.asarray(d.q)[before], axis=2)
+    assert np.mean(eq <= np.array([d.info[k]['eps_q'] for k in before])) > 0.95
+    last = d.info[-1]
+    assert last['age'] > 0.4 and last['stale'] and not d.info[before[-1]]['stale']
+    assert np.all(last['eps_q'] > 3 * d.info[before[-1]]['eps_q'])
+
+
+def test_old_frames_are_ignored_and_bad_times_refused():
+    est = TeamEstimator(SYSTEM)
+    assert not est.ready
+    with pytest.raises(RuntimeError, match='no frame'):
+        est.estimate(0)
+    d = drive(0.3, sensors=EXACT, disturbances=False)
+    frames = []
+    plant = d.plant
+    for _ in range(4):
+        plant.step(plant.model.hover_thrust())
+        frames += plant.frames_due()
+    est = d.estimator
+    used = est.frames_used
+    assert est.add_frame(frames[-1]) and not est.add_frame(frames[-1]) and not est.add_frame(frames[0])
+    assert est.frames_used == used + 1 and est.frames_ignored == 2
+    with pytest.raises(ValueError, match='before the last frame'):
+        est.estimate(frames[-1].capture_ns - 1)
+
+
+def test_estimator_params():
+    p = EstimatorParams.from_section(Section({}, 'config/x.yaml', 'estimator'))
+    assert p.k_sigma == 3.0 and p.max_horizon == 0.1 and p.position_noise == 0.001
+
+
+@pytest.mark.parametrize('data, key, words', [
+    ({'k_sigma': 0}, 'estimator.k_sigma', '> 0'),
+    ({'position_noise': -0.001}, 'estimator.position_noise', '> 0'),
+    ({'uav_accel_noise': 'high'}, 'estimator.uav_accel_noise', 'number'),
+    ({'step': 0.5}, 'estimator.step', 'max_horizon'),
+    ({'max_horizon': 0.0}, 'estimator.max_horizon', '> 0'),
+    ({'kalman_gain': 1}, 'estimator', 'unknown key'),
+])
+def test_estimator_params_errors(data, key, words):
+    with pytest.raises(ConfigError) as e:
+        EstimatorParams.from_section(Section(data, 'config/x.yaml', 'estimator'))
+    msg = str(e.value)
+    assert msg.startswith('config/x.yaml: ' + key) and words in msg, msg
