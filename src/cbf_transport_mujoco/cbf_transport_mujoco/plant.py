@@ -53,15 +53,17 @@ import numpy as np
 from cbf_transport_common.observation import pack
 from cbf_transport_common.states import ACTIVE, RELEASED, CableState, PayloadState, stamp_to_seconds
 from cbf_transport_common.system import SystemParams
+from cbf_transport_sim.actuators import ActuatorParams, Actuators
 from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.integrator import DisturbanceFn
 from cbf_transport_sim.plant import PlantDiverged, PlantParams
 
 from .checks import check_counts, checked_state, checked_thrust, cross_rows
+from .devices import PlantDevices
 from .model import Layout, MujocoParams, build_mjcf
 from .proximity import cable_uav_distances, cable_uav_penetrations
-from .summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV, Contact, StepReport
+from .summary import CABLE_UAV, UAV_PAYLOAD, UAV_UAV, Contact, StepReport, contact_line, system_energy
 
 _LOG = logging.getLogger('cbf_transport_mujoco')
 # MuJoCo's own warnings (e.g. "Nan, Inf or huge value in QACC") go to this logger instead of a
@@ -70,7 +72,7 @@ if mujoco.get_mju_user_warning() is None:
     mujoco.set_mju_user_warning(lambda msg: _LOG.warning('MuJoCo: %s', msg))
 
 
-class MujocoPlant:
+class MujocoPlant(PlantDevices):
     """The system in MuJoCo, advanced one control period at a time (see the module docstring).
 
     ``slack_is_modelled`` (True): a slack cable is a state of this model, not a failure of it
@@ -85,13 +87,16 @@ class MujocoPlant:
         initial_thrust: the thrust (N, 3) taken as "last applied" before the first :meth:`step`
             (only for the tension reported at stamp 0); default zeros.
         params: MuJoCo settings (:class:`MujocoParams`; default: its defaults).
+        actuators: the ``actuators`` section (``cbf_transport_sim.actuators``, the rigid plant's
+            implementation): with a lag or limits each MuJoCo step holds the applied force's exact
+            mean over it, and ``last_thrust`` is the applied force (the lag's state).
     """
 
     slack_is_modelled = True
 
     def __init__(self, system: SystemParams, disturbances: DisturbanceFn, control_period_ns: int,
                  substeps: int, initial_state: PlantState, initial_thrust: np.ndarray | None = None,
-                 params: MujocoParams | None = None):
+                 params: MujocoParams | None = None, actuators: ActuatorParams | None = None):
         check_counts(control_period_ns, substeps)
         self.system = system
         self.params = MujocoParams() if params is None else params
@@ -108,7 +113,6 @@ class MujocoPlant:
         self._rho = np.asarray(system.attachment_points, dtype=float).reshape(n, 3)
         self._l = np.asarray(system.cable_length, dtype=float).reshape(n)
         self._m = np.asarray(system.uav_mass, dtype=float).reshape(n)
-        self._J = np.asarray(system.payload_inertia, dtype=float).reshape(3, 3)
         self._uq = (lay.uav_qpos[:, None] + np.arange(3)).reshape(-1)     # qpos of x_1 .. x_N
         self._ud = (lay.uav_dof[:, None] + np.arange(3)).reshape(-1)      # qvel of v_1 .. v_N
         self._ts = slice(lay.tension_adr, lay.tension_adr + n)          # the tension sensors
@@ -123,6 +127,9 @@ class MujocoPlant:
                                          np.stack([-r[:, 1], r[:, 0], z], 1)], 1)
         self.stamp_ns = 0
         self.last_thrust = np.zeros((n, 3)) if initial_thrust is None else self._check_thrust(initial_thrust)
+        self.actuators = Actuators(actuators, n, self.last_thrust) if actuators is not None and actuators.active else None
+        if self.actuators is not None:
+            self.last_thrust = self.actuators.applied
         self.steps = 0
         self.slack_steps = 0
         self.min_tension = math.inf
@@ -144,10 +151,10 @@ class MujocoPlant:
     @classmethod
     def from_params(cls, system: SystemParams, params: PlantParams, disturbances: DisturbanceFn,
                     initial_state: PlantState, initial_thrust: np.ndarray | None = None,
-                    mujoco_params: MujocoParams | None = None) -> 'MujocoPlant':
+                    mujoco_params: MujocoParams | None = None, actuators: ActuatorParams | None = None) -> 'MujocoPlant':
         """A plant with the control period and substeps of the ``simulator`` section ``params``."""
         return cls(system, disturbances, params.control_period_ns, params.substeps, initial_state,
-                   initial_thrust, mujoco_params)
+                   initial_thrust, mujoco_params, actuators)
 
     # --- state -----------------------------------------------------------------------------
     @property
@@ -264,15 +271,18 @@ class MujocoPlant:
         """
         u = self._check_thrust(u)
         t0 = self.t
-        h, steps = self.h, self.substeps
-        f_uav, f_payload, moment = self._forces(u, [t0 + (j + 0.5) * h for j in range(steps)])
+        h, steps, act = self.h, self.substeps, self.actuators
+        applied = u if act is None else act.step_means(u, steps, h)     # (N, 3) held, or (steps, N, 3)
+        f_uav, f_payload, moment = self._forces(applied, [t0 + (j + 0.5) * h for j in range(steps)])
         depth: dict = {}
         t_min = self._integrate(f_uav, f_payload, moment, depth)
         self._check_finite(t0 + steps * h, t0, u)
         slack = t_min <= 0.0
         self.stamp_ns += self.control_period_ns
-        self.last_thrust = u
-        self._refresh(u, depth)
+        if act is not None:
+            act.advance(act.saturate(u), steps * h)
+        self.last_thrust = u if act is None else act.applied
+        self._refresh(self.last_thrust, depth)
         live = self._tension[self._attached]
         t_min = min(t_min, float(live.min()))
         slack = slack or t_min <= 0.0
@@ -306,7 +316,8 @@ class MujocoPlant:
         return t_min
 
     def _forces(self, u: np.ndarray, times: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Applied forces at ``times``: UAV forces ``u + Delta_xi`` (T, N, 3) [N; world], the
+        """Applied forces at ``times``: UAV forces ``u + Delta_xi`` (T, N, 3) [N; world] (``u``
+        (N, 3), or one row per time), the
         payload force ``Delta_xL`` (T, 3) [N; world] and moment ``Delta_RL`` (T, 3) [N m; body].
         A released UAV's force is its weight (it holds its place, see :meth:`release`)."""
         n, k = self.n, len(times)
@@ -319,7 +330,7 @@ class MujocoPlant:
             f_payload = np.array([p[0] for p in parts], dtype=float).reshape(k, 3)
             d_xi = np.array([p[1] for p in parts], dtype=float).reshape(k, n, 3)
             moment = np.array([p[2] for p in parts], dtype=float).reshape(k, 3)
-        f_uav = u[None, :, :] + d_xi
+        f_uav = u + d_xi
         if not self._attached.all():
             f_uav[:, ~self._attached, :] = 0.0
             f_uav[:, ~self._attached, 2] = self._m[~self._attached] * self.system.gravity
@@ -445,13 +456,8 @@ class MujocoPlant:
         return pack(*self.observe(), out, self.attachment_points_world())
 
     def contact_summary(self) -> str:
-        """One line for ``/plant/status``: how many control periods had a contact, the first
-        one (its plant time and pair) and the deepest penetration; '' while there was none."""
-        if self.first_contact is None:
-            return ''
-        stamp, c = self.first_contact
-        return (f'contact in {self.contact_steps} step(s), first at t = {stamp_to_seconds(stamp):.3f} s: {c}; '
-                f'deepest {1e3 * self.max_penetration:.1f} mm')
+        """One line for ``/plant/status`` (``summary.contact_line``); '' while there was no contact."""
+        return contact_line(self.first_contact, self.contact_steps, self.max_penetration)
 
     def uav_positions(self) -> np.ndarray:
         """x_i (N, 3) at the current state [m; world]."""
@@ -486,12 +492,7 @@ class MujocoPlant:
         (the same definition as ``PayloadCableModel.energy``: zero of the potential at height 0;
         thrust, disturbances and the limits' soft-constraint work not included)."""
         x_l, v_l, _, om = self._payload()
-        x, v = self._uavs()
-        m = self._m * self._attached
-        g = self.system.gravity
-        kin = 0.5 * self.system.payload_mass * float(v_l @ v_l) + 0.5 * float(om @ self._J @ om) \
-            + 0.5 * float(np.sum(m * np.einsum('ij,ij->i', v, v)))
-        return kin + g * (self.system.payload_mass * float(x_l[2]) + float(m @ x[:, 2]))
+        return system_energy(self.system, x_l, v_l, om, *self._uavs(), self._m * self._attached)
 
     # --- checks ----------------------------------------------------------------------------
     def _check_thrust(self, u) -> np.ndarray:

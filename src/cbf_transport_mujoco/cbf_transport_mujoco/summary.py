@@ -1,11 +1,14 @@
 """What the MuJoCo plant reports about a control period beyond the project's messages:
-contacts and the per-step summary (``MujocoPlant.last_contacts``, ``MujocoPlant.report()``)."""
+contacts and the per-step summary (``MujocoPlant.last_contacts``, ``MujocoPlant.report()``), the
+status line of the contacts and the energy."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from cbf_transport_common.states import stamp_to_seconds
 
 UAV_UAV = 'uav-uav'
 UAV_PAYLOAD = 'uav-payload'
@@ -60,3 +63,23 @@ class StepReport:
     slack_in_period: bool
     contacts: tuple
     cable_uav_distance: np.ndarray
+
+
+def contact_line(first_contact, contact_steps: int, max_penetration: float) -> str:
+    """One line for ``/plant/status``: how many control periods had a contact, the first one (its
+    plant time and pair: ``first_contact = (stamp_ns, Contact)``) and the deepest penetration [m];
+    '' while there was none."""
+    if first_contact is None:
+        return ''
+    stamp, c = first_contact
+    return (f'contact in {contact_steps} step(s), first at t = {stamp_to_seconds(stamp):.3f} s: {c}; '
+            f'deepest {1e3 * max_penetration:.1f} mm')
+
+
+def system_energy(system, x_l, v_l, om, x, v, m) -> float:
+    """Kinetic + gravitational energy [J] of the payload (``x_l``, ``v_l``, body rate ``om``) and
+    the UAVs at ``x``, ``v`` (N, 3) with masses ``m`` (N,) (0 for a released one); the zero of the
+    potential at height 0 (``PayloadCableModel.energy``'s definition)."""
+    kin = 0.5 * system.payload_mass * float(v_l @ v_l) + 0.5 * float(om @ np.asarray(system.payload_inertia) @ om) \
+        + 0.5 * float(np.sum(m * np.einsum('ij,ij->i', v, v)))
+    return kin + system.gravity * (system.payload_mass * float(x_l[2]) + float(m @ x[:, 2]))

@@ -116,6 +116,13 @@ class Actuators:
         w = self.tau * (self.decay(t0) - self.decay(t1)) / (t1 - t0)
         return u_sat + (self._f - u_sat) * w
 
+    def step_means(self, u: np.ndarray, steps: int, h: float) -> np.ndarray:
+        """The applied force's exact mean over each of ``steps`` steps of ``h`` s from now with
+        the command ``u`` (N, 3) held (saturated here): (steps, N, 3) [N] (for a plant that
+        holds a force over each of its own steps, as MuJoCo does)."""
+        u_sat = self.saturate(u)
+        return np.array([self.mean_force(u_sat, j * h, (j + 1) * h) for j in range(steps)])
+
     def advance(self, u_sat: np.ndarray, dt: float) -> None:
         """Move the state ``dt`` s on with ``u_sat`` held."""
         self._f = self.force_at(u_sat, dt)
