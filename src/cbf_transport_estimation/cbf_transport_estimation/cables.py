@@ -31,13 +31,18 @@ import numpy as np
 from cbf_transport_common.geometry import hat
 
 
+def cross(a, b) -> np.ndarray:
+    """``a x b`` of two 3-vectors (``np.cross`` costs 20-60 us a call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def cable_state(x_L, v_L, R, Omega, x_i, v_i, rho, l: float) -> tuple[np.ndarray, np.ndarray]:
     """``(q_i, omega_i)`` (unit [-], [rad/s]; world) of the module docstring's formulas
     (``rho`` [m; body], ``Omega`` [rad/s; body], ``l`` [m])."""
     d = np.asarray(x_i) - np.asarray(x_L) - R @ rho
     q = d / np.linalg.norm(d)
-    w = np.asarray(v_i) - np.asarray(v_L) - R @ np.cross(Omega, rho)
-    return q, np.cross(q, w) / l
+    w = np.asarray(v_i) - np.asarray(v_L) - R @ cross(Omega, rho)
+    return q, cross(q, w) / l
 
 
 def cable_jacobian(x_L, v_L, R, Omega, x_i, v_i, rho, l: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -47,9 +52,9 @@ def cable_jacobian(x_L, v_L, R, Omega, x_i, v_i, rho, l: float) -> tuple[np.ndar
     d = np.asarray(x_i) - np.asarray(x_L) - R @ rho
     nd = float(np.linalg.norm(d))
     q = d / nd
-    oxr = np.cross(Omega, rho)
+    oxr = cross(Omega, rho)
     w = np.asarray(v_i) - np.asarray(v_L) - R @ oxr
-    omega = np.cross(q, w) / l
+    omega = cross(q, w) / l
     G = (np.eye(3) - np.outer(q, q)) / nd
     Rh = R @ hat(rho)
     hq, hw = hat(q), hat(w)

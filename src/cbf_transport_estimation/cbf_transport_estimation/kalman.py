@@ -52,9 +52,11 @@ def log_so3(r: np.ndarray) -> np.ndarray:
 
 
 def _transition(dt: float) -> np.ndarray:
-    i = np.eye(3)
-    z = np.zeros((3, 3))
-    return np.block([[i, dt * i, 0.5 * dt * dt * i], [z, i, dt * i], [z, z, i]])
+    F = np.eye(9)
+    for k in range(3):
+        F[k, 3 + k] = F[3 + k, 6 + k] = dt
+        F[k, 6 + k] = 0.5 * dt * dt
+    return F
 
 
 def _process(dt: float, sigma_a: float, sigma_b: float) -> np.ndarray:

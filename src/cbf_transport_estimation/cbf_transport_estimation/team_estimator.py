@@ -40,7 +40,7 @@ from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.sensors import MocapFrame, body_names
 
-from .cables import bound, cable_covariance, cable_jacobian, cable_state
+from .cables import bound, cable_covariance, cable_jacobian, cable_state, cross
 from .kalman import AttitudeFilter, TranslationFilter
 from .params import EstimatorParams
 from .predictor import CommandHistory, ModelPredictor
@@ -202,7 +202,7 @@ class TeamEstimator:
             q, om, J = cable_jacobian(b.trans.x, b.trans.v, R, Om, f.x, f.v, self.rho[i], self.l[i])
             cov[i] = cable_covariance(J, b.trans.P[0:6, 0:6], b.att.P[0:6, 0:6], f.P[0:6, 0:6])
             xi = b.trans.x + R @ self.rho[i] + self.l[i] * q
-            vi = b.trans.v + R @ np.cross(Om, self.rho[i]) + self.l[i] * np.cross(om, q)
+            vi = b.trans.v + R @ cross(Om, self.rho[i]) + self.l[i] * cross(om, q)
             cables.append(CableState(t_ns, i + 1, q, om, float(self.l[i]), xi, vi, float(tension[i]),
                                      bool(tension[i] <= 0.0), ACTIVE))
         age = (t_ns - self.filter_ns) * 1e-9
