@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from faultutil import launch, scenario
 
-from cbf_transport_bringup.bag import load_run
-from cbf_transport_bringup.flight import flight_from_bag
+from cbf_transport_analysis.run_arrays import flight_from_bag
+from cbf_transport_recording.bag import load_run
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -22,7 +22,7 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     import yaml
     from rosutil import CONFIG
 
-    from cbf_transport_bringup.config import load_yaml
+    from cbf_transport_scenario.scenario_file import load_yaml
     data = load_yaml(CONFIG / 'paper_4uav_fault.yaml')
     data['run']['duration'] = 10.5
     data['faults'].update(kill=['uav2:8.0'], lockstep_timeout=3.0, peer_timeout=5.0)
@@ -48,7 +48,7 @@ def test_four_uavs_lose_one_and_keep_tracking(tmp_path):
     assert int(st['slack_steps'][-1]) == 0
     assert np.all(np.abs(f.tension[f.t > 8.2, 1]) < 1e-9)
     assert np.min(f.tension[f.t < 7.9, 1]) > 1.0
-    assert np.all(f.extra['status'][f.t > 8.2, 1] == 2)          # RELEASED in the team state
+    assert np.all(f.status[f.t > 8.2, 1] == 2)          # RELEASED in the team state
     # UAV 2's thrusts: every step up to the kill is in the bag (nothing already recorded is lost)
     th2 = t_of(run['/uav2/thrust_command'])
     assert th2.max() >= 7.99 and len(th2) >= 1600

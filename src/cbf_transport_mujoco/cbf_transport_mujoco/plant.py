@@ -151,10 +151,10 @@ class MujocoPlant(PlantDevices):
     @classmethod
     def from_params(cls, system: SystemParams, params: PlantParams, disturbances: DisturbanceFn,
                     initial_state: PlantState, initial_thrust: np.ndarray | None = None,
-                    mujoco_params: MujocoParams | None = None, actuators: ActuatorParams | None = None) -> 'MujocoPlant':
-        """A plant with the control period and substeps of the ``simulator`` section ``params``."""
+                    mujoco: MujocoParams | None = None, actuators: ActuatorParams | None = None) -> 'MujocoPlant':
+        """A plant of the ``simulator``, ``mujoco`` and ``actuators`` sections (node and in-process)."""
         return cls(system, disturbances, params.control_period_ns, params.substeps, initial_state,
-                   initial_thrust, mujoco_params, actuators)
+                   initial_thrust, mujoco, actuators)
 
     # --- state -----------------------------------------------------------------------------
     @property
