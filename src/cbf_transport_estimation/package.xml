@@ -9,6 +9,9 @@
 
   <exec_depend>cbf_transport_common</exec_depend>
   <exec_depend>cbf_transport_sim</exec_depend>
+  <exec_depend>cbf_transport_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -10,6 +10,7 @@
   <exec_depend>cbf_transport_analysis</exec_depend>
   <exec_depend>cbf_transport_common</exec_depend>
   <exec_depend>cbf_transport_control</exec_depend>
+  <exec_depend>cbf_transport_estimation</exec_depend>
   <exec_depend>cbf_transport_scenario</exec_depend>
   <exec_depend>cbf_transport_sim</exec_depend>
 

@@ -32,6 +32,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PathSegment.msg"
   "msg/PathSegments.msg"
   "msg/PathStatus.msg"
+  "msg/NamedPose.msg"
+  "msg/MocapFrame.msg"
+  "msg/Measurements.msg"
   DEPENDENCIES std_msgs geometry_msgs builtin_interfaces
 )
 

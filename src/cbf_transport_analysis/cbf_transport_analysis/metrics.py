@@ -80,7 +80,38 @@ def flight_metrics(f: Flight, window_start: float = 5.0, outcome: dict | None = 
         'diverged': bool(f.diverged),
     }
     m.update(verdict(m, oc))
+    est = estimation_errors(f)
+    if est is not None:
+        m['estimation'] = est
     return m
+
+
+def estimation_errors(f: Flight) -> dict | None:
+    """How far the estimate the controllers flew on was from the truth, per step (``f.extra
+    ['estimate']``: the estimator's fields, with sensors): RMS and max of |x_L^ - x_L| [m], the
+    angle of R_L^T R_L^ [deg], |q_i^ - q_i| [-] and |omega_i^ - omega_i| [rad/s] over the attached
+    cables, and, when the estimator's bounds are known, the share of the steps inside them.
+    None for a run on exact states."""
+    e = (f.extra or {}).get('estimate')
+    if not e:
+        return None
+    keep = (f.status == 0) if f.status is not None else np.ones(f.q.shape[:2], bool)
+
+    def stats(err):
+        err = np.asarray(err, dtype=float)
+        err = err[np.isfinite(err)]
+        return {'rms': float(np.sqrt(np.mean(err ** 2))) if err.size else math.nan,
+                'max': float(np.max(err)) if err.size else math.nan}
+    c = (np.einsum('kji,kji->k', e['R'], f.R) - 1.0) * 0.5
+    dq = np.linalg.norm(e['q'] - f.q, axis=2)
+    dw = np.linalg.norm(e['omega'] - f.omega, axis=2)
+    out = {'x_L': stats(np.linalg.norm(e['x'] - f.x, axis=1)),
+           'R_L_deg': stats(np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))),
+           'q': stats(dq[keep]), 'omega': stats(dw[keep])}
+    if 'eps_q' in e:
+        out['q_within_bound'] = float(np.mean(dq[keep] <= e['eps_q'][keep]))
+        out['omega_within_bound'] = float(np.mean(dw[keep] <= e['eps_omega'][keep]))
+    return out
 
 
 def outcome_thresholds(outcome=None) -> dict:

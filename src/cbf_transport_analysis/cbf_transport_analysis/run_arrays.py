@@ -140,7 +140,11 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
     names = bagmod.bag_counts(path) if Path(path).is_dir() else None
     run = bagmod.load_run(path, topics=None if names is None else
                           [t for t in names if not t.startswith('/viz/')])
-    team = run.get(T.TEAM_STATE)
+    # with sensors the controllers flew on the estimator's /team/state; the plant's truth is
+    # /plant/true_state: the run's arrays are the truth, the estimate goes to extra['estimate']
+    truth = run.get(T.TRUE_STATE)
+    estimate = run.get(T.TEAM_STATE) if truth is not None and truth.count else None
+    team = truth if estimate is not None else run.get(T.TEAM_STATE)
     if team is None or not team.count:
         raise bagmod.BagError(f'bag {run.path} has no {T.TEAM_STATE} messages: it is not a '
                               f'recording of the graph (topics: {sorted(run.counts)})')
@@ -221,8 +225,31 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
         source=str(run.path),
         extra={'counts': dict(run.counts), 'clean_close': run.clean_close,
                'problems': list(run.problems), 'scenario': sc,
-               'wall_s': _wall(run), 'plant_status': _last_status(run)},
+               'wall_s': _wall(run), 'plant_status': _last_status(run),
+               'estimate': _estimate(estimate, stamps)},
         cable_length=length, D_kind=D_kind, log_time_ns=team['log_time_ns'].astype(np.int64)[rows])
+
+
+def _estimate(est, stamps) -> dict | None:
+    """The estimator's team states at ``stamps`` (``observation.fields`` keys x, v, R, Omega, q,
+    omega; NaN where a step has none), or None."""
+    if est is None or not est.count:
+        return None
+    pos = {int(s): k for k, s in enumerate(est['stamp_ns'])}
+    idx = np.array([pos.get(int(s), -1) for s in stamps])
+    ok = idx >= 0
+
+    def take(a):
+        out = np.full((len(stamps),) + a.shape[1:], np.nan)
+        out[ok] = a[idx[ok]]
+        return out
+
+    def v3(f):
+        return take(np.stack([est[f'{f}.{a}'] for a in 'xyz'], axis=-1).astype(float))
+    quat = np.stack([est[f'payload_orientation.{a}'] for a in 'xyzw'], axis=-1).astype(float)
+    R = take(np.array([quaternion_to_rotation(q) for q in quat]).reshape(-1, 3, 3))
+    return {'x': v3('payload_position'), 'v': v3('payload_velocity'), 'R': R, 'Omega': v3('payload_angular_velocity'),
+            'q': v3('uavs.cable_direction'), 'omega': v3('uavs.cable_angular_velocity')}
 
 
 def _wall(run: bagmod.Run) -> float:

@@ -9,7 +9,9 @@ still reads every topic, and no Python message object is built on the control pa
 float64 goes through unchanged: a state survives a round trip bit for bit (the payload's
 attitude travels as its quaternion).
 
-No rclpy. ``PlantStatus`` is built as a message object (``plant_status_msg``): it carries free
+No rclpy. ``Measurements`` (motion-capture frames: names and nested arrays; one small message a
+step) is built and read as a message object (``measurements_msg`` / ``measurements_of``), as are
+``nav_msgs/Odometry`` (``odometry_msg``). ``PlantStatus`` is built as a message object (``plant_status_msg``): it carries free
 text and is sent only every ``status_period``. So are the live reference's ``PathSegments`` (sent
 only when a client sends a path; its coefficient arrays differ in length from segment to segment)
 and ``PathStatus`` (free text, one per request): ``path_request_of`` / ``path_status_msg``.
@@ -25,6 +27,9 @@ from builtin_interfaces.msg import Time
 from cbf_transport_msgs.msg import (
     AllocatorCommand,
     AllocatorStatus,
+    Measurements,
+    MocapFrame,
+    NamedPose,
     PathSegment,
     PathSegments,
     PathStatus,
@@ -257,6 +262,70 @@ def path_answer_of(m: PathStatus) -> states.PathAnswer:
                              ns_from_time(m.switch_time), float(m.transition),
                              ns_from_time(m.path_start_time), ns_from_time(m.path_end_time),
                              float(m.time_scale))
+
+
+def measurements_msg(stamp_ns: int, frames: list, uav_status) -> Measurements:
+    """``Measurements`` of ``frames`` (``states.MocapFrame``, oldest first), delivered up to
+    ``stamp_ns``, with each UAV's status (``states.ACTIVE`` / ``STOPPED`` / ``RELEASED``)."""
+    out = []
+    for f in frames:
+        m = MocapFrame()
+        m.header.stamp = time_from_ns(f.capture_ns)
+        m.header.frame_id = WORLD
+        twist = f.velocities is not None
+        for b, name in enumerate(f.names):
+            p = NamedPose(name=str(name), has_velocity=twist)
+            p.pose.position.x, p.pose.position.y, p.pose.position.z = _v(f.positions[b])
+            q = f.orientations[b]
+            p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w = (
+                float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+            if twist:
+                p.velocity.linear.x, p.velocity.linear.y, p.velocity.linear.z = _v(f.velocities[b])
+                p.velocity.angular.x, p.velocity.angular.y, p.velocity.angular.z = _v(f.angular_velocities[b])
+            m.poses.append(p)
+        out.append(m)
+    msg = Measurements(frames=out, uav_status=[int(s) for s in uav_status])
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = WORLD
+    return msg
+
+
+def measurements_of(msg: Measurements) -> tuple[int, list, list]:
+    """``(stamp_ns, frames, uav_status)`` of a ``Measurements`` message (frames as
+    ``states.MocapFrame``; a frame whose bodies are not all finite raises ``DecodeError``)."""
+    frames = []
+    for m in msg.frames:
+        names = tuple(p.name for p in m.poses)
+        pos = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in m.poses], dtype=float)
+        quat = np.array([[p.pose.orientation.x, p.pose.orientation.y, p.pose.orientation.z, p.pose.orientation.w]
+                         for p in m.poses], dtype=float)
+        twist = bool(m.poses) and all(p.has_velocity for p in m.poses)
+        vel = np.array([[p.velocity.linear.x, p.velocity.linear.y, p.velocity.linear.z] for p in m.poses]) if twist else None
+        ang = np.array([[p.velocity.angular.x, p.velocity.angular.y, p.velocity.angular.z] for p in m.poses]) if twist else None
+        if pos.size and not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))):
+            raise DecodeError(f'MocapFrame at {ns_from_time(m.header.stamp)} ns has non-finite poses')
+        frames.append(states.MocapFrame(ns_from_time(m.header.stamp), names, pos.reshape(-1, 3), quat.reshape(-1, 4),
+                                        vel, ang))
+    return ns_from_time(msg.header.stamp), frames, [int(s) for s in msg.uav_status]
+
+
+def odometry_msg(odom, stamp_ns: int, child: str, position, orientation, velocity, angular_velocity,
+                 cov_pose: np.ndarray, cov_twist: np.ndarray):
+    """Fill ``odom`` (a ``nav_msgs/Odometry``, the form robot_localization publishes) for one body:
+    pose [m; world] and twist [m/s; world / rad/s; body] with their 6 x 6 covariances (position
+    then rotation vector; linear then angular)."""
+    odom.header.stamp = time_from_ns(stamp_ns)
+    odom.header.frame_id = WORLD
+    odom.child_frame_id = child
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    p.x, p.y, p.z = _v(position)
+    q.x, q.y, q.z, q.w = (float(v) for v in orientation)
+    t = odom.twist.twist
+    t.linear.x, t.linear.y, t.linear.z = _v(velocity)
+    t.angular.x, t.angular.y, t.angular.z = _v(angular_velocity)
+    odom.pose.covariance = [float(v) for v in np.asarray(cov_pose, dtype=float).reshape(36)]
+    odom.twist.covariance = [float(v) for v in np.asarray(cov_twist, dtype=float).reshape(36)]
+    return odom
 
 
 def finite(*vectors) -> bool:

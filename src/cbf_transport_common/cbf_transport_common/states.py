@@ -219,3 +219,45 @@ class PathAnswer:
     path_start_ns: int = 0        # the path's time 0 [ns]
     path_end_ns: int = 0          # its end [ns]
     time_scale: float = 1.0
+
+
+@dataclass
+class MocapFrame:
+    """One motion-capture frame (``cbf_transport_msgs/MocapFrame``): the poses of the tracked bodies at
+    one capture instant, in the order of ``names``.
+
+    Attributes:
+        capture_ns: capture time [ns; plant time].
+        names: the bodies, ``('payload', 'uav1', ...)``.
+        positions: (B, 3) [m; world].
+        orientations: (B, 4) unit quaternions [x, y, z, w], body -> world.
+        velocities: (B, 3) [m/s; world], or None (no twist).
+        angular_velocities: (B, 3) [rad/s; body], or None.
+        arrival_ns: when it arrives [ns; plant time].
+        seq: its index k among the frames captured (lost ones included).
+    """
+
+    capture_ns: int
+    names: tuple
+    positions: np.ndarray
+    orientations: np.ndarray
+    velocities: np.ndarray | None = None
+    angular_velocities: np.ndarray | None = None
+    arrival_ns: int = 0
+    seq: int = 0
+
+    def index(self, name: str) -> int:
+        """Row of body ``name``; KeyError naming the bodies there are."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f'MocapFrame: no body {name!r}; bodies: {", ".join(self.names)}') from None
+
+    def rotation(self, name: str) -> np.ndarray:
+        """The attitude of body ``name`` as a rotation matrix (3, 3), body -> world."""
+        return quaternion_to_rotation(self.orientations[self.index(name)])
+
+
+def body_names(n_uavs: int) -> tuple:
+    """``('payload', 'uav1', ..., 'uavN')``."""
+    return ('payload',) + tuple(f'uav{i + 1}' for i in range(n_uavs))

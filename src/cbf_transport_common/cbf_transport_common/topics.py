@@ -49,6 +49,18 @@ ALLOCATOR_STATUS = '/allocator/status'
 VIZ_TEAM_STATE = '/viz/team_state'
 VIZ_MARKERS = '/viz/markers'
 VIZ_SEPARATIONS = '/viz/separations'
+# Measurements (docs/bridge_contract.md, the measurement contract): the plant (or a bridge) sends
+# the motion-capture frames to the estimator, which publishes the team state the controllers read
+# on TEAM_STATE; the plant's exact state goes to TRUE_STATE, for the recorder and the metrics only.
+MEASUREMENTS = '/mocap/measurements'
+TRUE_STATE = '/plant/true_state'
+
+
+def odometry(body: str) -> str:
+    """The estimator's ``nav_msgs/Odometry`` of one body (``payload``, ``uav1``, ...), with covariances."""
+    return f'/estimator/{body}/odometry'
+
+
 # The live reference: a client sends a path, the allocator answers (one answer per request).
 PATH = '/allocator/path'
 PATH_STATUS = '/allocator/path_status'
@@ -122,6 +134,15 @@ def viz_topics() -> dict[str, str]:
     """What the visualiser node publishes (recorded when it runs with the recorder)."""
     return {VIZ_MARKERS: 'visualization_msgs/msg/MarkerArray',
             VIZ_SEPARATIONS: 'cbf_transport_msgs/msg/Separations'}
+
+
+def measurement_topics(n: int) -> dict[str, str]:
+    """With sensors (``sensors.enabled``): the measurements, the plant's true state and the
+    estimator's odometry of every body (recorded besides the graph's topics)."""
+    out = {MEASUREMENTS: 'cbf_transport_msgs/msg/Measurements', TRUE_STATE: 'cbf_transport_msgs/msg/TeamState'}
+    for body in ['payload'] + [f'uav{i}' for i in range(1, n + 1)]:
+        out[odometry(body)] = 'nav_msgs/msg/Odometry'
+    return out
 
 
 def graph_topics(n: int) -> dict[str, str]:

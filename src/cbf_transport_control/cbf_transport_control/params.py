@@ -179,6 +179,24 @@ class SplitParams(Schema):
 
 
 @dataclass(frozen=True)
+class RobustMargin(Schema):
+    """The CBF row's measurement-robust and sampled-data margin (docs/paper/measurement_robust_cbf.md):
+    the row is tightened so that it holds for the true state whenever the estimate is within
+    ``eps_q`` / ``eps_omega`` of it, and over the whole hold ``sample_period`` (+ ``latency``) of the
+    command, not only at the step. Off: the paper's row on the state as given (exact states)."""
+
+    enabled: bool = spec(False, what='tighten the CBF row by the measurement-robust and sampled-data margin')
+    eps_q: float = spec(0.005, lo=0.0, hi=0.5, what='bound of |q_i - q_i^| of the state the UAV is given [-]')
+    eps_omega: float = spec(0.08, lo=0.0, hi=10.0, what='bound of |omega_i - omega_i^| [rad/s]')
+    eps_accel: float = spec(0.0, lo=0.0, hi=100.0, what='bound of the feed-forward acceleration error [m/s^2]')
+    sample_period: float = spec(0.005, lo=0.0, hi=1.0, what=(
+        'the hold of each command [s]: 1 / simulator.control_rate (0: no sampled-data margin)'))
+    latency: float = spec(0.0, lo=0.0, hi=1.0, what='latency of the state not compensated by the estimator [s]')
+    tension_max: float = spec(20.0, lo=0.0, hi=1e4, what='bound of the cable tension on the hold [N]')
+    force_rate: float = spec(50.0, lo=0.0, hi=1e6, what="bound of the rate of the cable's relative force on the hold [N/s]")
+
+
+@dataclass(frozen=True)
 class CbfParams(Schema):
     """The conic CBF filter (``cbf.py``, ``qp.py``).
 
@@ -194,6 +212,7 @@ class CbfParams(Schema):
         leave no other choice.
     tilt_horizon: tau [s] of the tilt barrier: the predicted tilt r + tau r' is kept in the cone.
     tilt_rate: gamma [1/s] of the tilt barrier: B' >= -gamma B.
+    robust: the measurement-robust and sampled-data margin (:class:`RobustMargin`).
     """
 
     enabled: bool = spec(True, what='apply the conic CBF filter')
@@ -209,6 +228,7 @@ class CbfParams(Schema):
     relaxation_linear: float = spec(1e2, lo=0.0, what='linear cost of the slack')
     tilt_horizon: float = spec(0.15, **_POS, what='tau of the tilt barrier in s')
     tilt_rate: float = spec(6.0, **_POS, what='gamma of the tilt barrier in 1/s')
+    robust: RobustMargin = section(RobustMargin)
 
 
 @dataclass(frozen=True)

@@ -252,6 +252,9 @@ class UavController:
         P[[K.P_EST, K.P_GAMMA_XI, K.P_CX, K.P_CR, K.P_CQ]] = e.enabled, e.gamma_xi, e.c_x, e.c_R, e.c_q
         P[[K.P_EST_MAX, K.P_HOLD_ON_CONSTRAINT]] = self.est_max, e.hold_on_constraint
         P[K.P_USAFE:K.P_USAFE + 3] = self.u_safe
+        r = c.robust
+        P[[K.P_MR, K.P_EPSQ, K.P_EPSW, K.P_EPSA]] = r.enabled, r.eps_q, r.eps_omega, r.eps_accel
+        P[[K.P_TH, K.P_TMAX, K.P_FRATE]] = r.sample_period + r.latency, r.tension_max, r.force_rate
         return P
 
     @property

@@ -37,7 +37,9 @@ P_M, P_L, P_ML, P_RHO, P_G, P_ML_PAYLOAD, P_COS, P_SIN, P_KQ, P_KW = 0, 1, 2, 3,
 P_CBF, P_TILT, P_ALPHA, P_BETA, P_TAU, P_GAMMA, P_DELTA, P_TIGHT = 12, 13, 14, 15, 16, 17, 18, 19
 P_LIMITS, P_UMIN, P_UMAX, P_SKIP = 20, 21, 24, 27
 P_EST, P_GAMMA_XI, P_CX, P_CR, P_CQ, P_EST_MAX, P_HOLD_ON_CONSTRAINT, P_USAFE = 28, 29, 30, 31, 32, 33, 34, 35
-P_SIZE = 38
+# the robust margin (margins.py): on, eps_q, eps_omega, eps_a, hold + latency, tension bound, force rate
+P_MR, P_EPSQ, P_EPSW, P_EPSA, P_TH, P_TMAX, P_FRATE = 38, 39, 40, 41, 42, 43, 44
+P_SIZE = 45
 # cmd: the allocator's command
 C_MU, C_XDD, C_OMD, C_EX, C_EV, C_ER, C_EW, C_HOLD, C_SIZE = 0, 3, 6, 9, 12, 15, 18, 21, 22
 # work
@@ -185,6 +187,90 @@ def _safe_hold(P, st, q, om, out):
 
 
 @kernel
+def robust_margin(q, w, U, P, tilt, tension_cmd, a_norm, bnd):
+    """The row's margin M (``cbf.robust_margin``, the reference this equals; docs/paper/
+    measurement_robust_cbf.md eqs. MR and SD) for the estimate ``(q, w)``, a bound ``U`` [N] of
+    |u~|, the row's ``|a|`` and disturbance term ``bnd``, ``tension_cmd`` = |q . mu^d - m l |w|^2|."""
+    eq, ew, ea = P[P_EPSQ], P[P_EPSW], P[P_EPSA]
+    m, ml = P[P_M], P[P_ML]
+    tau, gamma, delta = P[P_TAU], P[P_GAMMA], P[P_DELTA]
+    ab = P[P_ALPHA] + P[P_BETA]
+    W = math.sqrt(dot(w, w))
+    s = cross(w, q)
+    wq, ww = dot(w, q), dot(w, w)
+    g0, g1 = w[0] * wq - q[0] * ww, w[1] * wq - q[1] * ww
+    e_s = ew + W * eq
+    e_g = (W + ew) ** 2 * eq + (2.0 * W + ew) * ew
+    eps_f = tension_cmd * eq + m * ea
+    pn = 0.0
+    e_p = eq + tau * e_s
+    if tilt:
+        pn = math.hypot(q[0] + tau * s[0], q[1] + tau * s[1])
+        d_b = (2.0 * (pn * e_s + e_p * math.hypot(s[0], s[1]) + e_p * e_s)
+               + 2.0 * tau * (pn * e_g + e_p * math.hypot(g0, g1) + e_p * e_g)
+               + gamma * (2.0 * pn * e_p + e_p * e_p))
+        d_a = 2.0 * tau / ml * (e_p + eq * pn)
+        a_term = a_norm + d_a
+    else:
+        d_b = e_g + ab * e_s + P[P_ALPHA] * P[P_BETA] * eq
+        d_a = eq / ml
+        a_term = min(a_norm + d_a, 1.0 / ml)
+    m_mr = max(0.0, d_b + d_a * U + a_term * (delta + eps_f) - bnd)
+    th = P[P_TH]
+    if th <= 0.0:
+        return m_mr
+    # the least fixed point (W, P) of the bounds of |omega| and of the perpendicular force on the hold
+    t_max, f_rate = P[P_TMAX], P[P_FRATE]
+    w0, p0 = W + ew, U + delta + eps_f
+    wm, pm = w0, p0
+    settled = False
+    for _ in range(200):
+        w_n = w0 + th * pm / ml
+        p_n = p0 + th * (wm * (t_max + ml * wm * wm + pm) + f_rate)
+        if not (w_n < 1e6 and p_n < 1e9):
+            break
+        if abs(w_n - wm) <= 1e-13 * (1.0 + w_n) and abs(p_n - pm) <= 1e-13 * (1.0 + p_n):
+            wm, pm, settled = w_n, p_n, True
+            break
+        wm, pm = w_n, p_n
+    if not settled:
+        return math.inf
+    q2 = math.sqrt((pm / ml) ** 2 + wm ** 4)
+    q3 = (wm * (t_max + ml * wm * wm + 3.0 * pm) + f_rate) / ml + wm ** 3
+    if tilt:
+        p1 = wm + tau * q2
+        p2 = q2 + tau * q3
+        pp = pn + e_p + th * p1
+        phi1 = 2.0 * p1 * p1 + 2.0 * pp * p2 + 2.0 * gamma * pp * p1
+    else:
+        phi1 = q3 + ab * q2 + P[P_ALPHA] * P[P_BETA] * wm
+    return m_mr + th * phi1
+
+
+#: the largest margin the row takes (a larger one, or an unbounded one, is the row's relaxation's)
+MARGIN_CAP = 1e3
+
+
+@kernel
+def certified_margin(q, w, un, a, b, bnd, tension_cmd, P, tilt):
+    """The margin of the row ``a . u~ <= b`` at the nominal input ``un``, with the bound U of |u~| it
+    assumes certified for the projection of ``un`` onto the tightened row (section 5 of the doc:
+    ``U <- |un| + max(0, a . un - (b - M(U))) / |a|``, three rounds from ``U = |un|``)."""
+    a_norm = math.sqrt(dot(a, a))
+    un_norm = math.sqrt(dot(un, un))
+    U = un_norm
+    M = 0.0
+    for _ in range(3):
+        M = robust_margin(q, w, U, P, tilt, tension_cmd, a_norm, bnd)
+        if not M < MARGIN_CAP:
+            return MARGIN_CAP
+        if a_norm <= 0.0:
+            break
+        U = un_norm + max(0.0, dot(a, un) - (b - M)) / a_norm
+    return robust_margin(q, w, U, P, tilt, tension_cmd, a_norm, bnd) if a_norm > 0.0 else M
+
+
+@kernel
 def uav_begin(P, buf, ibuf, obs, n, i, cmd, stamp, out):
     """Steps 1-7 of UAV ``i`` (0-based) of ``n`` at ``stamp`` [ns]. Returns DONE when the step is
     complete (``out`` written: safe hold, CBF off, or the nominal input inside the row and the
@@ -251,6 +337,8 @@ def uav_begin(P, buf, ibuf, obs, n, i, cmd, stamp, out):
     else:
         a, b0, bnd = hocbf_row(q, om, m, P[P_L], P[P_ALPHA], P[P_BETA], P[P_COS], P[P_DELTA], P[P_TIGHT] != 0.0)
     b = b0 - bnd
+    if P[P_MR] != 0.0 and P[P_CBF] != 0.0:
+        b -= certified_margin(q, om, un, a, b, bnd, abs(qmu - ml * ww), P, P[P_TILT] != 0.0 and q[2] > 0.0)
     limits = P[P_LIMITS] != 0.0
     inside = dot(a, un) <= b
     for j in range(3):

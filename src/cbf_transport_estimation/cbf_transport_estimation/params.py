@@ -42,6 +42,8 @@ class EstimatorParams(Schema):
         initial_angular_accel_bias: likewise for the payload's angular acceleration bias [rad/s^2].
         k_sigma: the error bounds are ``k_sigma sqrt(largest eigenvalue)`` of a covariance.
         step: longest RK4 step of the model predictor [s].
+        actuator_lag: the time constant of the first-order lag with which the estimator's model
+            applies the commands (the vehicles' motors; ``actuators.lag`` of a simulated plant) [s].
         max_horizon: an estimate predicted further than this from its last frame is stale [s].
     """
 
@@ -62,6 +64,9 @@ class EstimatorParams(Schema):
         'angular acceleration bias uncertainty at the first frame in rad/s^2'))
     k_sigma: float = spec(3.0, **_POS, what='error bounds are k_sigma standard deviations')
     step: float = spec(0.001, **_POS, what='longest RK4 step of the predictor in s')
+    actuator_lag: float = spec(0.0, lo=0.0, hi=1.0, what=(
+        "the vehicles' motor lag the estimator's model applies to the commands, in s (0 = none); the "
+        'controllers do not know it'))
     max_horizon: float = spec(0.1, **_POS, what='seconds of prediction after which an estimate is stale')
 
     def __post_init__(self):

@@ -3,8 +3,10 @@ eqs. 1-5, RK4 with its projection) integrated over the commanded thrusts applied
 
 The commands are held from their stamps (as the plant applies them: the command stamped t_k
 acts on ``[t_k, t_k+1)``); before the first command the ``initial`` thrust applies (hover by
-default). No disturbances: what the model does not know is the filters' process noise. The
-model does not know the actuators' lag either (the controllers do not).
+default). No disturbances: what the model does not know is the filters' process noise. With
+``lag`` > 0 (``estimator.actuator_lag``: the estimator's model of the vehicles' motors, which the
+controllers do not know) the force applied follows each command with that first-order lag, as
+the plant's actuators apply it, evaluated at the middle of every RK4 step.
 """
 
 from __future__ import annotations
@@ -23,10 +25,12 @@ from cbf_transport_sim.integrator import RK4Integrator
 class CommandHistory:
     """Commanded thrusts ``u`` (N, 3) [N; world] with their stamps [ns], held from their stamps."""
 
-    def __init__(self, initial: np.ndarray):
+    def __init__(self, initial: np.ndarray, lag: float = 0.0):
         self.initial = np.array(initial, dtype=float)
+        self.lag = float(lag)
         self._stamps: list[int] = []
         self._u: list[np.ndarray] = []
+        self._f: list[np.ndarray] = []      # the applied force at each command's stamp (with a lag)
 
     def __len__(self) -> int:
         return len(self._stamps)
@@ -40,8 +44,24 @@ class CommandHistory:
         if k < len(self._stamps) and self._stamps[k] == stamp_ns:
             self._u[k] = u
         else:
+            f0 = self.applied(int(stamp_ns))
             self._stamps.insert(k, int(stamp_ns))
             self._u.insert(k, u)
+            self._f.insert(k, f0)
+        for j in range(k + 1, len(self._stamps)):       # a command out of order: later starts follow
+            self._f[j] = self._lagged(j - 1, self._stamps[j])
+
+    def _lagged(self, k: int, t_ns: int) -> np.ndarray:
+        """The force applied at ``t_ns`` under command ``k`` (from its stamp's applied force)."""
+        u, f0 = self._u[k], self._f[k]
+        return u + (f0 - u) * math.exp(-(t_ns - self._stamps[k]) * 1e-9 / self.lag)
+
+    def applied(self, t_ns: int) -> np.ndarray:
+        """The force applied at ``t_ns``: the command in force, or with ``lag`` its lagged value."""
+        if self.lag <= 0.0:
+            return self.at(t_ns)
+        k = bisect.bisect_right(self._stamps, int(t_ns)) - 1
+        return self.initial if k < 0 else self._lagged(k, int(t_ns))
 
     def at(self, t_ns: int) -> np.ndarray:
         """The command in force at ``t_ns``."""
@@ -67,6 +87,7 @@ class CommandHistory:
         if k > 0:
             del self._stamps[:k]
             del self._u[:k]
+            del self._f[:k]
 
 
 class ModelPredictor:
@@ -86,6 +107,13 @@ class ModelPredictor:
         for a, b, u in commands.segments(t0_ns, t1_ns):
             dt = (b - a) * 1e-9
             steps = max(1, math.ceil(dt / self.step - 1e-9))
+            if commands.lag > 0.0:          # the lagged force at the middle of each step
+                h = dt / steps
+                for j in range(steps):
+                    f = commands.applied(a + round((j + 0.5) * h * 1e9))
+                    y, _ = it.steps_flat(y, f, self._zero, a * 1e-9 + j * h, h, 1)
+                    y = np.asarray(y, dtype=float)
+                continue
             y, _ = it.steps_flat(y, u, self._zero, a * 1e-9, dt / steps, steps)
             y = np.asarray(y, dtype=float)
         return it.unpack(y)

@@ -85,7 +85,7 @@ class TeamEstimator:
         self.names = body_names(self.n)
         self.predictor = ModelPredictor(self.model, self.params.step)
         u0 = self.model.hover_thrust() if initial_command is None else initial_command
-        self.commands = CommandHistory(np.asarray(u0, dtype=float).reshape(self.n, 3))
+        self.commands = CommandHistory(np.asarray(u0, dtype=float).reshape(self.n, 3), self.params.actuator_lag)
         self.rho = self.model.rho
         self.l = self.model.l
         self.filter_ns: int | None = None
@@ -194,7 +194,7 @@ class TeamEstimator:
         payload = PayloadState(t_ns, b.trans.x.copy(), b.trans.v.copy(), rotation=R.copy(), angular_velocity=Om.copy())
         state = self._plant_state(b)
         u = self.commands.at(t_ns)
-        tension = self.predictor.tensions(state, u)
+        tension = self.predictor.tensions(state, self.commands.applied(t_ns))
         n = self.n
         cov = np.zeros((n, 6, 6))
         cables = []

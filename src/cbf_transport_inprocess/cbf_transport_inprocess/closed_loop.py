@@ -53,6 +53,8 @@ from cbf_transport_control.jit import kernel
 from cbf_transport_control.uav_controller import UavController, UavTeam
 from cbf_transport_sim.plant import PlantDiverged
 
+from .measured import Measured
+
 MAX_POSITION_ERROR = 20.0    # [m] beyond this the run is declared diverged
 MAX_RATE = 50.0              # [rad/s] payload or cable angular velocity beyond this: diverged
 CPU_EVERY = 10               # the CPU time of the allocator and the UAVs is measured every 10th step
@@ -180,6 +182,10 @@ class Faults:
             held[j - 1] = (0.0, 0.0, self.mass[j - 1]) if self.mode == 'hover' else (0.0, 0.0, 0.0)
             fb[j - 1] = f
 
+    def answered(self, j: int, stamp_ns: int) -> bool:
+        """Whether UAV j sent its thrust of the step stamped ``stamp_ns``."""
+        return j not in self.since or stamp_ns < self.since[j]
+
     def blank(self, t_ns, thrust) -> None:
         """A lost UAV sent nothing from its loss on: its thrust rows are NaN, as in a bag."""
         for j, since in self.since.items():
@@ -200,7 +206,9 @@ def plant_factory(cfg):
         raise ConfigError(f'{cfg.path}: launch.plant {spec.package}/{spec.executable} cannot run in process '
                           f'(it is not a declared plant with an in-process constructor; those are: {known}); '
                           'run it through the graph (cbf_launch)')
-    return partial(entry.factory(), **{name: cfg[name] for name in entry.sections})
+    sensors = cfg['sensors'] if cfg['sensors'].enabled else None
+    return partial(entry.factory(), actuators=cfg['actuators'], sensors=sensors,
+                   **{name: cfg[name] for name in entry.sections})
 
 
 def run(cfg, duration: float | None = None, progress: bool = False, live=(),
@@ -248,16 +256,18 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
     diverged, reason = False, ''
     pending = sorted(live, key=lambda p: p[0])
     faults = Faults(cfg, plant, n)
+    measured = Measured(cfg, plant, steps)
     answers = []
     K = 0
     wall0 = clock()
     for k in range(steps):
-        o = observe(obs[k])
-        faults.mark(o, L)
+        truth = observe(obs[k])
+        faults.mark(truth, L)
         stamp = stamps[k] = plant.stamp_ns
+        o = measured.controllers_row(k, stamp, truth, uout[k - 1], stamps[k - 1], faults.answered)
         while pending and pending[0][0] <= stamp * 1e-9:
             answers.append(alloc.replace_reference(pending.pop(0)[1]))
-        if not _state_finite(o, n):
+        if not _state_finite(truth, n):
             diverged, reason = True, f'non-finite state at t = {stamp * 1e-9:.3f} s'
             break
         K = k + 1
@@ -281,7 +291,7 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
         if r:
             rejected += r
             refused[k] = True
-        ep, w_max, om_max = _divergence(o, a, n)
+        ep, w_max, om_max = _divergence(truth, a, n)
         if ep > MAX_POSITION_ERROR or w_max > MAX_RATE or om_max > MAX_RATE:
             diverged, reason = True, (f'state blew up at t = {stamp * 1e-9:.3f} s (position error {ep:.1f} m, '
                                       f'max |omega_i| {w_max:.1f} rad/s)')
@@ -329,7 +339,7 @@ def run(cfg, duration: float | None = None, progress: bool = False, live=(),
         variant=ctrl.variant, cbf=ctrl.cbf.enabled, start=getattr(traj, 'start', type(traj).__name__),
         label=f'{ctrl.variant} CBF {"on" if ctrl.cbf.enabled else "off"}', source=str(cfg.path),
         wall_time=wall, path_answers=answers, window_start=float(cfg['run'].window_start),
-        extra={'scenario': {'outcome': cfg.params['outcome']['outcome']}},
+        extra={'scenario': {'outcome': cfg.params['outcome']['outcome']}, 'estimate': measured.arrays(K)},
         plant_summary={k: getattr(plant, k) for k in ('contact_steps', 'first_contact', 'max_penetration')
                        if hasattr(plant, k)})
 

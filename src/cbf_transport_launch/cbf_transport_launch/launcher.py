@@ -124,8 +124,10 @@ class Launcher:
             rec = {'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
                    'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n,
                    'scenario': json.dumps(cfg.resolved()), 'counts_dir': counts}
-            if viz:
-                rec['extra_topics'] = [f'{t}:{m}' for t, m in topics.viz_topics().items()]
+            extra = {**(topics.viz_topics() if viz else {}),
+                     **(topics.measurement_topics(n) if cfg['sensors'].enabled else {})}
+            if extra:
+                rec['extra_topics'] = [f'{t}:{m}' for t, m in extra.items()]
             f = write_params_file(params / 'recorder.yaml', '/recorder', rec)
             self.nodes.append(ManagedNode('recorder', [find_executable('cbf_transport_recording', 'recorder_node'),
                                                        *ros_args('recorder', '', f)], out / 'logs' / 'recorder.log'))
@@ -142,6 +144,12 @@ class Launcher:
             self.nodes.append(ManagedNode(f'uav{i}', [*rt.get('uav', []), *exe,
                                                       *ros_args('uav_controller', f'/uav{i}', f)],
                                           out / 'logs' / f'uav{i}.log'))
+        if cfg['sensors'].enabled:     # the controllers read the estimator's team state, not the plant's
+            f = write_params_file(params / 'estimator.yaml', '/estimator',
+                                  cfg.node_params('estimator', counts_dir=counts, kill_at=self.kill_at('estimator')))
+            self.nodes.append(ManagedNode('estimator', [*rt.get('allocator', []),
+                                                        find_executable('cbf_transport_estimation', 'estimator_node'),
+                                                        *ros_args('estimator', '', f)], out / 'logs' / 'estimator.log'))
         f = write_params_file(params / 'allocator.yaml', '/allocator',
                               cfg.node_params('allocator', counts_dir=counts, kill_at=self.kill_at('allocator')))
         self.nodes.append(ManagedNode('allocator', [*rt.get('allocator', []), *program(ln.allocator),
@@ -243,6 +251,8 @@ class Launcher:
             ('uav_controller', f'/uav{i}') for i in range(1, self.cfg.system.n + 1)}
         if self.cfg.launch.visualizer:
             names.add(('visualizer', '/'))
+        if self.cfg['sensors'].enabled:
+            names.add(('estimator', '/'))
         if not self._wait(ex, lambda: names <= set(node.get_node_names_and_namespaces()) or self._dead(),
                           self.cfg.run.discovery_timeout, 'every node to appear'):
             return EXIT_FAILED

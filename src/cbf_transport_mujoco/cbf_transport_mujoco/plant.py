@@ -84,19 +84,17 @@ class MujocoPlant(PlantDevices):
         control_period_ns: one control period [ns] (integer > 0).
         substeps: MuJoCo steps per control period (>= 1).
         initial_state: the state at ``stamp_ns = 0`` (a ``PlantState``; placed as :meth:`set_state` does).
-        initial_thrust: the thrust (N, 3) taken as "last applied" before the first :meth:`step`
-            (only for the tension reported at stamp 0); default zeros.
+        initial_thrust: the thrust (N, 3) "last applied" before the first :meth:`step`; default zeros.
         params: MuJoCo settings (:class:`MujocoParams`; default: its defaults).
-        actuators: the ``actuators`` section (``cbf_transport_sim.actuators``, the rigid plant's
-            implementation): with a lag or limits each MuJoCo step holds the applied force's exact
-            mean over it, and ``last_thrust`` is the applied force (the lag's state).
+        actuators, sensors: the ``actuators`` and ``sensors`` sections, as on the rigid plant
+            (``devices.py``; each MuJoCo step holds the applied force's exact mean over it).
     """
 
     slack_is_modelled = True
 
     def __init__(self, system: SystemParams, disturbances: DisturbanceFn, control_period_ns: int,
                  substeps: int, initial_state: PlantState, initial_thrust: np.ndarray | None = None,
-                 params: MujocoParams | None = None, actuators: ActuatorParams | None = None):
+                 params: MujocoParams | None = None, actuators: ActuatorParams | None = None, sensors=None):
         check_counts(control_period_ns, substeps)
         self.system = system
         self.params = MujocoParams() if params is None else params
@@ -130,6 +128,7 @@ class MujocoPlant(PlantDevices):
         self.actuators = Actuators(actuators, n, self.last_thrust) if actuators is not None and actuators.active else None
         if self.actuators is not None:
             self.last_thrust = self.actuators.applied
+        self._make_sensor(sensors)
         self.steps = 0
         self.slack_steps = 0
         self.min_tension = math.inf
@@ -151,10 +150,11 @@ class MujocoPlant(PlantDevices):
     @classmethod
     def from_params(cls, system: SystemParams, params: PlantParams, disturbances: DisturbanceFn,
                     initial_state: PlantState, initial_thrust: np.ndarray | None = None,
-                    mujoco: MujocoParams | None = None, actuators: ActuatorParams | None = None) -> 'MujocoPlant':
-        """A plant of the ``simulator``, ``mujoco`` and ``actuators`` sections (node and in-process)."""
+                    mujoco: MujocoParams | None = None, actuators: ActuatorParams | None = None,
+                    sensors=None) -> 'MujocoPlant':
+        """A plant of the ``simulator``, ``mujoco``, ``actuators`` and ``sensors`` sections."""
         return cls(system, disturbances, params.control_period_ns, params.substeps, initial_state,
-                   initial_thrust, mujoco, actuators)
+                   initial_thrust, mujoco, actuators, sensors)
 
     # --- state -----------------------------------------------------------------------------
     @property
@@ -310,6 +310,7 @@ class MujocoPlant(PlantDevices):
             self._xf_payload[:] = f_payload[j]
             self._qf_moment[:] = moment[j]
             mujoco.mj_step(m, d)
+            self._capture_if_due(j + 1)
             t_min = min(t_min, self._min_tension())
             if d.ncon:
                 self._collect_contacts(depth)

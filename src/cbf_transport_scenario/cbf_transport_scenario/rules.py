@@ -197,7 +197,33 @@ def preflight_measures_enough_steps(o, where):
             f'raise preflight_duration to at least {need:.3g} s, or set launch.preflight: off'))
 
 
-RULES = (link_faults_need_realtime, visualizer_needs_viz_rate, cone_margin_inside_the_cone,
+def sensors_the_plant_can_give(o, where):
+    """With motion capture on: frames at most one per integration substep (the plant captures at
+    substep boundaries), a delay shorter than ``simulator.command_timeout`` (a state older than
+    that is no state to control on), and an estimator whose horizon spans the delay and a lost
+    frame (else every estimate would be stale)."""
+    sen, p = o['sensors'], o['simulator']
+    if not sen.enabled:
+        return
+    sub_rate = p.control_rate * p.substeps
+    if sen.rate > sub_rate * (1 + 1e-12):
+        raise _err(where, 'sensors.rate', f'{sen.rate:g} Hz is above the plant\'s substep rate {sub_rate:g} Hz '
+                   f'(control_rate x substeps; frames are captured at substep boundaries): lower sensors.rate or '
+                   'raise simulator.substeps')
+    delay = sen.latency + sen.jitter
+    if delay >= p.command_timeout:
+        raise _err(where, 'sensors.latency', f'latency + jitter = {delay:g} s is not below simulator.command_timeout '
+                   f'= {p.command_timeout:g} s: the controllers would act on states older than a command may be; '
+                   'lower the latency or raise command_timeout')
+    est = o.get('estimator')
+    need = delay + 2.0 / sen.rate
+    if est is not None and est.max_horizon < need:
+        raise _err(where, 'estimator.max_horizon', f'{est.max_horizon:g} s does not span the delay and one lost '
+                   f'frame ({need:.3g} s = latency + jitter + 2 / sensors.rate): every estimate would be stale; '
+                   f'raise max_horizon to at least {need:.3g} s')
+
+
+RULES = (sensors_the_plant_can_give, link_faults_need_realtime, visualizer_needs_viz_rate, cone_margin_inside_the_cone,
          hover_within_thrust_limits, tension_floor_below_the_hover_share, plant_accepts_the_commands,
          kills_happen_during_the_run, command_timeout_longer_than_a_period,
          control_rate_holds_the_loops, rk4_step_resolves_the_motion, preflight_measures_enough_steps)

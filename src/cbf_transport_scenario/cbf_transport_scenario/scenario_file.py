@@ -15,6 +15,11 @@ section         reader                                nodes that get it as ROS p
 ``initial``     ``InitialConditions``                 simulator
 ``disturbances````DisturbanceSettings``               simulator
 ``simulator``   ``PlantParams``                       simulator
+``actuators``   ``ActuatorParams`` (the UAVs' force   simulator (both plants)
+                limits and lag)
+``sensors``     ``SensorParams`` (motion capture)     simulator; with ``enabled`` the launcher
+                                                      starts the estimator (``estimator``
+                                                      section, declared by its package)
 ``mujoco``      ``MujocoParams`` (MuJoCo plant)       simulator (only the MuJoCo plant reads it)
 ``trajectory``  ``trajectory_from_section`` (a       allocator
                 schema per ``type``; read last)
@@ -176,7 +181,7 @@ class FaultParams(FaultSettings):
 
     def check_nodes(self, sec: Section, n: int) -> None:
         """Every node of ``kill`` is one of a team of ``n`` UAVs."""
-        names = {'allocator', 'simulator'} | {f'uav{i}' for i in range(1, n + 1)}
+        names = {'allocator', 'simulator', 'estimator'} | {f'uav{i}' for i in range(1, n + 1)}
         for node, t in self.kill:
             if node not in names:
                 raise sec.error('kill', f'entry {node}:{t:g}: expected "node:time" with node one of '
@@ -194,14 +199,18 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
     trajectory."""
     from cbf_transport_control.params import ControllerParams
     from cbf_transport_control.trajectories import trajectory_from_section
+    from cbf_transport_sim.actuators import ActuatorParams
     from cbf_transport_sim.disturbances import disturbances_from_section
     from cbf_transport_sim.initial import InitialConditions
     from cbf_transport_sim.plant import PlantParams
+    from cbf_transport_sim.sensors import SensorParams
     readers = {
         'run': RunParams.from_section,
         'initial': InitialConditions.from_section,
         'disturbances': lambda s: disturbances_from_section(s, n),
         'simulator': PlantParams.from_section,
+        'actuators': ActuatorParams.from_section,
+        'sensors': SensorParams.from_section,
         'controller': ControllerParams.from_section,
         'launch': LaunchParams.from_section,
         'faults': lambda s: FaultParams.from_section(s, n),
@@ -219,7 +228,8 @@ def _readers(n: int, objects: dict) -> dict[str, Callable[[Section], Any]]:
 
 #: The sections each node role gets as ROS parameters (plus those the declared sections name).
 CORE_NODE_SECTIONS = {
-    'plant': ('system', 'initial', 'disturbances', 'simulator'),
+    'plant': ('system', 'initial', 'disturbances', 'simulator', 'actuators', 'sensors'),
+    'estimator': ('controller_system', 'initial'),
     'allocator': ('controller_system', 'trajectory', 'controller'),
     'uav': ('controller_system', 'controller'),
     'visualizer': ('system', 'trajectory', 'controller'),

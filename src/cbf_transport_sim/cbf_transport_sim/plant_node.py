@@ -62,12 +62,14 @@ from cbf_transport_common.separation import team_separations
 from cbf_transport_common.states import ACTIVE, STOPPED, TeamState, UavFeedback
 from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.system import SystemParams
-from cbf_transport_msgs.msg import PlantStatus, Separations, ThrustCommand
+from cbf_transport_msgs.msg import Measurements, PlantStatus, Separations, ThrustCommand
 from cbf_transport_msgs.msg import TeamState as TeamStateMsg
 
+from .actuators import ActuatorParams
 from .disturbances import disturbances_from_section
 from .initial import InitialConditions
 from .plant import PlantDiverged, PlantParams
+from .sensors import SensorParams
 
 
 class PlantNode(Node):
@@ -83,13 +85,22 @@ class PlantNode(Node):
         dist = declare_config(self, lambda s: disturbances_from_section(s, n), 'disturbances')
         init = declare_config(self, InitialConditions.from_section, 'initial')
         extra = {sec: declare_config(self, reader, sec) for sec, reader in (sections or {}).items()}
+        extra['actuators'] = declare_config(self, ActuatorParams.from_section, 'actuators')
+        sensors = declare_config(self, SensorParams.from_section, 'sensors')
+        if sensors.enabled:
+            extra['sensors'] = sensors
         self.plant = make_plant(self.system, self.params, dist, init.state(self.system),
                                 init.thrust(self.system), **extra)
+        # with sensors the controllers read the estimator's team state: the plant's own goes to
+        # the recorder on /plant/true_state, and the frames to the estimator
+        self.sensing = sensors.enabled
         self.what = what
         self.lockstep = self.params.mode == 'lockstep'
 
         self.pubs = CountingPublishers(self)
-        self.pub_team = self.pubs.create(TeamStateMsg, topics.TEAM_STATE, qos(topics.LOCKSTEP))
+        self.pub_team = self.pubs.create(TeamStateMsg, topics.TRUE_STATE if self.sensing else topics.TEAM_STATE,
+                                         qos(topics.LOCKSTEP))
+        self.pub_meas = self.pubs.create(Measurements, topics.MEASUREMENTS, qos(topics.LOCKSTEP)) if self.sensing else None
         self.pub_clock = self.pubs.create(ClockMsg, topics.CLOCK_TOPIC, qos(topics.CLOCK))
         self.pub_sep = self.pubs.create(Separations, topics.SEPARATIONS, qos(topics.TELEMETRY))
         self.pub_status = self.pubs.create(PlantStatus, topics.PLANT_STATUS, qos(topics.STATUS))
@@ -132,7 +143,10 @@ class PlantNode(Node):
     # -- start: wait until every subscriber of the first messages is matched -----------------
     def _ready(self) -> bool:
         rec = self.graph.record
-        return (self.pub_team.get_subscription_count() >= expected_subscribers('team_state', self.n, rec)
+        team = (self.pub_team.get_subscription_count() >= (1 if rec else 0)
+                and self.pub_meas.get_subscription_count() >= 1 + (1 if rec else 0)) if self.sensing else (
+            self.pub_team.get_subscription_count() >= expected_subscribers('team_state', self.n, rec))
+        return (team
                 and all(s.get_publisher_count() >= 1 for s in self.subs)
                 and (not rec or self.pub_status.get_subscription_count() >= 1)
                 and (not (self.graph.visualizer and self.viz_every)
@@ -350,6 +364,8 @@ class PlantNode(Node):
         stamp = team.stamp_ns
         self.times.mark('state_tx', stamp)
         data = cv.encode_team_state(team)
+        if self.sensing:
+            self.pub_meas.publish(cv.measurements_msg(stamp, self.plant.frames_due(), [c.status for c in team.cables]))
         self.pub_team.publish(data)
         if self.viz_every and self.plant.steps % self.viz_every == 0 and self.viz_listened():
             self.pub_viz.publish(data)

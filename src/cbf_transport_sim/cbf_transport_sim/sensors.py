@@ -45,8 +45,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cbf_transport_common.geometry import expm_so3, quaternion_to_rotation, rotation_to_quaternion
+from cbf_transport_common.geometry import expm_so3, rotation_to_quaternion
 from cbf_transport_common.schema import Schema, spec, validate
+from cbf_transport_common.states import MocapFrame, body_names  # noqa: F401  (re-exported)
 from cbf_transport_common.validation import Section
 
 _TWIST = {'twist': True}
@@ -98,47 +99,6 @@ class SensorParams(Schema):
         if self.jitter >= 1.0 / self.rate:
             raise sec.error('jitter', f'must be < 1 / rate = {1.0 / self.rate:.6g} s (one frame period), got '
                             f'{self.jitter}; lower jitter or raise latency (the fixed part of the delay)')
-
-
-@dataclass
-class MocapFrame:
-    """One motion-capture frame (see the module docstring).
-
-    Attributes:
-        capture_ns: capture time [ns; plant time].
-        names: the bodies, ``('payload', 'uav1', ...)``.
-        positions: (B, 3) [m; world].
-        orientations: (B, 4) unit quaternions [x, y, z, w], body -> world.
-        velocities: (B, 3) [m/s; world], or None (no twist).
-        angular_velocities: (B, 3) [rad/s; body], or None.
-        arrival_ns: when it arrives [ns; plant time].
-        seq: its index k among the frames captured (lost ones included).
-    """
-
-    capture_ns: int
-    names: tuple
-    positions: np.ndarray
-    orientations: np.ndarray
-    velocities: np.ndarray | None = None
-    angular_velocities: np.ndarray | None = None
-    arrival_ns: int = 0
-    seq: int = 0
-
-    def index(self, name: str) -> int:
-        """Row of body ``name``; KeyError naming the bodies there are."""
-        try:
-            return self.names.index(name)
-        except ValueError:
-            raise KeyError(f'MocapFrame: no body {name!r}; bodies: {", ".join(self.names)}') from None
-
-    def rotation(self, name: str) -> np.ndarray:
-        """The attitude of body ``name`` as a rotation matrix (3, 3), body -> world."""
-        return quaternion_to_rotation(self.orientations[self.index(name)])
-
-
-def body_names(n_uavs: int) -> tuple:
-    """``('payload', 'uav1', ..., 'uavN')``."""
-    return ('payload',) + tuple(f'uav{i + 1}' for i in range(n_uavs))
 
 
 class MocapSensor:
