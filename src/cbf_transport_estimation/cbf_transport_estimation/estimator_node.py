@@ -5,7 +5,7 @@ the plant with ``sensors.enabled`` or from a bridge; docs/bridge_contract.md) an
 ``thrust_command`` (the commands of the prediction: the latency is compensated by the model);
 publishes ``/team/state`` (``TeamState``, stamped with the step, exactly what the plant publishes
 without sensors: the allocator and the UAV nodes are unchanged) and, while something subscribes,
-``/estimator/<body>/odometry`` (``nav_msgs/Odometry`` with covariances, the form
+every ``graph.telemetry_decimation`` steps, ``/estimator/<body>/odometry`` (``nav_msgs/Odometry`` with covariances, the form
 robot_localization publishes). The math is ``team_step.py``; this node converts and publishes.
 
 Step k runs once its measurements and the thrusts of step k-1 of every UAV the measurements
@@ -124,7 +124,7 @@ class EstimatorNode(Node):
 
     def _odometry(self, team):
         info = self.core.info
-        if not any(listened() for listened in self.odom_listened.values()):
+        if team.step % self.graph.telemetry_decimation or not any(listened() for listened in self.odom_listened.values()):
             return
         import numpy as np
         p = team.payload

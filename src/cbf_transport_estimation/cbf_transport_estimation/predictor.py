@@ -54,6 +54,8 @@ class CommandHistory:
     def _lagged(self, k: int, t_ns: int) -> np.ndarray:
         """The force applied at ``t_ns`` under command ``k`` (from its stamp's applied force)."""
         u, f0 = self._u[k], self._f[k]
+        if self.lag <= 0.0:
+            return u
         return u + (f0 - u) * math.exp(-(t_ns - self._stamps[k]) * 1e-9 / self.lag)
 
     def applied(self, t_ns: int) -> np.ndarray:

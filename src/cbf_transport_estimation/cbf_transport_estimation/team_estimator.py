@@ -193,7 +193,6 @@ class TeamEstimator:
         R, Om = b.att.R, b.att.Omega
         payload = PayloadState(t_ns, b.trans.x.copy(), b.trans.v.copy(), rotation=R.copy(), angular_velocity=Om.copy())
         state = self._plant_state(b)
-        u = self.commands.at(t_ns)
         tension = self.predictor.tensions(state, self.commands.applied(t_ns))
         n = self.n
         cov = np.zeros((n, 6, 6))
