@@ -83,7 +83,9 @@ def test_without_safety_status_the_cbf_flag_comes_from_the_team_state(tmp_path):
 
 def test_cli_two_bags_side_by_side(bags, tmp_path, capsys):
     out = tmp_path / 'out'
-    assert analysis.main([str(bags[0]), str(bags[1]), '--out', str(out)]) == 0
+    from figcheck import has_series, saved_figures
+    with saved_figures() as figs:
+        assert analysis.main([str(bags[0]), str(bags[1]), '--out', str(out)]) == 0
     printed = capsys.readouterr().out
     doc = json.loads((out / 'metrics.json').read_text())
     assert [r['label'] for r in doc['runs']] == ['with CBF', 'without CBF']
@@ -98,7 +100,15 @@ def test_cli_two_bags_side_by_side(bags, tmp_path, capsys):
     names = {'position.png', 'attitude.png', 'tracking_error.png', 'separation_23.png',
              'separations.png', 'barrier.png', 'cable_angles.png', 'tensions.png'}
     assert {p.name for p in out.glob('*.png')} == names
-    assert all((out / n).stat().st_size > 20_000 for n in names)
+    assert set(figs) == names
+    # what the figures show is the runs' own data: h_i of each cable against t, D_23, the cone line
+    from cbf_transport_analysis.run_arrays import flight_from_bag
+    f = flight_from_bag(bags[0])
+    for i in range(f.n):
+        assert has_series(figs['barrier.png'], 'h', f.t, f.h[:, i]), i
+    assert has_series(figs['separation_23.png'], 'D_{23}', f.t, f.D[:, f.pairs.index((2, 3))])
+    titles = [ax.get_title() for ax in figs['barrier.png'].axes]
+    assert 'with CBF' in titles and 'without CBF' in titles
     for text in ('| label | outcome | min h |', 'with CBF', 'without CBF', str(out / 'metrics.json')):
         assert text in printed
     assert analysis.main([str(bags[0]), str(bags[1]), '--out', str(out), '--no-figures',

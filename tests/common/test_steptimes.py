@@ -50,10 +50,10 @@ def test_marks_keep_first_or_last_and_write_cpu(tmp_path):
     st = StepTimes()
     st.mark('a', 1, 1.0)
     st.mark('a', 1, 2.0)          # the first stays
-    st.mark_last('b', 1)
-    first = st.events['b'][1]
-    st.mark_last('b', 1)          # the latest wins
-    assert st.events['a'][1] == 1.0 and st.events['b'][1] >= first
+    st.mark_last('b', 1, 5.0)
+    st.mark_last('b', 1, 7.0)     # the latest wins
+    st.mark_last('b', 2, 9.0)
+    assert st.events['a'][1] == 1.0 and st.events['b'] == {1: 7.0, 2: 9.0}
     doc = json.loads(open(st.write(str(tmp_path), '/x')).read())
     assert doc['cpu'][0] is not None and doc['cpu'][1] >= doc['cpu'][0]
     assert load_timing(tmp_path / 'nothing') == {}

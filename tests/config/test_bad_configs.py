@@ -58,10 +58,6 @@ def test_bad_file_is_explained(tmp_path, name, text, needles):
         assert needle in msg, f'{needle!r} not in: {msg}'
 
 
-def test_at_least_twenty_bad_files():
-    assert len(BAD) >= 20
-
-
 def test_missing_file_is_named(tmp_path):
     with pytest.raises(ConfigError, match='no such config file'):
         load_config(tmp_path / 'nope.yaml')

@@ -65,25 +65,73 @@ def test_an_impossible_combination_is_refused(tmp_path, name, sections, words):
         assert w in msg, f'{w!r} not in: {msg}'
 
 
-def test_every_rule_is_exercised_and_the_example_files_pass():
-    exercised = {'hover_within_thrust_limits', 'tension_floor_below_the_hover_share', 'plant_accepts_the_commands',
-                 'cone_margin_inside_the_cone', 'kills_happen_during_the_run', 'command_timeout_longer_than_a_period',
-                 'control_rate_holds_the_loops', 'rk4_step_resolves_the_motion', 'preflight_measures_enough_steps',
-                 'link_faults_need_realtime', 'visualizer_needs_viz_rate'}     # the last two: test_bad_configs etc.
-    assert {r.__name__ for r in rules.RULES} == exercised
+HOVER = {'type': 'hover'}          # at rest: the path check asks no more than the rules
+RT = {'mode': 'realtime'}
+NO_PREFLIGHT = {'launch': {'preflight': 'off'}}
+
+#: For every rule of ``rules.RULES``: the sections of a file just inside its limit (it loads) and
+#: just outside (refused, naming the key).
+BOUNDARIES = {
+    'hover_within_thrust_limits': [          # hover u_z 18.64 / 14.22 N, delta 0.5 N of reserve
+        ({'controller': {'thrust_limits': {'z_max': 19.15}}, 'trajectory': HOVER},
+         {'controller': {'thrust_limits': {'z_max': 19.13}}, 'trajectory': HOVER}, 'thrust_limits.z_max'),
+        ({'controller': {'thrust_limits': {'z_min': 13.71}}, 'trajectory': HOVER},
+         {'controller': {'thrust_limits': {'z_min': 13.73}}, 'trajectory': HOVER}, 'thrust_limits.z_min')],
+    'tension_floor_below_the_hover_share': [   # the lightest hover share 4.41 N
+        ({'controller': {'split': {'tension_min': 4.40, 'mode': 'constrained'}}, 'trajectory': HOVER},
+         {'controller': {'split': {'tension_min': 4.42, 'mode': 'constrained'}}, 'trajectory': HOVER}, 'tension_min')],
+    'plant_accepts_the_commands': [           # the thrust limits allow |u| up to 53.15 N
+        ({'simulator': {'max_thrust': 53.16}}, {'simulator': {'max_thrust': 53.14}}, 'simulator.max_thrust')],
+    'cone_margin_inside_the_cone': [          # theta_c = pi / 16 = 0.19635 rad
+        ({'controller': {'split': {'cone_margin': 0.1963}}, 'trajectory': HOVER},
+         {'controller': {'split': {'cone_margin': 0.1964}}, 'trajectory': HOVER}, 'cone_margin')],
+    'kills_happen_during_the_run': [          # run.duration 20 s
+        ({'faults': {'kill': ['uav2:19.99']}}, {'faults': {'kill': ['uav2:20.0']}}, 'faults.kill')],
+    'command_timeout_longer_than_a_period': [  # one period 5 ms
+        ({'simulator': {**RT, 'command_timeout': 0.0051}, **NO_PREFLIGHT},
+         {'simulator': {**RT, 'command_timeout': 0.005}, **NO_PREFLIGHT}, 'command_timeout')],
+    'control_rate_holds_the_loops': [         # needs more than 5.13 Hz
+        ({'simulator': {'control_rate': 6.25, 'substeps': 160}},
+         {'simulator': {'control_rate': 5.0, 'substeps': 200}}, 'simulator.control_rate')],
+    'rk4_step_resolves_the_motion': [         # 10 Hz: at least 3 substeps
+        ({'simulator': {'control_rate': 10.0, 'substeps': 3}},
+         {'simulator': {'control_rate': 10.0, 'substeps': 2}}, 'simulator.substeps')],
+    'preflight_measures_enough_steps': [      # 10 Hz x 0.75: at least 0.533 s for 4 steps
+        ({'simulator': {**RT, 'control_rate': 10.0, 'substeps': 100, 'command_timeout': 0.5},
+          'launch': {'preflight_duration': 0.54}},
+         {'simulator': {**RT, 'control_rate': 10.0, 'substeps': 100, 'command_timeout': 0.5},
+          'launch': {'preflight_duration': 0.53}}, 'preflight_duration')],
+    'link_faults_need_realtime': [
+        ({'simulator': RT, 'faults': {'link_drop': 0.1}, **NO_PREFLIGHT},
+         {'faults': {'link_drop': 0.1}}, 'simulator.mode: realtime')],
+    'visualizer_needs_viz_rate': [
+        ({'launch': {'visualizer': True}, 'run': {'viz_rate': 0.001}},
+         {'launch': {'visualizer': True}, 'run': {'viz_rate': 0.0}}, 'run.viz_rate')],
+    'sensors_the_plant_can_give': [           # substeps at 1 kHz; command_timeout 0.5 s; 120 Hz frames
+        ({'sensors': {'enabled': True, 'rate': 1000.0}}, {'sensors': {'enabled': True, 'rate': 1000.1}}, 'sensors.rate'),
+        ({'sensors': {'enabled': True, 'latency': 0.49}, 'estimator': {'max_horizon': 1.0}},
+         {'sensors': {'enabled': True, 'latency': 0.5}, 'estimator': {'max_horizon': 1.0}}, 'sensors.latency'),
+        ({'sensors': {'enabled': True, 'latency': 0.01}, 'estimator': {'max_horizon': 0.0267}},
+         {'sensors': {'enabled': True, 'latency': 0.01}, 'estimator': {'max_horizon': 0.0266}}, 'estimator.max_horizon')],
+}
+
+
+def test_every_rule_has_its_limits_tested():
+    """A rule added to ``rules.RULES`` without a boundary case below fails here."""
+    missing = [r.__name__ for r in rules.RULES if r.__name__ not in BOUNDARIES]
+    assert not missing, f'add just-inside / just-outside cases to BOUNDARIES for {missing}'
     for f in sorted(CONFIG.glob('*.yaml')):
         load_config(f)
 
 
-def test_the_limits_sit_where_they_say(tmp_path):
-    """Just inside each limit loads: the rules refuse exactly what they name."""
-    hover = {'type': 'hover'}          # at rest: the path check asks no more than the rules
-    load_config(scenario(tmp_path, controller={'thrust_limits': {'z_max': 19.2}}, trajectory=hover))
-    load_config(scenario(tmp_path, controller={'thrust_limits': {'z_min': 13.7}}, trajectory=hover))
-    load_config(scenario(tmp_path, controller={'split': {'tension_min': 4.4}}, trajectory=hover))
-    load_config(scenario(tmp_path, simulator={'max_thrust': 53.2}))
-    load_config(scenario(tmp_path, simulator={'control_rate': 10.0, 'substeps': 3}))
-    load_config(scenario(tmp_path, simulator={'control_rate': 8.0, 'substeps': 125}))
+@pytest.mark.parametrize('rule, inside, outside, key', [
+    (rule, i, o, k) for rule, cases in BOUNDARIES.items() for i, o, k in cases],
+    ids=[f'{rule}:{k}' for rule, cases in BOUNDARIES.items() for _, _, k in cases])
+def test_each_rule_refuses_just_outside_its_limit_and_accepts_just_inside(tmp_path, rule, inside, outside, key):
+    load_config(scenario(tmp_path, **inside))
+    with pytest.raises(ConfigError) as e:
+        load_config(scenario(tmp_path, **outside))
+    assert key in str(e.value), str(e.value)
 
 
 def test_a_run_that_ends_before_its_metrics_window_warns(tmp_path):

@@ -10,12 +10,21 @@ def read(d):
     return ControllerParams.from_section(Section(d, 'c.yaml', 'controller'))
 
 
-def test_variants_select_every_switch():
-    for variant, switches in PRESETS.items():
-        p = read({'variant': variant})
-        assert p.variant == variant
-        for (sub, key), value in switches.items():
-            assert getattr(getattr(p, sub), key) == value, (variant, sub, key)
+#: What each variant is (the README's Variants table), written here independently of ``PRESETS``.
+PRINTED = {'cbf.barrier': 'hocbf', 'cbf.bound': 'paper', 'cbf.relaxation': False, 'thrust_limits.enabled': False,
+           'estimators.hold_on_constraint': False, 'estimators.clamp': False, 'payload_limits.enabled': False}
+ROBUST = {'cbf.barrier': 'tilt', 'cbf.bound': 'tight', 'cbf.relaxation': True, 'thrust_limits.enabled': True,
+          'estimators.hold_on_constraint': True, 'estimators.clamp': True, 'payload_limits.enabled': True}
+
+
+@pytest.mark.parametrize('variant, expected', [('printed', PRINTED), ('robust', ROBUST)])
+def test_each_variant_is_what_the_readme_says(variant, expected):
+    p = read({'variant': variant})
+    assert p.variant == variant
+    got = {k: getattr(getattr(p, k.split('.')[0]), k.split('.')[1]) for k in expected}
+    assert got == expected
+    # every switch the presets set is one the README's table lists, and the reverse
+    assert {f'{sub}.{key}' for sub, key in PRESETS[variant]} == set(expected)
     assert read({}).variant == 'robust'
 
 

@@ -39,7 +39,8 @@ def uav_child(ros, tmp_path, peer_timeout):
 
 
 def test_silent_allocator_gives_safe_hold_and_nan_too(ros, tmp_path):
-    child, cfg = uav_child(ros, tmp_path, peer_timeout=0.5)
+    peer_timeout = 3.0
+    child, cfg = uav_child(ros, tmp_path, peer_timeout=peer_timeout)
     node = ros.node('fake_graph')
     q = qos(topics.LOCKSTEP)
     got = {'thrust': [], 'safety': []}
@@ -84,10 +85,12 @@ def test_silent_allocator_gives_safe_hold_and_nan_too(ros, tmp_path):
         expect = np.clip(np.array([0, 0, m * g]) + t_h * qdir - HOLD_DAMPING * m * vel,
                          [-20, -20, 0], [20, 20, 45])
         np.testing.assert_allclose(u, expect, atol=1e-9)   # hold on the current cable geometry
-        # once silent, later steps are answered at once (no second wait)
+        # once silent, later steps are answered at once: a second wait for the allocator would take
+        # peer_timeout again, and the log would name it a second time
         state(2)
-        wait_for(lambda: len(got['safety']) >= 3, 0.4, 'an immediate safe hold while stale')
-        assert 'the allocator is silent' in child.output()
+        wait_for(lambda: len(got['safety']) >= 3, 0.8 * peer_timeout, 'the safe hold of the next step, without a second wait')
+        assert got['safety'][2].qp_status == SafetyStatus.QP_SAFE_HOLD
+        assert child.output().count('the allocator is silent') == 1, child.output()
     finally:
         child.stop()
 

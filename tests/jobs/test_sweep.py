@@ -44,7 +44,9 @@ def test_four_runs_on_two_workers_write_four_rows_equal_to_direct_runs(tmp_path)
     out = tmp_path / 'sw'
     argv = ['--config', str(PAPER), '--grid', 'trajectory.speed=0.7,1.0', '--cbf', 'both',
             '--duration', '1.0', '--workers', '2', '--out', str(out), '--quiet']
-    assert sweep.main(argv) == 0
+    from figcheck import lines_of, saved_figures
+    with saved_figures() as figs:
+        assert sweep.main(argv) == 0
     df = pd.read_parquet(out / 'sweep.parquet')
     assert len(df) == 4 and len(pd.read_csv(out / 'sweep.csv')) == 4
     assert sorted(zip(df['trajectory.speed'], df['cbf'])) == [(0.7, False), (0.7, True), (1.0, False), (1.0, True)]
@@ -56,8 +58,12 @@ def test_four_runs_on_two_workers_write_four_rows_equal_to_direct_runs(tmp_path)
     for spec, got in zip(plan.runs, rows):
         assert got['run_key'] == spec.key
         _assert_same_row(got, _direct(plan, spec))
-    # the figures were written
-    assert (out / 'figures' / 'sweep_trajectory_speed.png').stat().st_size > 10_000
+    # the figure against the swept key shows the success rate of each CBF setting at each speed
+    rate = lines_of(figs['sweep_trajectory_speed.png'], 'success rate')
+    assert len(rate) == 2 and all(list(ln.get_xdata()) == [0.7, 1.0] for ln in rate)
+    got = sorted(tuple(ln.get_ydata()) for ln in rate)
+    want = sorted(tuple(df[df['cbf'] == c].sort_values('trajectory.speed')['success'].astype(float)) for c in (True, False))
+    assert got == want, (got, want)
 
 
 def test_the_cluster_listens_on_loopback_only():

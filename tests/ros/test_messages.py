@@ -58,5 +58,21 @@ def test_bad_domain_id_is_explained():
         reserve_domain_id(env={'ROS_DOMAIN_ID': 'seven'})
 
 
-def test_the_test_session_runs_on_loopback():
-    assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+def test_a_session_with_another_discovery_range_is_refused(tmp_path):
+    """The suite refuses to run with discovery beyond loopback (tests/conftest.py), before any test
+    starts ROS."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+    tests = Path(__file__).resolve().parents[1]
+    shutil.copy(tests / 'conftest.py', tmp_path / 'conftest.py')
+    (tmp_path / 'test_nothing.py').write_text('def test_nothing():\n    pass\n')
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET')
+    r = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider', '--rootdir', str(tmp_path),
+                        '-c', '/dev/null', str(tmp_path)], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and 'only run with LOCALHOST discovery' in r.stdout + r.stderr, r.stdout + r.stderr
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    ok = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider', '--rootdir', str(tmp_path),
+                         '-c', '/dev/null', str(tmp_path)], env=env, capture_output=True, text=True, timeout=120)
+    assert ok.returncode == 0, ok.stdout + ok.stderr

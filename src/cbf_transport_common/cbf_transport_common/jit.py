@@ -7,7 +7,7 @@ or leave them to the interpreter.
 (``nopython``, ``nogil``, cached on disk beside the file that defines it) and ``inline`` does the
 same with ``inline='always'`` (for small helpers: inlined into their callers instead of compiled
 once per argument type); otherwise both return the function unchanged, and the same body runs
-interpreted (for debugging; the two agree to round-off, tests/sim/test_performance_regression.py
+interpreted (for debugging; the two agree to round-off, tests/sim/test_plant_reference.py
 and tests/control/test_kernels.py).
 
 numba's on-disk cache notices edits only to the file that defines a compiled function, not to

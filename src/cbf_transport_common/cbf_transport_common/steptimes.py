@@ -48,10 +48,10 @@ class StepTimes:
             d[stamp_ns] = now
         self._cpu(now)
 
-    def mark_last(self, event: str, stamp_ns: int) -> None:
+    def mark_last(self, event: str, stamp_ns: int, t: float | None = None) -> None:
         """Like ``mark`` but keeps the latest time (e.g. the last of several messages of a step)."""
         d = self.events.setdefault(event, {})
-        now = time.monotonic()
+        now = time.monotonic() if t is None else t
         if stamp_ns in d or len(d) < self.limit:
             d[stamp_ns] = now
         self._cpu(now)

@@ -169,6 +169,31 @@ def fault() -> str:
             'left out of the metrics).')
 
 
+def lab() -> str:
+    """The paper's scenario on what a lab team measures (config/paper_lab.yaml), in process: with the
+    robust margin, with the paper's CBF on the same estimates, without the CBF, and three times the
+    lab's noise; the same controllers on exact states for comparison (README)."""
+    noisy = {'sensors': {'position_noise': 0.003, 'attitude_noise': 0.026}}
+    plain = {'controller': {'cbf': {'robust': {'enabled': False}}}}
+    cases = [('exact states (config/paper.yaml)', 'paper.yaml', {}),
+             ('lab profile, robust margin (config/paper_lab.yaml)', 'paper_lab.yaml', {}),
+             ("lab profile, the paper's CBF on the estimates", 'paper_lab.yaml', plain),
+             ('lab profile, no CBF', 'paper_lab.yaml', {'controller': {'cbf': {'enabled': False}}}),
+             ('3 x the noise, robust margin', 'paper_lab.yaml', noisy),
+             ("3 x the noise, the paper's CBF", 'paper_lab.yaml', _merge(noisy, plain))]
+    lines = ['| run | min h | min D [m] | RMS / max >5 s [cm] | slack steps | CBF active (relaxed) | estimate RMS: '
+             'x_L [mm], R_L [deg], q_i, omega_i [rad/s] |', '|---|---|---|---|---|---|---|']
+    for name, config, over in cases:
+        _, m, _ = run(config, **over)
+        e = m.get('estimation')
+        est = (f'{1000 * e["x_L"]["rms"]:.2f}, {e["R_L_deg"]["rms"]:.2f}, {e["q"]["rms"]:.4f}, '
+               f'{e["omega"]["rms"]:.3f}' if e else '- (exact)')
+        lines.append(f'| {name} | {_sign(m["min_h"])} | {m["min_D"]:.3f} | {100 * m["position_rms"]:.2f} / '
+                     f'{100 * m["position_max"]:.2f} | {m["slack_steps"]} | {m["cbf_active_steps"]} '
+                     f'({m["relaxed_steps"]}) | {est} |')
+    return '\n'.join(lines)
+
+
 def _mujoco_cases():
     from .compare_plants import CASES
     out = []
@@ -228,7 +253,7 @@ def _upto(res, m) -> int:
 
 
 RESULTS = {'headline': headline, 'matrix': matrix, 'collision': collision, 'paths': paths, 'live': live,
-           'fault': fault, 'mujoco_paper': mujoco_paper, 'mujoco_differ': mujoco_differ}
+           'fault': fault, 'lab': lab, 'mujoco_paper': mujoco_paper, 'mujoco_differ': mujoco_differ}
 
 
 def docs() -> list[Path]:

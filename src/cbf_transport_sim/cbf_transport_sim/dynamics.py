@@ -45,7 +45,7 @@ out for 6 x 6): for 3-vectors and 6 x 6 matrices that is several times cheaper t
 whose fixed cost (~1 us each) dominated. The same function body runs in one of two ways
 (``JIT``): compiled by numba when it is installed (``CBF_PLANT_JIT=0`` in the environment switches
 that off), on flat float64 arrays; or by the interpreter, on flat lists of Python floats. The two
-agree to round-off (``tests/sim/test_performance_regression.py`` runs both). The RK4 step with its
+agree to round-off (``tests/sim/test_plant_reference.py`` runs both). The RK4 step with its
 projection (:func:`_rk4_step`, used by ``integrator.RK4Integrator``) is compiled the same way and
 lives here, next to the derivative it calls, because numba's on-disk cache of a compiled function
 only notices edits to the file that defines it.

@@ -3,7 +3,7 @@
 The reference ``tests/sim/data/plant_reference.npz`` was recorded with the plant of commit
 aa673b8 (the straightforward numpy version, before any speed work; that version reproduces it
 bit for bit) by running this module as a script
-(``python tests/sim/test_performance_regression.py --record``). Each case is 20 s of the paper's
+(``python tests/sim/test_plant_reference.py --record``). Each case is 20 s of the paper's
 200 Hz control with 5 RK4 substeps (4000 control periods) under the 5.1 disturbances, closed by
 :class:`ThrustLaw`, a deterministic *stabilising* state feedback that tracks a moving, yawing
 payload set point, so the cables swing and the payload rotates, while round-off differences are
@@ -25,10 +25,10 @@ What is checked, with the tolerance of each check:
   |q_i| = 1 and q_i . omega_i = 0 to 1e-14;
 - the disturbance models' ``flat_samples`` are bitwise their ``__call__`` values, and a step with
   a plain callable (three ``d(t)`` calls) is bitwise the step with the model itself;
-- malformed thrusts or disturbance samples raise ValueError (the kernels do not bounds-check);
-- speed (loose, so that a shared 2-core machine does not make it flaky): the best of 3 medians of
-  100 control periods of the N = 3 plant is below 500 us compiled, 3000 us interpreted (it was
-  ~1300 us before the speed work; now ~45 us and ~350 us).
+- malformed thrusts or disturbance samples raise ValueError (the kernels do not bounds-check).
+
+Speed is not checked here (a shared machine would make it flaky): ``cbf_bench`` and
+``python -m cbf_transport_sim.bench_plant`` measure it.
 """
 
 from __future__ import annotations
@@ -239,7 +239,7 @@ def test_reference_is_stable_to_round_off(reference, n):
 def _child_run(n: int, steps: int) -> dict:
     """``run_case`` in a child process with the interpreted kernels (``CBF_PLANT_JIT=0``)."""
     code = (f'import json, sys; sys.path.insert(0, {os.path.dirname(os.path.abspath(__file__))!r}); '
-            f'import test_performance_regression as t; from cbf_transport_sim import dynamics; '
+            f'import test_plant_reference as t; from cbf_transport_sim import dynamics; '
             f'r = t.run_case({n}, steps={steps}); '
             f'print(json.dumps({{"jit": dynamics.JIT, "y": r["y"].tolist(), "t_min": r["t_min"].tolist()}}))')
     env = dict(os.environ, CBF_PLANT_JIT='0')
@@ -376,4 +376,4 @@ if __name__ == '__main__':
         record()
     else:
         print(__doc__)
-        print('usage: python tests/sim/test_performance_regression.py --record')
+        print('usage: python tests/sim/test_plant_reference.py --record')
