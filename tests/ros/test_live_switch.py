@@ -22,7 +22,7 @@ from cbf_transport_scenario.scenario_file import load_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-DURATION = 6.0
+DURATION = 8.0
 LINE = {'type': 'line', 'velocity': [0.3, 0.1, 0.0], 'yaw': 0.2}
 PATH = {'path': {'type': 'waypoints', 'waypoints': [[0, 0, 0], [0.5, 0.3, 0.2], [1.0, 0.0, 0.2]],
                  'speed': 0.5, 'ramp_time': 0.5, 'yaw_mode': 'fixed', 'yaw': 0.2}}
@@ -45,7 +45,9 @@ def test_live_switch_follows_the_new_path_and_a_rejection_changes_nothing(ros, t
                  120, 'the allocator to subscribe to the path topic')
         wait_for(lambda: proc.poll() is not None or (client.plant_t or 0.0) >= 0.2, 120, 'the run to begin')
         assert proc.poll() is None, (tmp_path / 'launcher.log').read_text()
-        start = round(client.plant_t + 1.2, 2)           # mid-run, ahead of the plant
+        # mid-run, ahead of the plant: a lockstep plant runs several times faster than real time
+        # on a free machine, so the switch is 2.5 plant seconds ahead of the newest status
+        start = round(client.plant_t + 2.5, 2)
         good = request_from_path(path, 1, round(start * 1e9), relative=True)
         client.send(good)
         wait_for(lambda: 1 in client.answers, 60, 'the answer to path 1')

@@ -173,8 +173,12 @@ class Launcher:
             rate = self.cfg['simulator'].control_rate
             _say(f'preflight: can this machine hold {rate:g} Hz in real time? A {self.cfg.launch.preflight_duration:g} s '
                  'lockstep run of the same graph measures it')
-            v = preflight.decide(rate, preflight_pace(self.cfg, self.out / 'preflight', quiet=True),
-                                 self.cfg.launch.preflight_margin)
+            pace = preflight_pace(self.cfg, self.out / 'preflight', quiet=True)
+            if pace == EXIT_INTERRUPTED:            # Ctrl-C / SIGTERM during the measurement: stop here
+                self.interrupted = True
+                self.failure = 'interrupted during the preflight'
+                return EXIT_INTERRUPTED
+            v = preflight.decide(rate, pace, self.cfg.launch.preflight_margin)
             _say(f'preflight: {v.text()}')
             if not v.ok:
                 self.failure = f'preflight: {v.text()}'
@@ -246,7 +250,7 @@ class Launcher:
                 # the recorder must be subscribed before anything is published
                 if not self._wait(ex, lambda: ('recorder', '/') in node.get_node_names_and_namespaces()
                                   or self._dead(), self.cfg.run.discovery_timeout, 'the recorder'):
-                    return EXIT_FAILED
+                    return EXIT_INTERRUPTED if self.interrupted else EXIT_FAILED
         names = {('simulator', '/'), ('allocator', '/')} | {
             ('uav_controller', f'/uav{i}') for i in range(1, self.cfg.system.n + 1)}
         if self.cfg.launch.visualizer:
@@ -255,7 +259,7 @@ class Launcher:
             names.add(('estimator', '/'))
         if not self._wait(ex, lambda: names <= set(node.get_node_names_and_namespaces()) or self._dead(),
                           self.cfg.run.discovery_timeout, 'every node to appear'):
-            return EXIT_FAILED
+            return EXIT_INTERRUPTED if self.interrupted else EXIT_FAILED
         _say(f'all {len(self.nodes)} nodes are up after {time.monotonic() - t_start:.1f} s; '
              'the plant starts once every subscription is matched')
         duration = self.cfg.run.duration
@@ -379,14 +383,17 @@ class Launcher:
 
 def preflight_pace(cfg, out: Path, quiet: bool = True) -> float | None:
     """Run the graph of ``cfg`` in lockstep for ``launch.preflight_duration`` plant seconds, with
-    the scheduling priority of the real-time run; returns its pace [steps/s] (None: it failed);
-    ``preflight.decide`` judges it."""
+    the scheduling priority of the real-time run; returns its pace [steps/s] (None: it failed;
+    ``EXIT_INTERRUPTED``: a signal stopped it); ``preflight.decide`` judges it."""
     from cbf_transport_common.paramfile import merge
     over = {'simulator': {'mode': 'lockstep'}, 'run': {'duration': cfg.launch.preflight_duration},
             'faults': {'kill': [], 'link_delay': 0.0, 'link_drop': 0.0}, 'launch': {'preflight': 'off'}}
     check = load_config(cfg.path, merge(cfg.data, over))     # cfg.data: file + overrides
     launch = Launcher(check, out, quiet=quiet, progress_interval=1e9, realtime_priority=True)
-    if launch.run() != 0:
+    code = launch.run()
+    if code == EXIT_INTERRUPTED:
+        return EXIT_INTERRUPTED
+    if code != 0:
         return None
     from cbf_transport_common.steptimes import load_timing, pace
     p = pace(load_timing(out / 'counts'), skip_s=PREFLIGHT_SKIP * cfg.launch.preflight_duration)
