@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import random
 import signal
 import struct
@@ -20,7 +21,7 @@ from cbf_transport_common import topics as T
 from cbf_transport_recording import bag
 
 ROOT = Path(__file__).resolve().parents[2]
-VENV_PYTHON = ROOT / 'ros2_ws' / '.venv' / 'bin' / 'python'
+VENV_PYTHON = Path(os.environ.get('CBF_VENV', ROOT / 'ros2_ws' / '.venv')) / 'bin' / 'python'   # as ros2_ws/cbf picks it
 STORAGES = ['mcap', 'sqlite3']
 
 # Runs in a process with no workspace: only the venv's packages (rosbags, mcap, mcap_ros2).

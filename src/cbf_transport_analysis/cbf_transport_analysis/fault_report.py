@@ -20,6 +20,7 @@ import numpy as np
 
 from cbf_transport_recording.bag import load_run
 
+from .figures import pyplot, save
 from .run_arrays import flight_from_bag
 
 
@@ -108,9 +109,7 @@ def fault_metrics(run, flight) -> dict:
 
 
 def plot(run, flight, m: dict, path: Path) -> None:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     t, err = m['_series']
     fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     ax[0].plot(t, err)
@@ -142,8 +141,7 @@ def plot(run, flight, m: dict, path: Path) -> None:
                  f'{m.get("recovery_threshold", float("nan")):.3f} m {"never" if rec is None else f"{rec:.2f} s"} after the fault')
         ax[0].set_title(title, fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, path)
 
 
 def main(argv=None) -> int:

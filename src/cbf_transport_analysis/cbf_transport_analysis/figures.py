@@ -18,15 +18,16 @@ RUN_COLORS = ['tab:blue', 'tab:red', 'tab:green', 'tab:purple']
 RUN_STYLES = ['-', '--', '-.', ':']
 
 
-def plt():
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (files only, no display)."""
     import matplotlib
     matplotlib.use('Agg')
-    import matplotlib.pyplot as pyplot
-    return pyplot
+    import matplotlib.pyplot
+    return matplotlib.pyplot
 
 
 def _columns(n_rows: int, runs: list[Flight], title: str, row_height: float = 2.1):
-    fig, axes = plt().subplots(n_rows, len(runs), figsize=(5.8 * len(runs) + 0.6, row_height * n_rows + 1.0),
+    fig, axes = pyplot().subplots(n_rows, len(runs), figsize=(5.8 * len(runs) + 0.6, row_height * n_rows + 1.0),
                                sharex=True, sharey='row', squeeze=False, layout='constrained')
     fig.suptitle(title, fontsize=13)
     for c, r in enumerate(runs):
@@ -44,11 +45,15 @@ def zero_line(ax, label: str, y: float = 0.0):
         ax.set_ylim(lo, hi)
 
 
+def save(fig, path: Path, dpi: int = 110) -> Path:
+    """Write ``fig`` as a PNG at ``path`` and close it; returns ``path``."""
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
+    return path
+
+
 def _save(fig, out: Path, name: str, files: list[Path]) -> None:
-    p = out / name
-    fig.savefig(p, dpi=110)
-    plt().close(fig)
-    files.append(p)
+    files.append(save(fig, out / name))
 
 
 def _rpy(R: np.ndarray) -> np.ndarray:
@@ -117,7 +122,7 @@ def make_figures(runs: list[Flight], out: Path, window_start: float = 5.0,
             ax.legend(loc='best', fontsize=8)
     _save(fig, out, 'attitude.png', files)
 
-    fig, axes = plt().subplots(2, 1, figsize=(8.5, 5.6), sharex=True, layout='constrained')
+    fig, axes = pyplot().subplots(2, 1, figsize=(8.5, 5.6), sharex=True, layout='constrained')
     fig.suptitle('Payload tracking error (the metrics use the white part)', fontsize=13)
     for c, r in enumerate(runs):
         col, ls = RUN_COLORS[c % len(RUN_COLORS)], RUN_STYLES[c % len(RUN_STYLES)]
@@ -136,7 +141,7 @@ def make_figures(runs: list[Flight], out: Path, window_start: float = 5.0,
     axes[0].legend(loc='best', fontsize=8)
     _save(fig, out, 'tracking_error.png', files)
 
-    fig, ax = plt().subplots(figsize=(8.5, 4.0), layout='constrained')
+    fig, ax = pyplot().subplots(figsize=(8.5, 4.0), layout='constrained')
     ax.set_title('Separation D between UAV 2 and UAV 3 (paper fig. 9)', fontsize=12)
     for c, r in enumerate(runs):
         if (2, 3) not in r.pairs:

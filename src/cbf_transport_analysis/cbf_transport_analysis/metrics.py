@@ -174,6 +174,12 @@ def fmt(x, nd: int = 3) -> str:
     return str(x)
 
 
+def markdown_table(head: list[str], rows: list) -> str:
+    """A Markdown table: the header cells ``head``, then one line per row of cells."""
+    return '\n'.join(['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+                     + ['| ' + ' | '.join(str(c) for c in r) + ' |' for r in rows])
+
+
 def metrics_table(rows: list[dict], first: tuple[str, ...] = ('label',)) -> str:
     """A Markdown table of :func:`flight_metrics` dicts (one per run); ``first``: the columns
     that name the run (keys of the dicts)."""
@@ -181,7 +187,7 @@ def metrics_table(rows: list[dict], first: tuple[str, ...] = ('label',)) -> str:
     head = [*first, 'outcome', 'min h', *(f'min D {p}' for p in pairs), 'min tension [N]',
             'slack steps', 'RMS >5s [cm]', 'max >5s [cm]', 'CBF active steps', 'relaxed steps',
             'max thrust [N]']
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    cells = []
     for m in rows:
         d = m['min_D_per_pair']
         lost = m['lost']
@@ -193,10 +199,9 @@ def metrics_table(rows: list[dict], first: tuple[str, ...] = ('label',)) -> str:
             # after the loss each tool stops at its own point (the plant's divergence, the
             # in-process loop's): values over the whole run would be of that point, not the run's
             return '-' if lost else text
-        cells = [*(('on' if m[k] else 'off') if k == 'cbf' else str(m.get(k, '')) for k in first),
-                 m['outcome'], kept(fmt(m['min_h'], 4)), *(kept(fmt(d.get(p, math.nan))) for p in pairs),
-                 kept(fmt(m['min_tension'], 2)), kept(str(m['slack_steps'])), cm(m['position_rms']),
-                 cm(m['position_max']), kept(str(m['cbf_active_steps'])), kept(str(m['relaxed_steps'])),
-                 kept(fmt(m['max_thrust'], 1))]
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines)
+        cells.append([*(('on' if m[k] else 'off') if k == 'cbf' else str(m.get(k, '')) for k in first),
+                      m['outcome'], kept(fmt(m['min_h'], 4)), *(kept(fmt(d.get(p, math.nan))) for p in pairs),
+                      kept(fmt(m['min_tension'], 2)), kept(str(m['slack_steps'])), cm(m['position_rms']),
+                      cm(m['position_max']), kept(str(m['cbf_active_steps'])), kept(str(m['relaxed_steps'])),
+                      kept(fmt(m['max_thrust'], 1))])
+    return markdown_table(head, cells)

@@ -277,7 +277,7 @@ def targets(doc: dict) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='cbf_bench', description=__doc__.split('\n\n')[0])
-    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    options.add_config_option(ap)
     ap.add_argument('--repeats', type=int, default=3, help='runs per figure (default 3)')
     ap.add_argument('--lockstep-duration', type=float, default=5.0, help='plant seconds per graph run')
     ap.add_argument('--realtime-duration', type=float, default=60.0, help='seconds per real-time run')

@@ -141,7 +141,7 @@ def report(doc: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='cbf_viz_bench', description=__doc__.split('\n\n')[0])
-    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    options.add_config_option(ap)
     ap.add_argument('--rate', type=float, default=200.0, help='control rate [Hz]')
     ap.add_argument('--duration', type=float, default=10.0, help='plant seconds per run')
     ap.add_argument('--repeats', type=int, default=3, help='runs per variant')

@@ -17,7 +17,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .graph import GraphParams
+from .lifetime import InjectedCrash
 from .paramfile import set_dotted
+from .steptimes import StepTimes
+from .system import SystemParams
 from .topics import QosSpec
 from .validation import ConfigError, Param, Section
 
@@ -192,6 +196,65 @@ class CountingPublishers:
         fname = self.node.get_fully_qualified_name().strip('/').replace('/', '__') + '.json'
         with open(os.path.join(folder, fname), 'w') as f:
             json.dump(self.counts, f, indent=1, sort_keys=True)
+
+    def write_ledger(self, folder: str, times) -> None:
+        """At the node's close: the published counts, and ``times`` (its ``StepTimes``) with
+        the deliveries, into the graph's counts folder (``cbf_bench`` reads them)."""
+        self.write(folder)
+        times.write(folder, self.node.get_fully_qualified_name(), self.deliveries())
+
+
+class GraphNode(Node):
+    """What every node of the control graph holds alike: the ``system`` and ``graph`` sections
+    declared as parameters, the injected crash of ``faults.kill`` (``crash``), the ledger of
+    deliveries (``pubs``) and the per-step event times (``times``); :meth:`close`, called by
+    :func:`spin_node` at the end, writes the last two for ``cbf_bench``."""
+
+    def __init__(self, name: str, **kw):
+        super().__init__(name, **kw)
+        self.system = declare_config(self, SystemParams.from_section, 'system')
+        self.graph = declare_config(self, GraphParams.from_section, 'graph')
+        self.crash = InjectedCrash(self.graph.kill_at, self.get_logger().info)
+        self.pubs = CountingPublishers(self)
+        self.times = StepTimes()
+
+    def decoded(self, decode, data, what: str, consequence: str = 'message dropped'):
+        """``decode(data)``, or None when the bytes are not the message (``DecodeError``): then
+        an ERROR (at most one a second) names ``what`` was refused, why, and the ``consequence``."""
+        from .conversions import DecodeError
+        try:
+            return decode(data)
+        except DecodeError as exc:
+            self.get_logger().error(f'{what}: {exc}; {consequence}', throttle_duration_sec=1.0)
+            return None
+
+    def close(self) -> None:
+        self.pubs.write_ledger(self.graph.counts_dir, self.times)
+
+
+class ReadersMatched:
+    """Whether a node's publishers have the readers the graph expects, checked before its first
+    message goes out: ``needs`` is ``[(publisher, readers), ...]``, ``who`` names the readers
+    for the log (``'the plant and the allocator'``). Logs one INFO line when they are matched
+    and, past ``timeout`` wall seconds, an ERROR every 10 s while they are not. Once matched,
+    stays so (a call is then one attribute test)."""
+
+    def __init__(self, node: Node, needs: list, who: str, timeout: float):
+        self.node, self.needs, self.who, self.timeout = node, needs, who, timeout
+        self.since = time.monotonic()
+        self.matched = False
+
+    def __call__(self) -> bool:
+        if self.matched:
+            return True
+        self.matched = all(pub.get_subscription_count() >= readers for pub, readers in self.needs)
+        waited = time.monotonic() - self.since
+        if self.matched:
+            self.node.get_logger().info(f'{self.who} subscribed after {waited:.2f} s')
+        elif waited > self.timeout:
+            self.node.get_logger().error(f'{self.who} not subscribed after {waited:.0f} s; still waiting',
+                                         throttle_duration_sec=10.0)
+        return self.matched
 
 
 class Listened:

@@ -31,15 +31,11 @@ import random
 import time
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
-from cbf_transport_common.graph import GraphParams, expected_subscribers, run_ended
-from cbf_transport_common.lifetime import InjectedCrash
-from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos, spin_node
-from cbf_transport_common.steptimes import StepTimes
-from cbf_transport_common.system import SystemParams
+from cbf_transport_common.graph import expected_subscribers, run_ended
+from cbf_transport_common.ros import GraphNode, Listened, ReadersMatched, declare_config, qos, spin_node
 from cbf_transport_msgs.msg import AllocatorCommand, AllocatorStatus, PathSegments, PathStatus, TeamState
 
 from .allocator import Allocator
@@ -47,13 +43,10 @@ from .params import ControllerParams
 from .trajectories import trajectory_from_section
 
 
-class AllocatorNode(Node):
+class AllocatorNode(GraphNode):
     def __init__(self):
         super().__init__('allocator')
-        self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, ControllerParams.from_section, 'controller')
-        self.graph = declare_config(self, GraphParams.from_section, 'graph')
-        self.crash = InjectedCrash(self.graph.kill_at, self.get_logger().info)
         self.last_stamp = -1                      # stamp of the newest team state [ns]
         trajectory = declare_config(
             self, lambda sec: trajectory_from_section(sec, self.system, self.params), 'trajectory')
@@ -61,7 +54,6 @@ class AllocatorNode(Node):
             self.get_logger().warning(trajectory.feasibility_note)
         self.core = Allocator(self.system, self.params, trajectory)
         n = self.n = self.system.n
-        self.pubs = CountingPublishers(self)
         self.pub_cmd = [self.pubs.create(AllocatorCommand, topics.allocator_command(i), qos(topics.LOCKSTEP))
                         for i in range(1, n + 1)]
         self.pub_status = self.pubs.create(AllocatorStatus, topics.ALLOCATOR_STATUS, qos(topics.TELEMETRY))
@@ -69,9 +61,9 @@ class AllocatorNode(Node):
         self.pubs.subscribe(TeamState, topics.TEAM_STATE, self._on_team, qos(topics.LOCKSTEP), raw=True)
         self.pub_path_status = self.pubs.create(PathStatus, topics.PATH_STATUS, qos(topics.STATUS))
         self.pubs.subscribe(PathSegments, topics.PATH, self._on_path, qos(topics.PATH_QOS))
-        self.times = StepTimes()
-        self.connected = False
-        self.started_wait = time.monotonic()
+        self.readers = ReadersMatched(
+            self, [(p, expected_subscribers('allocator_command', n, self.graph.record)) for p in self.pub_cmd]
+            + ([(self.pub_status, 1)] if self.graph.record else []), 'every UAV', self.graph.discovery_timeout)
         self.waiting: bytes | None = None      # a team state that came before the subscriptions
         self.last_state_rx: float | None = None
         self.active = list(range(1, n + 1))
@@ -100,7 +92,7 @@ class AllocatorNode(Node):
             # the final state of the run: the plant will not step again, so it is not answered
             # (every run then ends with the same messages, whatever the shutdown timing)
             return
-        if not self._ready_to_publish():
+        if not self.readers():
             self.waiting = data
             return
         self._step(data)
@@ -116,15 +108,13 @@ class AllocatorNode(Node):
             self.get_logger().warning(f'path {answer.id} rejected: {answer.reason}')
 
     def _retry(self):
-        if self.waiting is not None and self._ready_to_publish():
+        if self.waiting is not None and self.readers():
             data, self.waiting = self.waiting, None
             self._step(data)
 
     def _step(self, data: bytes):
-        try:
-            team = cv.decode_team_state(data)
-        except cv.DecodeError as exc:
-            self.get_logger().error(f'{topics.TEAM_STATE}: {exc}; step skipped', throttle_duration_sec=1.0)
+        team = self.decoded(cv.decode_team_state, data, topics.TEAM_STATE, 'step skipped')
+        if team is None:
             return
         commands, status = self.core.step(team)
         self.times.mark('cmd_tx', team.stamp_ns)
@@ -175,26 +165,11 @@ class AllocatorNode(Node):
             _, pub, data = q.popleft()
             pub.publish(data)
 
-    def _ready_to_publish(self) -> bool:
-        if self.connected:
-            return True
-        need = expected_subscribers('allocator_command', self.n, self.graph.record)
-        self.connected = all(p.get_subscription_count() >= need for p in self.pub_cmd) and (
-            not self.graph.record or self.pub_status.get_subscription_count() >= 1)
-        if self.connected:
-            self.get_logger().info(f'every UAV subscribed to its command after '
-                                   f'{time.monotonic() - self.started_wait:.2f} s')
-        elif time.monotonic() - self.started_wait > self.graph.discovery_timeout:
-            self.get_logger().error('UAV nodes not subscribed to their commands yet',
-                                    throttle_duration_sec=10.0)
-        return self.connected
-
     def close(self):
         if self.rt_link:
             self.get_logger().info(f'emulated link: {self.link_dropped} commands dropped, '
                                    f'{self.link_delayed} delayed, {len(self.link_queue)} still queued')
-        self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
+        super().close()
 
 
 def main(args=None):

@@ -31,17 +31,13 @@ import time
 from dataclasses import dataclass
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
-from cbf_transport_common.graph import GraphParams, expected_subscribers, run_ended
-from cbf_transport_common.lifetime import InjectedCrash
-from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos, spin_node
+from cbf_transport_common.graph import expected_subscribers, run_ended
+from cbf_transport_common.ros import GraphNode, Listened, ReadersMatched, declare_config, qos, spin_node
 from cbf_transport_common.schema import Schema, spec
-from cbf_transport_common.steptimes import StepTimes
 from cbf_transport_common.sync import StepSync
-from cbf_transport_common.system import SystemParams
 from cbf_transport_common.validation import ConfigError
 from cbf_transport_msgs.msg import AllocatorCommand, SafetyStatus, TeamState, ThrustCommand
 
@@ -56,13 +52,10 @@ class UavKeys(Schema):
     index: int = spec(1, lo=1, what="this UAV's 1-based index; its topics are /uav<index>/...")
 
 
-class UavNode(Node):
+class UavNode(GraphNode):
     def __init__(self):
         super().__init__('uav_controller')
-        self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, ControllerParams.from_section, 'controller')
-        self.graph = declare_config(self, GraphParams.from_section, 'graph')
-        self.crash = InjectedCrash(self.graph.kill_at, self.get_logger().info)
         self.last_stamp = -1                      # stamp of the newest team state [ns]
         self.waited_first = False                 # real time: said once that the first command is awaited
         self.index = i = declare_config(self, UavKeys.from_section, 'uav').index
@@ -71,7 +64,6 @@ class UavNode(Node):
                               f'{self.system.n} UAVs of system.attachment_points')
         self.core = UavController(i, self.system, self.params)
         q = qos(topics.LOCKSTEP)
-        self.pubs = CountingPublishers(self)
         self.pub_thrust = self.pubs.create(ThrustCommand, topics.thrust_command(i), q)
         self.pub_safety = self.pubs.create(SafetyStatus, topics.safety_status(i), qos(topics.TELEMETRY))
         self.safety_listened = Listened(self.pub_safety)
@@ -81,9 +73,11 @@ class UavNode(Node):
                                  lambda m: self._put(m, 'command', cv.decode_allocator_command), q, raw=True)
         self.lockstep = self.graph.lockstep
         self.sync = StepSync({'state', 'command'} if self.lockstep else {'state'})
-        self.times = StepTimes()          # per-step event times (cbf_bench's hop latencies)
-        self.connected = False
-        self.started_wait = time.monotonic()
+        rec = self.graph.record
+        self.readers = ReadersMatched(
+            self, [(self.pub_thrust, expected_subscribers('thrust_command', self.system.n, rec)),
+                   (self.pub_safety, expected_subscribers('safety_status', self.system.n, rec))],
+            'the plant and the allocator', self.graph.discovery_timeout)
         self.command = None                 # newest allocator command (real time)
         self.command_rx: float | None = None
         self.first_seen: dict[int, float] = {}   # lockstep: wall time a stamp's state came in
@@ -111,11 +105,8 @@ class UavNode(Node):
         stamp = cv.stamp_ns_of_bytes(data)
         self.crash.check(stamp)                   # faults.kill: before it is answered
         now = time.monotonic()
-        try:
-            value = convert(data)
-        except cv.DecodeError as exc:
-            self.get_logger().error(f'UAV {self.index}: {slot} message refused: {exc}',
-                                    throttle_duration_sec=1.0)
+        value = self.decoded(convert, data, f'UAV {self.index}: {slot} message refused')
+        if value is None:
             return
         if slot == 'command':
             self.times.mark('cmd_rx', stamp, now)
@@ -143,7 +134,7 @@ class UavNode(Node):
         # steady 20 Hz: in lockstep, a state without its command for peer_timeout -> stale
         now = time.monotonic()
         limit = self.graph.peer_timeout
-        if self.lockstep and not self.stale and self.sync.pending and self.connected:
+        if self.lockstep and not self.stale and self.sync.pending and self.readers.matched:
             stamp = min(self.sync.pending)
             d = self.sync.pending[stamp]
             if 'command' not in d and 'state' in d and \
@@ -165,25 +156,11 @@ class UavNode(Node):
                                 f'({self.holds} steps so far)', throttle_duration_sec=2.0)
         return self.core.hold(stamp, cable)
 
-    def _ready_to_publish(self) -> bool:
-        if not self.connected:
-            rec = self.graph.record
-            self.connected = (
-                self.pub_thrust.get_subscription_count() >= expected_subscribers('thrust_command', self.system.n, rec)
-                and self.pub_safety.get_subscription_count() >= expected_subscribers('safety_status', self.system.n, rec))
-            if self.connected:
-                self.get_logger().info(f'plant and allocator subscribed after '
-                                       f'{time.monotonic() - self.started_wait:.2f} s')
-            elif time.monotonic() - self.started_wait > self.graph.discovery_timeout:
-                self.get_logger().error('plant or allocator not subscribed to this UAV yet',
-                                        throttle_duration_sec=10.0)
-        return self.connected
-
     def _try_step(self):
         if not self.lockstep and self.command is None and self.first_state_rx is not None and \
                 time.monotonic() - self.first_state_rx <= 0.5 * self.graph.peer_timeout:
             return          # real time: the first state waits for the first command (as in lockstep)
-        while self.sync.pending and self._ready_to_publish():
+        while self.sync.pending and self.readers():
             got = self.sync.pop_ready(in_order=self.lockstep)
             if got is None and self.lockstep and self.stale:
                 stamp = min(self.sync.pending)
@@ -219,10 +196,6 @@ class UavNode(Node):
             self.pub_thrust.publish(cv.encode_thrust_command(thrust))
             if step % self.graph.telemetry_decimation == 0 and self.safety_listened():
                 self.pub_safety.publish(cv.encode_safety_status(safety))
-
-    def close(self):
-        self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
 
 
 def main(args=None):

@@ -20,16 +20,12 @@ from __future__ import annotations
 import time
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
-from cbf_transport_common.graph import GraphParams, expected_subscribers
-from cbf_transport_common.lifetime import InjectedCrash
-from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos, spin_node
+from cbf_transport_common.graph import expected_subscribers
+from cbf_transport_common.ros import GraphNode, Listened, ReadersMatched, declare_config, qos, spin_node
 from cbf_transport_common.states import ACTIVE
-from cbf_transport_common.steptimes import StepTimes
-from cbf_transport_common.system import SystemParams
 from cbf_transport_msgs.msg import Measurements, TeamState, ThrustCommand
 from cbf_transport_sim.initial import InitialConditions
 
@@ -37,18 +33,14 @@ from .params import EstimatorParams
 from .team_step import EstimatorStep
 
 
-class EstimatorNode(Node):
+class EstimatorNode(GraphNode):
     def __init__(self):
         super().__init__('estimator')
-        self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, EstimatorParams.from_section, 'estimator')
         init = declare_config(self, InitialConditions.from_section, 'initial')
-        self.graph = declare_config(self, GraphParams.from_section, 'graph')
-        self.crash = InjectedCrash(self.graph.kill_at, self.get_logger().info)
         self.n = n = self.system.n
         self.core = EstimatorStep(self.system, self.params, init.state(self.system), init.thrust(self.system))
         q = qos(topics.LOCKSTEP)
-        self.pubs = CountingPublishers(self)
         self.pub_team = self.pubs.create(TeamState, topics.TEAM_STATE, q)
         from nav_msgs.msg import Odometry
         self.odom_type = Odometry
@@ -63,17 +55,15 @@ class EstimatorNode(Node):
         self.step_k = 0
         self.last_stamp = None
         self.waiting_since = None
-        self.times = StepTimes()
-        self.connected = False
-        self.started = time.monotonic()
+        self.readers = ReadersMatched(
+            self, [(self.pub_team, expected_subscribers('team_state', n, self.graph.record))], 'the controllers',
+            self.graph.discovery_timeout)
         self.create_timer(0.01, self._retry, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'{n} UAVs; frames from {topics.MEASUREMENTS}, the team state on {topics.TEAM_STATE}')
 
     def _on_thrust(self, data: bytes):
-        try:
-            th = cv.decode_thrust_command(data)
-        except cv.DecodeError as exc:
-            self.get_logger().error(f'thrust command refused: {exc}', throttle_duration_sec=1.0)
+        th = self.decoded(cv.decode_thrust_command, data, 'thrust command refused')
+        if th is None:
             return
         self.thrusts.setdefault(th.stamp_ns, {})[th.uav_index] = th
         self._run()
@@ -92,16 +82,8 @@ class EstimatorNode(Node):
     def _retry(self):
         self._run()
 
-    def _ready(self) -> bool:
-        if not self.connected:
-            self.connected = self.pub_team.get_subscription_count() >= expected_subscribers(
-                'team_state', self.n, self.graph.record)
-            if self.connected:
-                self.get_logger().info(f'controllers subscribed after {time.monotonic() - self.started:.2f} s')
-        return self.connected
-
     def _run(self):
-        while self.pending and self._ready():
+        while self.pending and self.readers():
             stamp, frames, status = self.pending[0]
             prev = self.last_stamp
             got = self.thrusts.get(prev, {}) if prev is not None else {}
@@ -143,10 +125,6 @@ class EstimatorNode(Node):
                 self.pub_odom[b].publish(cv.odometry_msg(self.odom_type(), team.stamp_ns, b, c.uav_position,
                                                          (0.0, 0.0, 0.0, 1.0), c.uav_velocity, (0.0, 0.0, 0.0),
                                                          cp, np.zeros((6, 6))))
-
-    def close(self):
-        self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
 
 
 def main(args=None):

@@ -27,6 +27,7 @@ Attitude error convention: ``R_true = R^ exp(hat(dtheta))``, ``dtheta`` a body-f
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -79,25 +80,47 @@ def _update(P: np.ndarray, y: np.ndarray, r: float) -> tuple[np.ndarray, np.ndar
     return K @ y, 0.5 * (out + out.T), float(y @ np.linalg.solve(S, y))
 
 
-class TranslationFilter:
+class _BodyFilter:
+    """What both filters hold and do alike: the 9 x 9 covariance ``P``, the noise densities
+    ``sigma_a``, ``sigma_b``, its growth over a step and the Joseph-form correction."""
+
+    def __init__(self, P: np.ndarray, sigma_a: float, sigma_b: float):
+        self.P = np.array(P, dtype=float).reshape(9, 9)
+        self.sigma_a, self.sigma_b = float(sigma_a), float(sigma_b)
+
+    def copy(self):
+        """An independent copy (every array copied)."""
+        out = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray):
+                setattr(out, name, value.copy())
+        return out
+
+    def _transition(self, dt: float) -> np.ndarray:
+        return _transition(dt)
+
+    def predict_covariance(self, dt: float) -> None:
+        """``P <- F P F^T + Q`` over ``dt`` [s] (the mean is set by the caller)."""
+        F = self._transition(dt)
+        self.P = F @ self.P @ F.T + _process(dt, self.sigma_a, self.sigma_b)
+
+    def _correct(self, y: np.ndarray, std: float) -> tuple[np.ndarray, float]:
+        """Fuse the residual ``y`` (3,) of a measurement of noise ``std`` per axis: the
+        correction (9,) of the mean, and the normalised innovation squared."""
+        dx, self.P, nis = _update(self.P, y, std * std)
+        return dx, nis
+
+
+class TranslationFilter(_BodyFilter):
     """Position ``x`` [m; world], velocity ``v`` [m/s; world] and acceleration bias ``b``
     [m/s^2; world] of one body, covariance ``P`` (9 x 9); ``sigma_a`` [m/s^2/sqrt(Hz)] and
     ``sigma_b`` [m/s^3/sqrt(Hz)] the noise densities (module docstring)."""
 
     def __init__(self, x: np.ndarray, v: np.ndarray, b: np.ndarray, P: np.ndarray, sigma_a: float, sigma_b: float):
+        super().__init__(P, sigma_a, sigma_b)
         self.x = np.array(x, dtype=float).reshape(3)
         self.v = np.array(v, dtype=float).reshape(3)
         self.b = np.array(b, dtype=float).reshape(3)
-        self.P = np.array(P, dtype=float).reshape(9, 9)
-        self.sigma_a, self.sigma_b = float(sigma_a), float(sigma_b)
-
-    def copy(self) -> 'TranslationFilter':
-        return TranslationFilter(self.x, self.v, self.b, self.P, self.sigma_a, self.sigma_b)
-
-    def predict_covariance(self, dt: float) -> None:
-        """``P <- F P F^T + Q`` over ``dt`` [s] (the mean is set by the caller)."""
-        F = _transition(dt)
-        self.P = F @ self.P @ F.T + _process(dt, self.sigma_a, self.sigma_b)
 
     def add_bias(self, dt: float) -> None:
         """Move the mean by the bias over ``dt`` [s]: ``x += b dt^2/2``, ``v += b dt``."""
@@ -107,14 +130,14 @@ class TranslationFilter:
     def update(self, z: np.ndarray, std: float) -> float:
         """Fuse a measured position ``z`` [m] of noise ``std`` per axis [m]; returns the
         normalised innovation squared ``y^T S^-1 y`` (for checks)."""
-        dx, self.P, nis = _update(self.P, np.asarray(z, dtype=float).reshape(3) - self.x, std * std)
+        dx, nis = self._correct(np.asarray(z, dtype=float).reshape(3) - self.x, std)
         self.x = self.x + dx[0:3]
         self.v = self.v + dx[3:6]
         self.b = self.b + dx[6:9]
         return nis
 
 
-class AttitudeFilter:
+class AttitudeFilter(_BodyFilter):
     """Attitude ``R`` (body -> world), angular velocity ``Omega`` [rad/s; body] and angular
     acceleration bias ``beta`` [rad/s^2; body] of the payload, covariance ``P`` (9 x 9) of the
     error ``(dtheta, dOmega, dbeta)`` (module docstring); ``sigma_a`` [rad/s^2/sqrt(Hz)],
@@ -122,20 +145,16 @@ class AttitudeFilter:
 
     def __init__(self, R: np.ndarray, Omega: np.ndarray, beta: np.ndarray, P: np.ndarray, sigma_a: float,
                  sigma_b: float):
+        super().__init__(P, sigma_a, sigma_b)
         self.R = np.array(R, dtype=float).reshape(3, 3)
         self.Omega = np.array(Omega, dtype=float).reshape(3)
         self.beta = np.array(beta, dtype=float).reshape(3)
-        self.P = np.array(P, dtype=float).reshape(9, 9)
-        self.sigma_a, self.sigma_b = float(sigma_a), float(sigma_b)
 
-    def copy(self) -> 'AttitudeFilter':
-        return AttitudeFilter(self.R, self.Omega, self.beta, self.P, self.sigma_a, self.sigma_b)
-
-    def predict_covariance(self, dt: float) -> None:
-        """``P <- F P F^T + Q`` over ``dt`` [s] at the current ``Omega``."""
+    def _transition(self, dt: float) -> np.ndarray:
+        """At the current ``Omega``: the body-frame attitude error rotates with the body."""
         F = _transition(dt)
         F[0:3, 0:3] = expm_so3(-self.Omega * dt)
-        self.P = F @ self.P @ F.T + _process(dt, self.sigma_a, self.sigma_b)
+        return F
 
     def add_bias(self, dt: float) -> None:
         """Move the mean by the bias over ``dt`` [s]: ``R <- R exp(hat(beta dt^2/2))``,
@@ -146,8 +165,7 @@ class AttitudeFilter:
     def update(self, R_meas: np.ndarray, std: float) -> float:
         """Fuse a measured attitude ``R_meas`` of noise ``std`` per axis [rad]; returns the
         normalised innovation squared."""
-        y = log_so3(self.R.T @ np.asarray(R_meas, dtype=float).reshape(3, 3))
-        dx, self.P, nis = _update(self.P, y, std * std)
+        dx, nis = self._correct(log_so3(self.R.T @ np.asarray(R_meas, dtype=float).reshape(3, 3)), std)
         self.R = self.R @ expm_so3(dx[0:3])
         self.Omega = self.Omega + dx[3:6]
         self.beta = self.beta + dx[6:9]

@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cbf_transport_analysis.metrics import first_time, flight_metrics, fmt, metrics_table
+from cbf_transport_analysis.metrics import first_time, flight_metrics, fmt, markdown_table, metrics_table
 from cbf_transport_analysis.run_arrays import Flight, team_arrays
 from cbf_transport_common import observation
 from cbf_transport_common.mismatch import system_section
@@ -51,6 +51,7 @@ from cbf_transport_control import uav_kernels as UK
 from cbf_transport_control.allocator import Allocator
 from cbf_transport_control.jit import kernel
 from cbf_transport_control.uav_controller import UavController, UavTeam
+from cbf_transport_scenario import options
 from cbf_transport_sim.plant import PlantDiverged
 
 from .measured import Measured
@@ -402,22 +403,21 @@ def cost_table(rows: list[dict]) -> str:
     head = ['variant', 'CBF', 'start', 'allocator median [us]', 'allocator p99 [us]',
             'allocator CPU median/p99 [us]', 'UAV median [us]', 'UAV p99 [us]', 'UAV CPU median/p99 [us]',
             'OSQP solves', 'OSQP median [us]', 'OSQP p99 [us]']
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    cells = []
     for m in rows:
-        cells = [m['variant'], 'on' if m['cbf'] else 'off', m['start'],
-                 fmt(m['allocator_step_median_us'], 0), fmt(m['allocator_step_p99_us'], 0),
-                 f"{m['allocator_cpu_median_us']:.0f} / {m['allocator_cpu_p99_us']:.0f}",
-                 fmt(m['uav_step_median_us'], 0), fmt(m['uav_step_p99_us'], 0),
-                 f"{m['uav_cpu_median_us']:.0f} / {m['uav_cpu_p99_us']:.0f}", str(m['qp_solves']),
-                 fmt(m['qp_time_median_us'], 0), fmt(m['qp_time_p99_us'], 0)]
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines)
+        cells.append([m['variant'], 'on' if m['cbf'] else 'off', m['start'],
+                      fmt(m['allocator_step_median_us'], 0), fmt(m['allocator_step_p99_us'], 0),
+                      f"{m['allocator_cpu_median_us']:.0f} / {m['allocator_cpu_p99_us']:.0f}",
+                      fmt(m['uav_step_median_us'], 0), fmt(m['uav_step_p99_us'], 0),
+                      f"{m['uav_cpu_median_us']:.0f} / {m['uav_cpu_p99_us']:.0f}", str(m['qp_solves']),
+                      fmt(m['qp_time_median_us'], 0), fmt(m['qp_time_p99_us'], 0)])
+    return markdown_table(head, cells)
 
 
 def main(argv=None) -> int:
     from cbf_transport_scenario.scenario_file import parse_set
     ap = argparse.ArgumentParser(prog='cbf_reference', description=__doc__.split('\n\n')[0])
-    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    options.add_config_option(ap)
     ap.add_argument('--variant', choices=('robust', 'printed'), help='controller variant')
     ap.add_argument('--start', choices=('paper', 'smooth'), help='start of the paper path')
     ap.add_argument('--no-cbf', action='store_true', help='switch the conic CBF off')

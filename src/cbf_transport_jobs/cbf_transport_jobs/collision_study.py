@@ -27,6 +27,10 @@ import sys
 import time
 from pathlib import Path
 
+from cbf_transport_analysis.figures import pyplot, save
+from cbf_transport_analysis.metrics import markdown_table
+from cbf_transport_scenario import options
+
 STUDIES = {
     'speed': ('trajectory', 'speed', 'path speed k (the paper path flown k times faster)',
               [1.0, 1.25, 1.5, 1.75, 2.0, 2.125, 2.25, 2.375, 2.5]),
@@ -73,8 +77,7 @@ def _cm(x: float) -> str:
 
 def table(rows: list[dict]) -> str:
     """Markdown: one line per (key, value), with and without the CBF side by side."""
-    lines = ['| parameter | value | min D with / without CBF [m] | min h with / without | '
-             'RMS after 5 s with / without [cm] |', '|---|---|---|---|---|']
+    cells = []
     by = {(r['key'], r['value'], r['cbf']): r for r in rows}
     for key, value in dict.fromkeys((r['key'], r['value']) for r in rows):
         on, off = by[(key, value, True)], by[(key, value, False)]
@@ -82,15 +85,14 @@ def table(rows: list[dict]) -> str:
         def d(r):
             s = f'{r["min_D"]:+.3f}'
             return f'**{s}**' if r['min_D'] < 0 else s
-        lines.append(f'| {key} | {value:g} | {d(on)} / {d(off)} | {on["min_h"]:+.4f} / {off["min_h"]:+.4f} '
-                     f'| {_cm(on["position_rms"])} / {_cm(off["position_rms"])} |')
-    return '\n'.join(lines)
+        cells.append([key, f'{value:g}', f'{d(on)} / {d(off)}', f'{on["min_h"]:+.4f} / {off["min_h"]:+.4f}',
+                      f'{_cm(on["position_rms"])} / {_cm(off["position_rms"])}'])
+    return markdown_table(['parameter', 'value', 'min D with / without CBF [m]', 'min h with / without',
+                           'RMS after 5 s with / without [cm]'], cells)
 
 
 def figure(rows: list[dict], names: list[str], out: Path) -> Path:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, axes = plt.subplots(3, len(names), figsize=(4.6 * len(names), 8.4), squeeze=False,
                              layout='constrained', sharey='row')
     fig.suptitle('Default controller, paper start: how aggressive before the UAVs collide?', fontsize=13)
@@ -118,15 +120,12 @@ def figure(rows: list[dict], names: list[str], out: Path) -> Path:
         axes[r, 0].set_ylim(min(lo, -0.02), hi)
     for ax in axes[0]:
         ax.legend(fontsize=8)
-    p = out / 'collision_study.png'
-    fig.savefig(p, dpi=100)
-    plt.close(fig)
-    return p
+    return save(fig, out / 'collision_study.png', dpi=100)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='cbf_collision_study', description=__doc__.split('\n\n')[0])
-    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    options.add_config_option(ap)
     ap.add_argument('--study', action='append', choices=sorted(STUDIES),
                     help='which studies to run (repeatable; default: all)')
     ap.add_argument('--duration', type=float, help='plant seconds per run (default: the config)')

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cbf_transport_analysis.metrics import flight_metrics, fmt
+from cbf_transport_analysis.metrics import flight_metrics, fmt, markdown_table
 from cbf_transport_analysis.run_arrays import Flight, flight_from_bag
 from cbf_transport_scenario.scenario_file import load_config
 
@@ -159,19 +159,18 @@ def table(results: list[Result]) -> str:
     head = ['case', 'plant', 'outcome', 'RMS >5 s [cm]', 'min h', 'first h < 0 [s]', 'min D [m]',
             'D < 0 steps', 'min tension [N]', 'slack steps', 'first slack [s]', 'contact steps',
             'first contact [s]', 'max thrust [N]']
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    cells = []
     for r in results:
         m = r.metrics
         rms = m['position_rms']
         contacts = int(r.status.get('contact_steps', 0))
-        cells = [r.case.name, r.plant, _outcome(r),
-                 '-' if math.isnan(rms) else fmt(100 * rms, 2),
-                 fmt(m['min_h'], 4), _t(m['first_cone_exit_time']), fmt(m['min_D'], 3),
-                 str(m['pass_through_steps']), fmt(m['min_tension_all'], 2), str(m['slack_steps']),
-                 _t(m['first_slack_time']), str(contacts) if r.plant == 'mujoco' else 'n/a (points)',
-                 _t(float(r.contact_times[0])) if r.contact_times.size else '-', fmt(m['max_thrust'], 1)]
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines)
+        cells.append([r.case.name, r.plant, _outcome(r),
+                      '-' if math.isnan(rms) else fmt(100 * rms, 2),
+                      fmt(m['min_h'], 4), _t(m['first_cone_exit_time']), fmt(m['min_D'], 3),
+                      str(m['pass_through_steps']), fmt(m['min_tension_all'], 2), str(m['slack_steps']),
+                      _t(m['first_slack_time']), str(contacts) if r.plant == 'mujoco' else 'n/a (points)',
+                      _t(float(r.contact_times[0])) if r.contact_times.size else '-', fmt(m['max_thrust'], 1)])
+    return markdown_table(head, cells)
 
 
 def agreement(results: list[Result]) -> str:
@@ -184,10 +183,9 @@ def agreement(results: list[Result]) -> str:
     rows = [('x_L [m]', np.abs(a.x[:k] - b.x[:k])), ('q_i [-]', np.abs(a.q[:k] - b.q[:k])),
             ('tension [N]', np.abs(a.tension[:k] - b.tension[:k])), ('thrust [N]', np.abs(a.thrust[:k] - b.thrust[:k]))]
     ma, mb = by['rigid'].metrics, by['mujoco'].metrics
-    out = ['| paper case, MuJoCo - rigid | max difference |', '|---|---|']
-    out += [f'| {name} | {float(np.nanmax(d)):.2e} |' for name, d in rows]
-    out.append(f'| RMS >5 s [cm] | {100 * abs(ma["position_rms"] - mb["position_rms"]):.2e} |')
-    return '\n'.join(out)
+    cells = [[name, f'{float(np.nanmax(d)):.2e}'] for name, d in rows]
+    cells.append(['RMS >5 s [cm]', f'{100 * abs(ma["position_rms"] - mb["position_rms"]):.2e}'])
+    return markdown_table(['paper case, MuJoCo - rigid', 'max difference'], cells)
 
 
 def notes(results: list[Result]) -> str:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cbf_transport_analysis.figures import UAV_COLORS, plt, zero_line
+from cbf_transport_analysis.figures import UAV_COLORS, pyplot, save, zero_line
 
 STYLE = {'rigid': dict(color='tab:blue', ls='-', lw=1.4), 'mujoco': dict(color='tab:red', ls='--', lw=1.4)}
 
@@ -22,7 +22,7 @@ def paper_figure(results: list, path: Path) -> Path:
     """Five rows, both plants overlaid: tracking error, min h, min D, tensions, and how far the
     MuJoCo run is from the rigid one (x_L, q_i)."""
     by = {r.plant: r for r in results}
-    fig, axes = plt().subplots(5, 1, figsize=(9.0, 12.0), sharex=True, layout='constrained')
+    fig, axes = pyplot().subplots(5, 1, figsize=(9.0, 12.0), sharex=True, layout='constrained')
     fig.suptitle("The paper's scenario through the graph on both plants (robust variant, CBF on)", fontsize=12)
     for plant, r in by.items():
         f, s = r.flight, STYLE[plant]
@@ -56,9 +56,7 @@ def paper_figure(results: list, path: Path) -> Path:
         zero_line(ax, lab)
     for ax in axes:
         _legend(ax, ncol=2 if ax is axes[3] else 1)
-    fig.savefig(path, dpi=110)
-    plt().close(fig)
-    return path
+    return save(fig, path)
 
 
 def _shade(ax, t: np.ndarray, flags: np.ndarray, color: str, label: str) -> None:
@@ -76,7 +74,7 @@ def differ_figure(results: list, path: Path) -> Path:
     symlog axis when they pass 60 N), the separations D (MuJoCo contacts as red lines, the rigid model's D < 0 shaded:
     point UAVs passing through) and the cones h_i. Released cables are left out (NaN)."""
     rows = len(results)
-    fig, axes = plt().subplots(rows, 3, figsize=(16.0, 2.55 * rows + 0.8), squeeze=False, layout='constrained')
+    fig, axes = pyplot().subplots(rows, 3, figsize=(16.0, 2.55 * rows + 0.8), squeeze=False, layout='constrained')
     fig.suptitle('Where the plants part ways: rigid cables and point UAVs (blue titles) against '
                  'MuJoCo tendons and bodies (red titles)', fontsize=12)
     for row, r in enumerate(results):
@@ -114,6 +112,4 @@ def differ_figure(results: list, path: Path) -> Path:
             _legend(axes[row, c], ncol=3 if f.n > 3 or c == 1 else 2)
     for c in range(3):
         axes[-1, c].set_xlabel('time t [s]')
-    fig.savefig(path, dpi=90)
-    plt().close(fig)
-    return path
+    return save(fig, path, dpi=90)

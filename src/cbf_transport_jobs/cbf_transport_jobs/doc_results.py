@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cbf_transport_analysis.metrics import fmt, metrics_table
+from cbf_transport_analysis.metrics import fmt, markdown_table, metrics_table
 
 MUJOCO = {'launch': {'plant': {'package': 'cbf_transport_mujoco', 'executable': 'mujoco_plant'}}}
 BLOCK = re.compile(r'(<!-- results: (\w+) -->\n)(.*?)(<!-- /results -->)', re.S)
@@ -74,10 +74,8 @@ def headline() -> str:
             ('min tension, slack-cable steps', *(f'{m["min_tension"]:.2f} N, {m["slack_steps"]}' for m in (a, b))),
             (f'steps with the CBF active (of {a["steps"]})', f'{a["cbf_active_steps"]} ({a["relaxed_steps"]} with the '
                                                              'row relaxed)', '-')]
-    lines = ['| metric | with CBF | without CBF |', '| --- | --- | --- |']
-    lines += [f'| {x} | {y} | {z} |' for x, y, z in rows]
     exit_t = b['first_cone_exit_time']
-    lines += ['', f'Without the CBF the minimum-norm split asks for cable directions the cone does not allow, '
+    lines = [markdown_table(['metric', 'with CBF', 'without CBF'], rows), '', f'Without the CBF the minimum-norm split asks for cable directions the cone does not allow, '
                   f'and the cables follow them out ({_worst_cable(off, b)}; the first leaves its cone at '
                   f't = {exit_t:.2f} s); with it every UAV\'s filter holds its own cable inside, at the price of '
                   f'{100 * (a["position_rms"] - b["position_rms"]):.2f} cm of RMS tracking.']
@@ -103,19 +101,19 @@ def collision() -> str:
     from .collision_study import STUDIES, run_study
     with tempfile.TemporaryDirectory(prefix='cbf_docs_collision_') as tmp:
         rows = run_study(str(root() / 'config' / 'paper.yaml'), list(STUDIES), None, Path(tmp), workers=2)
-    lines = ['| without the CBF the UAVs first collide at | with the CBF |', '| --- | --- |']
+    cells = []
     for section, key, label, _ in STUDIES.values():
         k = f'{section}.{key}'
         off = sorted((r for r in rows if r['key'] == k and not r['cbf']), key=lambda r: r['value'])
         hit = next((r for r in off if r['min_D'] < 0), None)
         if hit is None:
-            lines.append(f'| {label}: no collision up to {off[-1]["value"]:g} | - |')
+            cells.append([f'{label}: no collision up to {off[-1]["value"]:g}', '-'])
             continue
         on = next(r for r in rows if r['key'] == k and r['cbf'] and r['value'] == hit['value'])
-        lines.append(f'| {label.split(" (")[0]} {hit["value"]:g} (min D {hit["min_D"]:+.3f} m) | min D '
-                     f'{on["min_D"]:.3f} m, min h {_sign(on["min_h"])} |')
+        cells.append([f'{label.split(" (")[0]} {hit["value"]:g} (min D {hit["min_D"]:+.3f} m)',
+                      f'min D {on["min_D"]:.3f} m, min h {_sign(on["min_h"])}'])
     with_cbf = [r for r in rows if r['cbf']]
-    lines += ['', f'With the CBF no run of the {len(rows)} collides: min D stays at or above '
+    lines = [markdown_table(['without the CBF the UAVs first collide at', 'with the CBF'], cells), '', f'With the CBF no run of the {len(rows)} collides: min D stays at or above '
                   f'{min(r["min_D"] for r in with_cbf):.2f} m everywhere, and the cones hold to within '
                   f'{-min(r["min_h"] for r in with_cbf):.3f} (min h {_sign(min(r["min_h"] for r in with_cbf))}).']
     return '\n'.join(lines)
@@ -126,16 +124,16 @@ def paths() -> str:
     from cbf_transport_control.path_feasibility import FeasibilityLimits, peak_usage
 
     from .path_figures import EXAMPLES
-    lines = ['| type | command | RMS / max error [cm] | min h | share of the horizontal acceleration limit |',
-             '| --- | --- | --- | --- | --- |']
+    cells = []
     for kind, config in EXAMPLES.items():
         _, m, cfg = run(config)
         use = peak_usage(cfg['trajectory'], FeasibilityLimits.from_params(cfg.system, cfg['controller']))
         a = use['horizontal acceleration']
-        lines.append(f'| {kind} | `ros2_ws/cbf run cbf_reference --config config/{config}` | '
-                     f'{100 * m["position_rms"]:.2f} / {100 * m["position_max"]:.2f} | {_sign(m["min_h"])} | '
-                     f'{a.value / a.limit:.2f} of {a.limit:.2f} m/s^2 |')
-    return '\n'.join(lines)
+        cells.append([kind, f'`ros2_ws/cbf run cbf_reference --config config/{config}`',
+                      f'{100 * m["position_rms"]:.2f} / {100 * m["position_max"]:.2f}', _sign(m['min_h']),
+                      f'{a.value / a.limit:.2f} of {a.limit:.2f} m/s^2'])
+    return markdown_table(['type', 'command', 'RMS / max error [cm]', 'min h',
+                           'share of the horizontal acceleration limit'], cells)
 
 
 def live() -> str:
@@ -181,17 +179,17 @@ def lab() -> str:
              ('lab profile, no CBF', 'paper_lab.yaml', {'controller': {'cbf': {'enabled': False}}}),
              ('3 x the noise, robust margin', 'paper_lab.yaml', noisy),
              ("3 x the noise, the paper's CBF", 'paper_lab.yaml', _merge(noisy, plain))]
-    lines = ['| run | min h | min D [m] | RMS / max >5 s [cm] | slack steps | CBF active (relaxed) | estimate RMS: '
-             'x_L [mm], R_L [deg], q_i, omega_i [rad/s] |', '|---|---|---|---|---|---|---|']
+    cells = []
     for name, config, over in cases:
         _, m, _ = run(config, **over)
         e = m.get('estimation')
         est = (f'{1000 * e["x_L"]["rms"]:.2f}, {e["R_L_deg"]["rms"]:.2f}, {e["q"]["rms"]:.4f}, '
                f'{e["omega"]["rms"]:.3f}' if e else '- (exact)')
-        lines.append(f'| {name} | {_sign(m["min_h"])} | {m["min_D"]:.3f} | {100 * m["position_rms"]:.2f} / '
-                     f'{100 * m["position_max"]:.2f} | {m["slack_steps"]} | {m["cbf_active_steps"]} '
-                     f'({m["relaxed_steps"]}) | {est} |')
-    return '\n'.join(lines)
+        cells.append([name, _sign(m['min_h']), f'{m["min_D"]:.3f}',
+                      f'{100 * m["position_rms"]:.2f} / {100 * m["position_max"]:.2f}', m['slack_steps'],
+                      f'{m["cbf_active_steps"]} ({m["relaxed_steps"]})', est])
+    return markdown_table(['run', 'min h', 'min D [m]', 'RMS / max >5 s [cm]', 'slack steps', 'CBF active (relaxed)',
+                           'estimate RMS: x_L [mm], R_L [deg], q_i, omega_i [rad/s]'], cells)
 
 
 def _mujoco_cases():
@@ -212,14 +210,12 @@ def _merge(a: dict, b: dict) -> dict:
 def mujoco_paper() -> str:
     """The paper's scenario on both plants, in process (MuJoCo README and README)."""
     rows = [r for r in _mujoco_cases() if r[0].name == 'paper']
-    lines = ['| plant | RMS >5 s [cm] | min h | min D [m] | min tension [N] | slack steps | contact steps |',
-             '|---|---|---|---|---|---|---|']
-    for _, plant, res, m in rows:
-        contacts = str(res.plant_summary.get('contact_steps', 'n/a (points)'))
-        lines.append(f'| {plant} | {100 * m["position_rms"]:.2f} | {m["min_h"]:.4f} | {m["min_D"]:.3f} | '
-                     f'{m["min_tension"]:.2f} | {m["slack_steps"]} | {contacts} |')
+    cells = [[plant, f'{100 * m["position_rms"]:.2f}', f'{m["min_h"]:.4f}', f'{m["min_D"]:.3f}',
+              f'{m["min_tension"]:.2f}', m['slack_steps'], res.plant_summary.get('contact_steps', 'n/a (points)')]
+             for _, plant, res, m in rows]
     (_, _, a, ma), (_, _, b, mb) = rows
-    lines += ['', f'(MuJoCo - rigid over the run: x_L {np.max(np.abs(a.x - b.x)):.1e} m, q_i '
+    lines = [markdown_table(['plant', 'RMS >5 s [cm]', 'min h', 'min D [m]', 'min tension [N]', 'slack steps',
+                             'contact steps'], cells), '', f'(MuJoCo - rigid over the run: x_L {np.max(np.abs(a.x - b.x)):.1e} m, q_i '
                   f'{np.max(np.abs(a.q - b.q)):.1e}, tension {np.nanmax(np.abs(a.tension - b.tension)):.0e} N, RMS '
                   f'{abs(ma["position_rms"] - mb["position_rms"]):.0e} m.)']
     return '\n'.join(lines)
@@ -227,8 +223,7 @@ def mujoco_paper() -> str:
 
 def mujoco_differ() -> str:
     """Where the two plants part ways, in process (README)."""
-    lines = ['| case | plant | outcome | min h | min tension [N] | slack steps | D < 0 steps | contacts (first) |',
-             '|---|---|---|---|---|---|---|---|']
+    cells = []
     for case, plant, res, m in _mujoco_cases():
         if case.name == 'paper':
             continue
@@ -239,11 +234,12 @@ def mujoco_differ() -> str:
                 f' ({first[1]}, {first[0] * 1e-9:.3f} s)' if first else '')
         lost = m['lost']
         rms = m['outcome'] if lost else f'ran, RMS {100 * m["position_rms"]:.1f} cm'
-        tension = np.nanmin(res.tension[: _upto(res, m)]) if res.steps else math.nan
-        lines.append(f'| {case.title} | {plant} | {rms} | {np.nanmin(res.h[: _upto(res, m)]):.3f} | {tension:.2f} | '
-                     f'{int(np.sum(np.any(res.slack[: _upto(res, m)], axis=1)))} | '
-                     f'{int(np.sum(np.any(res.D[: _upto(res, m)] < 0, axis=1)))} | {contacts} |')
-    return '\n'.join(lines)
+        k = _upto(res, m)
+        tension = np.nanmin(res.tension[:k]) if res.steps else math.nan
+        cells.append([case.title, plant, rms, f'{np.nanmin(res.h[:k]):.3f}', f'{tension:.2f}',
+                      int(np.sum(np.any(res.slack[:k], axis=1))), int(np.sum(np.any(res.D[:k] < 0, axis=1))), contacts])
+    return markdown_table(['case', 'plant', 'outcome', 'min h', 'min tension [N]', 'slack steps', 'D < 0 steps',
+                           'contacts (first)'], cells)
 
 
 def _upto(res, m) -> int:

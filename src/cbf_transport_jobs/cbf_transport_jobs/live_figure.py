@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cbf_transport_analysis.figures import pyplot, save
 from cbf_transport_common.validation import ConfigError
 
 SCENARIO = 'live_switch.yaml'
@@ -52,9 +53,7 @@ def answers_from_bag(bag_path) -> list:
 
 
 def figure(flight, answers, metrics: dict, out: Path, title: str) -> Path:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     acc = [a for a in answers if a.accepted]
     rej = [a for a in answers if not a.accepted]
     t, xr, x = flight.t, flight.x_ref, flight.x
@@ -115,10 +114,7 @@ def figure(flight, answers, metrics: dict, out: Path, title: str) -> Path:
                         for a in acc] + [f'path {a.id} rejected: {a.reason.split(" exceeds")[0].split(": ", 1)[-1]} ...'
                                          for a in rej])]
     fig.suptitle('\n'.join(lines), fontsize=10)
-    path = out / 'paths_live.png'
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, out / 'paths_live.png', dpi=100)
 
 
 def main(argv=None) -> int:

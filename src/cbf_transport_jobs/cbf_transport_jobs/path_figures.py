@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cbf_transport_analysis.figures import pyplot, save
+from cbf_transport_analysis.metrics import markdown_table
 from cbf_transport_common.validation import ConfigError
 
 EXAMPLES = {'figure8': 'figure8.yaml', 'circle': 'circle.yaml', 'waypoints': 'waypoints.yaml',
@@ -40,9 +42,7 @@ def _knots(cfg) -> np.ndarray | None:
 
 
 def figure(kind: str, cfg, res, usage: dict, metrics: dict, out: Path) -> Path:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig = plt.figure(figsize=(13.0, 6.6), layout='constrained')
     gs = fig.add_gridspec(3, 2, width_ratios=[1.15, 1.0])
     ax = fig.add_subplot(gs[:, 0])
@@ -90,10 +90,7 @@ def figure(kind: str, cfg, res, usage: dict, metrics: dict, out: Path) -> Path:
         f'RMS error {100 * metrics["position_rms"]:.2f} cm after {ws:g} s, min h {metrics["min_h"]:+.4f}, '
         f'min D {metrics["min_D"]:.2f} m\npath uses |a_xy| {h.value:.2f} of {h.limit:.2f} m/s^2, '
         f'cable tilt {c.value:.1f} of {c.limit:.1f} deg (feasibility limits)', fontsize=11)
-    path = out / f'paths_{kind}.png'
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, out / f'paths_{kind}.png', dpi=100)
 
 
 def run_one(kind: str, config_dir: Path, out: Path) -> dict:
@@ -115,15 +112,15 @@ def run_one(kind: str, config_dir: Path, out: Path) -> dict:
 def table(rows: list[dict]) -> str:
     head = ['type', 'RMS [cm]', 'max [cm]', 'window from [s]', 'min h', 'min D [m]', 'slack steps',
             'CBF active steps', '|a_xy| used [m/s^2]', 'cable tilt used [deg]']
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    cells = []
     for r in rows:
         h, c = r['usage']['horizontal acceleration'], r['usage']['cable tilt']
-        lines.append('| ' + ' | '.join([
+        cells.append([
             r['type'], f"{100 * r['position_rms']:.2f}", f"{100 * r['position_max']:.2f}",
             f"{r['window_start']:g}", f"{r['min_h']:+.4f}", f"{r['min_D']:.3f}", str(r['slack_steps']),
             str(r['cbf_active_steps']), f"{h['value']:.2f} / {h['limit']:.2f}",
-            f"{c['value']:.1f} / {c['limit']:.1f}"]) + ' |')
-    return '\n'.join(lines)
+            f"{c['value']:.1f} / {c['limit']:.1f}"])
+    return markdown_table(head, cells)
 
 
 def main(argv=None) -> int:

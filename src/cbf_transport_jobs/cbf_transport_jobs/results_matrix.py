@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     from cbf_transport_analysis.metrics import flight_metrics, metrics_table
     from cbf_transport_analysis.run_arrays import flight_from_bag
     ap = argparse.ArgumentParser(prog='cbf_results', description=main.__doc__.split(';')[0])
-    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    options.add_config_option(ap)
     ap.add_argument('--duration', type=options.duration_arg, help='plant seconds of each run')
     ap.add_argument('--out', type=Path, help='output folder (default: out/results-<time>)')
     a = ap.parse_args(argv)

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cbf_transport_common.validation import ConfigError
+from cbf_transport_scenario import options
 
 from .sweep_plan import Plan, execute, make_plan, row_of, warm_up
 
@@ -283,7 +284,7 @@ def _interrupt(signum, _frame):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='cbf_sweep', description=__doc__.split('\n\n')[0])
-    ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+    options.add_config_option(ap)
     ap.add_argument('--grid', action='append', default=[], metavar='KEY=v1,v2,...',
                     help='a grid axis, e.g. trajectory.speed=0.5,1,1.5 (repeatable: product)')
     ap.add_argument('--sample', action='append', default=[], metavar='KEY=DIST',

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cbf_transport_analysis.figures import pyplot, save
+
 MAX_LEVELS = 8
 
 
@@ -45,9 +47,7 @@ def _cbf_groups(df):
 
 
 def per_key(df, key: str, path: Path) -> Path:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     lab, levels = _levels(df, key)
     numeric = all(isinstance(v, float) for v in levels)
     x = levels if numeric else list(range(len(levels)))
@@ -82,9 +82,7 @@ def per_key(df, key: str, path: Path) -> Path:
     axs[3].legend(fontsize=7)
     fig.suptitle(f'{len(df)} runs against {key} (other keys and seeds pooled)')
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 HEAT = (  # (column, aggregation, title, colour map, centre at 0)
@@ -97,9 +95,7 @@ HEAT = (  # (column, aggregation, title, colour map, centre at 0)
 
 def heatmap(df, xkey: str, ykey: str, column: str, how: str, title: str, cmap: str, centre: bool,
             path: Path, facet: str | None = None) -> Path:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.colors import CenteredNorm, LogNorm, Normalize
     xl, xs = _levels(df, xkey)
     yl, ys = _levels(df, ykey)
@@ -145,9 +141,7 @@ def heatmap(df, xkey: str, ykey: str, column: str, how: str, title: str, cmap: s
             ax.set_title(name if fv is None else f'{name}, {facet} = {_tick(fv)}', fontsize=9)
     fig.colorbar(im, ax=axs, shrink=0.8)
     fig.suptitle(title + ('' if facet is None else f' (rows: {facet})'), fontsize=10)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def write_figures(df, keys: list[str], out: Path) -> list[Path]:

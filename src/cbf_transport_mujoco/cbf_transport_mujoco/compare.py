@@ -35,15 +35,10 @@ def system(n: int) -> SystemParams:
 
 
 def taut_thrust(model: PayloadCableModel, t: float) -> np.ndarray:
-    """Thrust (N, 3) [N; world] at ``t`` [s]: every UAV's hover share plus smooth sinusoids of
-    0.45-0.9 N, different per UAV and axis. Under the 5.1 disturbances the team drifts and swings
-    for seconds with every cable taut and the UAVs apart (the test checks both)."""
-    k = np.arange(model.n)
-    u = model.hover_thrust()
-    u[:, 0] += 0.6 * np.sin(1.3 * t + k)
-    u[:, 1] += 0.45 * np.cos(0.9 * t + 2.0 * k)
-    u[:, 2] += 0.9 * np.sin(2.1 * t + 0.7 * k)
-    return u
+    """Thrust (N, 3) [N; world] at ``t`` [s]: ``model.swaying_thrust`` (the hover share plus
+    sinusoids of 0.45-0.9 N). Under the 5.1 disturbances the team drifts and swings for seconds
+    with every cable taut and the UAVs apart (the test checks both)."""
+    return model.swaying_thrust(t)
 
 
 @dataclass

@@ -48,8 +48,13 @@ def duration_arg(text: str) -> float:
     return val
 
 
-def add_run_options(ap: argparse.ArgumentParser) -> None:
+def add_config_option(ap: argparse.ArgumentParser) -> None:
+    """``--config FILE``: the scenario file (None: :func:`default_config`)."""
     ap.add_argument('--config', default=None, help='scenario file (default: config/paper.yaml)')
+
+
+def add_run_options(ap: argparse.ArgumentParser) -> None:
+    add_config_option(ap)
     ap.add_argument('--no-cbf', action='store_true', help='switch the conic CBF off')
     ap.add_argument('--variant', choices=('robust', 'printed'), help='controller variant')
     ap.add_argument('--start', choices=('paper', 'smooth'), help='start of the paper path')

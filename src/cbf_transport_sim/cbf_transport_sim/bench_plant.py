@@ -68,12 +68,7 @@ def bench_state(n: int) -> PlantState:
 
 
 def _thrust(model: PayloadCableModel, t: float) -> np.ndarray:
-    k = np.arange(model.n)
-    u = model.hover_thrust()
-    u[:, 0] += 2.0 * np.sin(1.3 * t + k)
-    u[:, 1] += 1.5 * np.cos(0.9 * t + 2.0 * k)
-    u[:, 2] += 3.0 * np.sin(2.1 * t + 0.7 * k)
-    return u
+    return model.swaying_thrust(t, amplitude=(2.0, 1.5, 3.0))
 
 
 def _time_calls(kind: str, n: int, calls: int) -> np.ndarray:

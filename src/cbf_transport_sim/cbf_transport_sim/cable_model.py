@@ -177,3 +177,15 @@ class PayloadCableModel:
         u = np.zeros((self.n, 3))
         u[:, 2] = self.m * self.g + t
         return u
+
+    def swaying_thrust(self, t: float, amplitude=(0.6, 0.45, 0.9)) -> np.ndarray:
+        """An open-loop test input (N, 3) [N; world] at ``t`` [s]: :meth:`hover_thrust` plus
+        sinusoids of ``amplitude`` [N] per axis (x, y, z) at 1.3, 0.9, 2.1 rad/s, phased per UAV,
+        so the team drifts and swings with every cable taut (tests, benchmarks, plant comparisons)."""
+        k = np.arange(self.n)
+        ax, ay, az = amplitude
+        u = self.hover_thrust()
+        u[:, 0] += ax * np.sin(1.3 * t + k)
+        u[:, 1] += ay * np.cos(0.9 * t + 2.0 * k)
+        u[:, 2] += az * np.sin(2.1 * t + 0.7 * k)
+        return u

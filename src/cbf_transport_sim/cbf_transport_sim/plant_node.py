@@ -50,18 +50,14 @@ import time
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
-from cbf_transport_common.graph import GraphParams, expected_subscribers
-from cbf_transport_common.lifetime import InjectedCrash
-from cbf_transport_common.ros import CountingPublishers, Listened, declare_config, qos
+from cbf_transport_common.graph import expected_subscribers
+from cbf_transport_common.ros import GraphNode, Listened, declare_config, qos
 from cbf_transport_common.separation import team_separations
 from cbf_transport_common.states import ACTIVE, STOPPED, TeamState, UavFeedback
-from cbf_transport_common.steptimes import StepTimes
-from cbf_transport_common.system import SystemParams
 from cbf_transport_msgs.msg import Measurements, PlantStatus, Separations, ThrustCommand
 from cbf_transport_msgs.msg import TeamState as TeamStateMsg
 
@@ -72,15 +68,12 @@ from .plant import PlantDiverged, PlantParams
 from .sensors import SensorParams
 
 
-class PlantNode(Node):
+class PlantNode(GraphNode):
     """The contract around ``make_plant(system, params, disturbances, state0, thrust0)``."""
 
     def __init__(self, name: str, make_plant, what: str = 'the rigid-cable model', sections: dict | None = None):
         super().__init__(name)
-        self.system = declare_config(self, SystemParams.from_section, 'system')
         self.params = declare_config(self, PlantParams.from_section, 'simulator')
-        self.graph = declare_config(self, GraphParams.from_section, 'graph')
-        self.crash = InjectedCrash(self.graph.kill_at, self.get_logger().info)
         n = self.n = self.system.n
         dist = declare_config(self, lambda s: disturbances_from_section(s, n), 'disturbances')
         init = declare_config(self, InitialConditions.from_section, 'initial')
@@ -97,7 +90,6 @@ class PlantNode(Node):
         self.what = what
         self.lockstep = self.params.mode == 'lockstep'
 
-        self.pubs = CountingPublishers(self)
         self.pub_team = self.pubs.create(TeamStateMsg, topics.TRUE_STATE if self.sensing else topics.TEAM_STATE,
                                          qos(topics.LOCKSTEP))
         self.pub_meas = self.pubs.create(Measurements, topics.MEASUREMENTS, qos(topics.LOCKSTEP)) if self.sensing else None
@@ -121,7 +113,6 @@ class PlantNode(Node):
         self.rejected = self.late = self.missing = 0
         self.problem = ''
         self.state = PlantStatus.STATE_WAITING
-        self.times = StepTimes()
         self.rt_gate = None
         self._status_key = None
         self._wait_since = time.monotonic()
@@ -346,8 +337,7 @@ class PlantNode(Node):
         if not self.finished:
             self.state = PlantStatus.STATE_STOPPED
             self._publish_status()
-        self.pubs.write(self.graph.counts_dir)
-        self.times.write(self.graph.counts_dir, self.get_fully_qualified_name(), self.pubs.deliveries())
+        super().close()
 
     # -- outputs -------------------------------------------------------------------------------
     def team_state(self) -> TeamState:
