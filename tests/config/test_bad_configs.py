@@ -29,6 +29,7 @@ BAD = [
     ('cone angle too big', 'system: {cone_half_angle: 2.0}\n', ['system.cone_half_angle', 'must be <']),
     ('nan gravity', 'system: {gravity: .nan}\n', ['system.gravity', 'finite']),
     ('rate not whole ns', 'simulator: {control_rate: 300}\n', ['simulator.control_rate', 'whole number of nanoseconds']),
+    ('rate above the ceiling', 'simulator: {control_rate: 1.0e+9}\n', ['simulator.control_rate', '<= 10000']),
     ('zero substeps', 'simulator: {substeps: 0}\n', ['simulator.substeps', '>= 1']),
     ('bad mode', 'simulator: {mode: fast}\n', ['simulator.mode', 'lockstep, realtime']),
     ('duration text', 'run: {duration: twenty}\n', ['run.duration', 'must be a number']),

@@ -51,7 +51,7 @@ from cbf_transport_scenario.scenario_file import ScenarioConfig, load_config
 
 from . import preflight
 from .processes import RT_NICE, ManagedNode, _say, describe_exit, find_executable, program, raised_priority_allowed
-from .report import check_counts, pace_report
+from .report import check_counts, expected_wall, graph_key, pace_report, remember_pace
 
 EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -185,6 +185,11 @@ class Launcher:
                 _say(f'FAILED: {self.failure}')
                 return EXIT_FAILED
         self._plan()
+        sim = self.cfg['simulator']
+        key = graph_key(self.cfg.system.n, self.cfg.run.record, self.cfg['sensors'].enabled, self.cfg.launch.visualizer)
+        steps = int(round(self.cfg.run.duration * sim.control_rate))
+        if sim.mode == 'lockstep':
+            _say(f'lockstep at {sim.control_rate:g} Hz for {self.cfg.run.duration:g} s: {expected_wall(key, steps)}')
         with reserve_domain_id() as dom:
             env = local_discovery(dict(os.environ, ROS_DOMAIN_ID=str(dom.domain_id), PYTHONUNBUFFERED='1',
                                        RCUTILS_COLORIZED_OUTPUT='0'))
@@ -364,6 +369,10 @@ class Launcher:
         p = pace_report(self.out)
         if p is not None:
             self.rtf, self.cpu = p['rtf'], p
+            sim = self.cfg['simulator']
+            if code == EXIT_OK and sim.mode == 'lockstep' and p['steps'] >= 100:
+                remember_pace(graph_key(self.cfg.system.n, self.cfg.run.record, self.cfg['sensors'].enabled,
+                                        self.cfg.launch.visualizer), p['rtf'] * sim.control_rate)
         for nd in self.nodes:
             if nd.proc is None:
                 continue

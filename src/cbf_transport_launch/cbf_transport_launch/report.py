@@ -63,3 +63,50 @@ def check_counts(out: Path, bag_path: Path, killed: set, lost: set) -> bool:
     else:
         _say(f'every one of {sum(published.values())} published messages is in the bag')
     return not bad
+
+
+def _pace_file() -> Path:
+    """Where this machine's last lockstep paces are kept (``$XDG_CACHE_HOME/cbf_transport``)."""
+    base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    return Path(base) / 'cbf_transport' / 'lockstep_pace.json'
+
+
+def graph_key(n: int, record: bool, sensors: bool, viz: bool) -> str:
+    """The kind of graph a pace is of (what sets its cost per step: the nodes and the recorder)."""
+    return f'n{n}{"-rec" if record else ""}{"-est" if sensors else ""}{"-viz" if viz else ""}'
+
+
+def remember_pace(key: str, steps_per_s: float) -> None:
+    """Keep the pace [steps per wall second] of a lockstep run of this kind of graph."""
+    import time
+    f = _pace_file()
+    try:
+        data = json.loads(f.read_text())
+    except (OSError, ValueError):
+        data = {}                   # none yet, or unreadable: start again
+    if not isinstance(data, dict):
+        data = {}
+    try:
+        data[key] = {'steps_per_s': float(steps_per_s), 'when': time.strftime('%Y-%m-%d %H:%M')}
+        f.parent.mkdir(parents=True, exist_ok=True)
+        tmp = f.with_suffix('.tmp')
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + '\n')
+        tmp.replace(f)
+    except (OSError, ValueError):
+        pass                        # a cache: never a reason to fail a run
+
+
+def expected_wall(key: str, steps: int) -> str:
+    """The wall time a lockstep run of ``steps`` steps should take on this machine, from the last
+    pace of the same kind of graph (or what is known when there is none)."""
+    try:
+        known = json.loads(_pace_file().read_text()).get(key)
+    except (OSError, ValueError, AttributeError):
+        known = None
+    if not isinstance(known, dict) or not isinstance(known.get('steps_per_s'), (int, float)) \
+            or not known['steps_per_s'] > 0:
+        return (f'{steps} steps; the wall time is measured by this first run of this graph on this machine '
+                '(cbf_bench measures the pace)')
+    rate = known['steps_per_s']
+    return (f'{steps} steps, about {steps / rate:.0f} s of wall time (this machine held {rate:.0f} steps/s in '
+            f'its last lockstep run of this graph, {known.get("when", "?")})')

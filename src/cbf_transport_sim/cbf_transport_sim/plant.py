@@ -29,6 +29,11 @@ from .integrator import DisturbanceFn, RK4Integrator, sample_flat
 from .sensors import MocapSensor, SensorParams
 
 MODES = ('lockstep', 'realtime')
+#: The ceiling of ``simulator.control_rate`` [Hz]: five Python processes exchange several messages a
+#: step, each delivery costing 0.1-0.3 ms of CPU, so the graph steps at about a kilohertz on two
+#: cores (docs/results/bench.md); 10 kHz is far beyond any machine, and above it a run of a few
+#: seconds would be hours of a stuck progress line.
+MAX_CONTROL_RATE = 10_000.0
 
 
 class PlantDiverged(RuntimeError):
@@ -54,7 +59,9 @@ class PlantParams(Schema):
             Used by the node only.
     """
 
-    control_rate: float = spec(200.0, lo=0.0, lo_open=True, what='control steps per second in Hz')
+    control_rate: float = spec(200.0, lo=0.0, lo_open=True, hi=MAX_CONTROL_RATE, what=(
+        f'control steps per second in Hz, at most {MAX_CONTROL_RATE:g} (the graph of Python nodes steps at most '
+        'a few kHz on a desktop; docs/results/bench.md)'))
     substeps: int = spec(5, lo=1, what='RK4 steps per control period, e.g. 5 at 200 Hz (1 ms steps)')
     mode: str = spec('lockstep', choices=MODES, what=(
         'lockstep: a step is integrated once every command arrived; realtime: wall-clock timer'))
