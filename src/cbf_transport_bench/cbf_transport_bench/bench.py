@@ -12,8 +12,11 @@ Prints a table and writes JSON (``--json PATH``); ``--report PATH`` reprints a s
    recording every topic: real-time factor; the latency of each hop (plant -> allocator -> UAV
    -> plant) where the messages arrive (every node marks the steady-clock time at which it
    sends a step's messages and at which they arrived, ``steptimes``); per node and step: CPU
-   (process CPU time, DDS included), messages taken and published, and the CPU those deliveries
-   imply at the floor's prices.
+   (process CPU time, DDS included), messages taken and published, the CPU those deliveries
+   imply at the floor's prices, and the split of that CPU the node measures itself: decoding,
+   its math, building and publishing, and the rest (executor, DDS threads, bookkeeping).
+   ``--executors`` repeats the lockstep runs with each executor (``CBF_EXECUTOR``) side by side;
+   the first is the one every other figure is of.
 4. **Graph in real time** at the ``--realtime-rates``: UAVs lost, late and missed commands (the
    plant's counters), plant tick jitter (|interval - period| of its own timer), median and p99.
 
@@ -34,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cbf_transport_common.ros import EXECUTORS
 from cbf_transport_launch import launcher
 from cbf_transport_scenario import options
 from cbf_transport_scenario.scenario_file import load_config
@@ -50,10 +54,18 @@ TARGETS = {
     'rt200_late_pct': ('real time 200 Hz, recording: late commands [%]', '<=', 0.5),
     'rt200_jitter_p99_ms': ('real time 200 Hz, recording: jitter p99 [ms]', '<', 1.0),
     'rt500_lost': ('real time 500 Hz, graph alone: UAVs lost (stretch)', '<=', 0),
+    'lockstep_rtf_1000': ('graph lockstep real-time factor at 1 kHz (issue 23)', '>=', 1.0),
+    'lockstep_rtf_1000_rec': ('  the same, recording every topic', '>=', 0.8),
+    'step_ratio_23': ('  step wall time / (3 hops x floor + compute), issue 23', '<=', 2.5),
+    'rt500_rec_lost': ('real time 500 Hz, recording: UAVs lost', '<=', 0),
+    'rt500_rec_late_pct': ('real time 500 Hz, recording: late commands [%]', '<=', 0.5),
+    'rt1000_lost': ('real time 1 kHz, graph alone: UAVs lost', '<=', 0),
+    'rt1000_late_pct': ('real time 1 kHz, graph alone: late commands [%]', '<=', 5.0),
     'inprocess_step_ratio': ('in-process step / plant step, means (issue 15)', '<=', 2.5),
     'inprocess_step_ratio_median': ('  the same against the plant step\'s median', '<=', 2.5),
 }
 HOPS = ('plant_to_allocator', 'allocator_to_uav', 'uav_to_plant')
+PARTS = ('decode', 'math', 'publish', 'rest')
 VARIANTS = (('graph', False), ('recording', True))
 
 
@@ -129,6 +141,7 @@ def run_graph(config, out: Path, rate: int, duration: float, mode: str, record: 
     res['cpu_us'] = {k.replace('__uav_controller', ''): v for k, v in p['cpu_us'].items()}
     res['publishes'] = {k.replace('__uav_controller', ''): v for k, v in p['publishes'].items()}
     res['takes'] = {k.replace('__uav_controller', ''): v for k, v in p['takes'].items()}
+    res['parts_us'] = {k.replace('__uav_controller', ''): v for k, v in p['parts'].items()}
     res['late_pct'] = 100.0 * res['late'] / max(1, res['steps'] * cfg.system.n)
     res['hops_us'] = {k: stats(np.asarray(v) * 1e6) for k, v in hop_latencies(timing).items()}
     ticks = np.asarray(timing.get('simulator', {}).get('ticks', []), dtype=float)
@@ -151,7 +164,9 @@ def summarize(runs: list[dict]) -> dict:
             'hops_us': {h: {s: spread([r['hops_us'][h][s] for r in runs]) for s in ('median', 'p99')}
                         for h in runs[0]['hops_us']},
             'jitter_ms': {s: spread([r['jitter_ms'][s] for r in runs]) for s in ('median', 'p99')},
-            'cpu_us': {n: spread([r['cpu_us'].get(n) for r in runs]) for n in names}}
+            'cpu_us': {n: spread([r['cpu_us'].get(n) for r in runs]) for n in names},
+            'parts_us': {n: {part: spread([r['parts_us'].get(n, {}).get(part) for r in runs])
+                             for part in PARTS} for n in names if any(n in r['parts_us'] for r in runs)}}
 
 
 # -- report --------------------------------------------------------------------------------------------
@@ -217,6 +232,28 @@ def report(doc: dict) -> str:
                 implied = n_in * take + n_out * pub
                 cells.append(f"{name} {cpu:.0f} | {n_in:.1f}, {n_out:.1f} | {implied:.0f} ({implied / cpu:.0%})")
             lines.append(f"  {rate:>4}Hz {variant:<9} " + '; '.join(cells))
+    lines.append('  where a node\'s CPU of a step goes [us] (its thread in decode / math / build+publish; rest: '
+                 'executor, DDS threads, bookkeeping = process CPU - the three)')
+    for rate, r in doc['lockstep'].items():
+        for variant in ('graph', 'recording'):
+            parts = r[variant].get('parts_us') or {}
+            cells = [f"{name} " + ' / '.join(_f((parts[name].get(p) or {}).get('median'), '.0f') for p in PARTS)
+                     for name in sorted(parts)]
+            if cells:
+                lines.append(f"  {rate:>4}Hz {variant:<9} " + '; '.join(cells))
+    by_exe = doc.get('executors') or {}
+    if len(by_exe) > 1:
+        lines.append('Executors side by side (lockstep; real-time factor graph alone / recording; CPU per step of '
+                     'the allocator and of UAV 1 [us], graph alone)')
+        for exe, rates in by_exe.items():
+            cells = []
+            for rate, r in rates.items():
+                g, rec = r['graph'], r['recording']
+                cpu = g['cpu_us']
+                cells.append(f"{rate} Hz {_f(g['rtf']['median'], '.2f')} / {_f(rec['rtf']['median'], '.2f')}x, "
+                             f"CPU {_f((cpu.get('allocator') or {}).get('median'), '.0f')}, "
+                             f"{_f((cpu.get('uav1') or {}).get('median'), '.0f')}")
+            lines.append(f"  {exe:<8} " + '; '.join(cells))
     lines.append('  compute inside the hops (median): ' + ', '.join(
         f"{rate} Hz allocator {_f(_cell(r['graph']['hops_us']['allocator_compute']), '.0f')} us / UAV "
         f"{_f(_cell(r['graph']['hops_us']['uav_compute']), '.0f')} us" for rate, r in doc['lockstep'].items()))
@@ -253,9 +290,12 @@ def targets(doc: dict) -> dict:
         return ls.get(rate, {}).get(variant, {}).get('rtf', {}).get('median')
     worst_hop = max(((_cell(ls[r]['graph']['hops_us'][h]) or 0) for r in ls for h in HOPS), default=None)
     step_ratio = None
+    compute = sum(_med(ip[k]) or 0.0 for k in ('plant_us', 'allocator_us', 'uav_us'))
     if rtf(200, 'graph') and one_way:
-        compute = sum(_med(ip[k]) or 0.0 for k in ('plant_us', 'allocator_us', 'uav_us'))
         step_ratio = (1e6 / (200 * rtf(200, 'graph'))) / (3 * one_way + compute)
+    fastest = max((r for r in ls if rtf(r, 'graph')), default=None)     # the step's own cost shows at the top rate
+    step_ratio_23 = ((1e6 / (fastest * rtf(fastest, 'graph'))) / (3 * one_way + compute)
+                     if fastest and one_way else None)
     rt = doc['realtime']
 
     def rtv(rate, variant, key):
@@ -268,6 +308,10 @@ def targets(doc: dict) -> dict:
         'rt200_lost': rtv(200, 'recording', 'lost'), 'rt200_late_pct': rtv(200, 'recording', 'late_pct'),
         'rt200_jitter_p99_ms': _cell(rt.get(200, {}).get('recording', {}).get('jitter_ms'), 'p99'),
         'rt500_lost': rtv(500, 'graph', 'lost'),
+        'lockstep_rtf_1000': rtf(1000, 'graph'), 'lockstep_rtf_1000_rec': rtf(1000, 'recording'),
+        'step_ratio_23': step_ratio_23,
+        'rt500_rec_lost': rtv(500, 'recording', 'lost'), 'rt500_rec_late_pct': rtv(500, 'recording', 'late_pct'),
+        'rt1000_lost': rtv(1000, 'graph', 'lost'), 'rt1000_late_pct': rtv(1000, 'graph', 'late_pct'),
         'inprocess_step_ratio': ((_med(ip['step_us']) or 0) / _med(ip['plant_mean_us']))
         if _med(ip.get('plant_mean_us')) else None,
         'inprocess_step_ratio_median': ((_med(ip['step_us']) or 0) / _med(ip['plant_us']))
@@ -286,6 +330,9 @@ def main(argv=None) -> int:
     ap.add_argument('--realtime-repeats', type=int, default=None,
                     help='runs per real-time figure (default: --repeats)')
     ap.add_argument('--realtime-rates', type=int, nargs='*', default=[200, 500], choices=RATES)
+    ap.add_argument('--executors', nargs='+', default=['events'], choices=EXECUTORS,
+                    help='lockstep runs with each executor, side by side (default: events); the first is the '
+                         'one every other figure is of')
     ap.add_argument('--json', type=Path, help='write the figures as JSON here')
     ap.add_argument('--report', type=Path, metavar='JSON', help='print the table of a saved --json file and exit')
     a = ap.parse_args(argv)
@@ -317,15 +364,21 @@ def main(argv=None) -> int:
     for k in ('one_way_us', 'publish_cpu_us', 'take_cpu_us'):
         doc['floor'][k] = spread([f[k] for f in floors])
     print('[bench] floor done', flush=True)
-    doc['lockstep'] = {}
-    for rate in a.rates:
-        doc['lockstep'][rate] = {}
-        for variant, record in VARIANTS:
-            runs = [run_graph(config, tmp / f'ls{rate}_{variant}_{k}', rate, a.lockstep_duration,
-                              'lockstep', record) for k in range(a.repeats)]
-            doc['lockstep'][rate][variant] = summarize(runs)
-            print(f'[bench] lockstep {rate} Hz, {variant}: real-time factor '
-                  f'{_f(doc["lockstep"][rate][variant]["rtf"]["median"], ".2f")}', flush=True)
+    doc['executors'] = {}
+    for exe in dict.fromkeys(a.executors):
+        os.environ['CBF_EXECUTOR'] = exe
+        by_rate = doc['executors'][exe] = {}
+        for rate in a.rates:
+            by_rate[rate] = {}
+            for variant, record in VARIANTS:
+                runs = [run_graph(config, tmp / f'ls{rate}_{variant}_{exe}_{k}', rate, a.lockstep_duration,
+                                  'lockstep', record) for k in range(a.repeats)]
+                by_rate[rate][variant] = summarize(runs)
+                print(f'[bench] lockstep {rate} Hz, {variant}, executor {exe}: real-time factor '
+                      f'{_f(by_rate[rate][variant]["rtf"]["median"], ".2f")}', flush=True)
+    doc['executor'] = a.executors[0]
+    doc['lockstep'] = doc['executors'][a.executors[0]]
+    os.environ['CBF_EXECUTOR'] = a.executors[0]
     doc['realtime'] = {}
     doc['realtime_duration'] = a.realtime_duration
     for rate in a.realtime_rates:

@@ -1,5 +1,6 @@
 """ROS glue shared by every node: QoS profiles, parameters declared from a config schema, and
-the Jazzy-style ``main``. The only module of this package that imports rclpy; it holds no math.
+the Jazzy-style ``main``. With ``executor.py`` the only modules of this package that import rclpy;
+they hold no math.
 """
 
 from __future__ import annotations
@@ -286,13 +287,22 @@ def isolated_env(domain_id: int | None = None, base: dict | None = None) -> dict
     return env
 
 
+EXECUTORS = ('events', 'waitset', 'single')
+
+
 def make_executor(context=None):
-    """The executor every node spins in: ``CBF_EXECUTOR=events`` (default) takes rclpy's
-    EventsExecutor, ``single`` the SingleThreadedExecutor."""
+    """The executor every node spins in, by ``CBF_EXECUTOR``: ``events`` (default) rclpy's
+    EventsExecutor, ``waitset`` the lean loop of :mod:`executor`, ``single`` the
+    SingleThreadedExecutor (``cbf_bench --executors`` measures them side by side)."""
     kind = os.environ.get('CBF_EXECUTOR', 'events')
+    if kind not in EXECUTORS:
+        raise ConfigError(f'CBF_EXECUTOR={kind!r}: expected one of {", ".join(EXECUTORS)} (unset: events)')
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)
+    if kind == 'waitset':
+        from .executor import WaitSetExecutor
+        return WaitSetExecutor(context=context)
     from rclpy.executors import SingleThreadedExecutor
     return SingleThreadedExecutor(context=context)
 

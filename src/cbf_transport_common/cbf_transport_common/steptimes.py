@@ -10,7 +10,11 @@ command has arrived (``cmd_rx``) and when it starts sending its thrust (``thrust
 difference of two nodes' marks of the same stamp is the latency of that hop (transport plus
 (de)serialisation). Each mark also reads the process's CPU time (``time.process_time``: all
 its threads, DDS included), so the CPU a node spent between its first and last step is known.
-A mark costs about two microseconds; a node writes its marks to
+Inside its callbacks a node also adds the CPU of its thread to three parts (:meth:`spent`):
+``decode`` (bytes to data), ``math`` (the step of its core) and ``publish`` (building and
+sending its messages); what the process spent beyond them is the executor's, DDS's and the
+bookkeeping's (``cbf_bench`` prints the split). A mark costs about two microseconds; a node
+writes its marks to
 ``<counts_dir>/timing/<node>.json`` when it stops (the launcher and ``cbf_bench`` read them).
 """
 
@@ -34,6 +38,14 @@ class StepTimes:
         self.cpu_last: float | None = None      # ... and at the latest
         self.wall_first: float | None = None
         self.wall_last: float | None = None
+        self.parts: dict[str, float] = {}       # CPU seconds of the thread in decode/math/publish
+
+    def spent(self, part: str, since: float) -> float:
+        """Add the calling thread's CPU since ``since`` (a ``time.thread_time()``) to ``part``
+        (``decode``, ``math``, ``publish``); returns the thread's CPU now (the next ``since``)."""
+        now = time.thread_time()
+        self.parts[part] = self.parts.get(part, 0.0) + (now - since)
+        return now
 
     def _cpu(self, now: float) -> None:
         c = time.process_time()
@@ -73,7 +85,7 @@ class StepTimes:
         fname = os.path.join(path, name.strip('/').replace('/', '__') + '.json')
         doc = {'events': {e: sorted(d.items()) for e, d in self.events.items()}, 'ticks': self.ticks,
                'cpu': [self.cpu_first, self.cpu_last], 'wall': [self.wall_first, self.wall_last],
-               'deliveries': deliveries or {}}
+               'deliveries': deliveries or {}, 'parts': self.parts}
         with open(fname, 'w') as f:
             json.dump(doc, f)
         return fname
@@ -93,7 +105,8 @@ def load_timing(folder) -> dict[str, dict]:
             out[fname[:-5]] = {'events': {e: {int(s): float(t) for s, t in v}
                                           for e, v in doc.get('events', {}).items()},
                                'ticks': doc.get('ticks', []), 'deliveries': doc.get('deliveries', {}),
-                               'cpu': doc.get('cpu', [None, None]), 'wall': doc.get('wall', [None, None])}
+                               'cpu': doc.get('cpu', [None, None]), 'wall': doc.get('wall', [None, None]),
+                               'parts': doc.get('parts', {})}
     return out
 
 
@@ -102,10 +115,12 @@ def pace(timing: dict[str, dict], skip_s: float = 0.0) -> dict:
     and last step (``rtf``), the steps, and per node the CPU microseconds per step between its
     own first and last mark (``cpu_us``; all threads of the process) and that CPU as a share
     of the wall time (``cpu_share``), and the messages it published and took per step
-    (``publishes``, ``takes``). ``skip_s``: the pace leaves out the first plant seconds."""
+    (``publishes``, ``takes``), and the CPU microseconds per step of its parts (``parts``:
+    decode, math, publish, and ``rest`` = the process's CPU beyond them: executor, DDS threads,
+    bookkeeping). ``skip_s``: the pace leaves out the first plant seconds."""
     tx = timing.get('simulator', {}).get('events', {}).get('state_tx', {})
     out: dict = {'rtf': None, 'steps': len(tx), 'wall_s': None, 'cpu_us': {}, 'cpu_share': {},
-                 'publishes': {}, 'takes': {}}
+                 'publishes': {}, 'takes': {}, 'parts': {}}
     if len(tx) > 1:
         s = sorted(tx)
         if skip_s > 0.0:          # the pace after the start-up (first solves, caches)
@@ -118,6 +133,10 @@ def pace(timing: dict[str, dict], skip_s: float = 0.0) -> dict:
         (c0, c1), (w0, w1) = v.get('cpu', [None, None]), v.get('wall', [None, None])
         if c0 is not None and c1 is not None and len(tx) > 1:
             out['cpu_us'][name] = (c1 - c0) / (len(tx) - 1) * 1e6
+            parts = {k: s / (len(tx) - 1) * 1e6 for k, s in (v.get('parts') or {}).items()}
+            if parts:
+                parts['rest'] = out['cpu_us'][name] - sum(parts.values())
+                out['parts'][name] = parts
             if w1 and w0 is not None and w1 > w0:
                 out['cpu_share'][name] = (c1 - c0) / (w1 - w0)
         d = v.get('deliveries') or {}

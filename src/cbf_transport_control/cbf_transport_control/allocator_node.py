@@ -113,15 +113,19 @@ class AllocatorNode(GraphNode):
             self._step(data)
 
     def _step(self, data: bytes):
+        cpu = time.thread_time()
         team = self.decoded(cv.decode_team_state, data, topics.TEAM_STATE, 'step skipped')
         if team is None:
             return
+        cpu = self.times.spent('decode', cpu)
         commands, status = self.core.step(team)
+        cpu = self.times.spent('math', cpu)
         self.times.mark('cmd_tx', team.stamp_ns)
         for c in commands:
             self._send(self.pub_cmd[c.uav_index - 1], cv.encode_allocator_command(c))
         if team.step % self.graph.telemetry_decimation == 0 and self.status_listened():
             self.pub_status.publish(cv.encode_allocator_status(status))
+        self.times.spent('publish', cpu)
         if self.core.active != self.active:
             gone = sorted(set(self.active) - set(self.core.active))
             self.active = list(self.core.active)

@@ -105,9 +105,11 @@ class UavNode(GraphNode):
         stamp = cv.stamp_ns_of_bytes(data)
         self.crash.check(stamp)                   # faults.kill: before it is answered
         now = time.monotonic()
+        cpu = time.thread_time()
         value = self.decoded(convert, data, f'UAV {self.index}: {slot} message refused')
         if value is None:
             return
+        self.times.spent('decode', cpu)
         if slot == 'command':
             self.times.mark('cmd_rx', stamp, now)
             first = self.command is None
@@ -172,6 +174,7 @@ class UavNode(GraphNode):
             if got is None:
                 return
             stamp, d = got
+            cpu = time.thread_time()
             self.first_seen.pop(stamp, None)
             payload, cable, step = d['state']
             if self.lockstep:
@@ -192,10 +195,12 @@ class UavNode(GraphNode):
             else:
                 cmd = dataclasses.replace(self.command, stamp_ns=stamp)
                 thrust, safety = self.core.step(payload, cable, cmd)
+            cpu = self.times.spent('math', cpu)
             self.times.mark('thrust_tx', stamp)
             self.pub_thrust.publish(cv.encode_thrust_command(thrust))
             if step % self.graph.telemetry_decimation == 0 and self.safety_listened():
                 self.pub_safety.publish(cv.encode_safety_status(safety))
+            self.times.spent('publish', cpu)
 
 
 def main(args=None):

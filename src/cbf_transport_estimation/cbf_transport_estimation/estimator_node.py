@@ -62,18 +62,22 @@ class EstimatorNode(GraphNode):
         self.get_logger().info(f'{n} UAVs; frames from {topics.MEASUREMENTS}, the team state on {topics.TEAM_STATE}')
 
     def _on_thrust(self, data: bytes):
+        cpu = time.thread_time()
         th = self.decoded(cv.decode_thrust_command, data, 'thrust command refused')
         if th is None:
             return
+        self.times.spent('decode', cpu)
         self.thrusts.setdefault(th.stamp_ns, {})[th.uav_index] = th
         self._run()
 
     def _on_measurements(self, msg: Measurements):
+        cpu = time.thread_time()
         try:
             stamp, frames, status = cv.measurements_of(msg)
         except cv.DecodeError as exc:
             self.get_logger().error(f'{topics.MEASUREMENTS}: {exc}; frames dropped', throttle_duration_sec=1.0)
             stamp, frames, status = cv.ns_from_time(msg.header.stamp), [], list(msg.uav_status)
+        self.times.spent('decode', cpu)
         self.crash.check(stamp)
         self.times.mark('state_rx', stamp)
         self.pending.append((stamp, frames, status))
@@ -95,14 +99,17 @@ class EstimatorNode(GraphNode):
                     return
             self.pending.pop(0)
             self.waiting_since = None
+            cpu = time.thread_time()
             team = self.core.step(stamp, self.step_k, frames, status, [got[i] for i in sorted(got)])
             for s in [s for s in self.thrusts if prev is None or s <= prev]:
                 del self.thrusts[s]
             self.last_stamp = stamp
             self.step_k += 1
+            cpu = self.times.spent('math', cpu)
             self.times.mark('cmd_tx', stamp)
             self.pub_team.publish(cv.encode_team_state(team))
             self._odometry(team)
+            self.times.spent('publish', cpu)
 
     def _odometry(self, team):
         info = self.core.info

@@ -209,11 +209,13 @@ class PlantNode(GraphNode):
     def _on_thrust(self, i: int, data: bytes):
         if self.state != PlantStatus.STATE_RUNNING:
             return
+        cpu = time.thread_time()
         try:
             cmd = cv.decode_thrust_command(data)
         except cv.DecodeError as exc:
             self._reject(f'{topics.thrust_command(i)}: {exc}')
             return
+        self.times.spent('decode', cpu)
         stamp = cmd.stamp_ns
         self.times.mark(f'thrust_rx_{i}', stamp)
         if i in self.stopped:
@@ -287,11 +289,13 @@ class PlantNode(GraphNode):
             u[j - 1] = self.held[j - 1]
             applied[j - 1] = self.feedback[j - 1]
         self.pending.clear()
+        cpu = time.thread_time()
         try:
             self.plant.step(u)
         except (PlantDiverged, ValueError) as exc:
             self._end(PlantStatus.STATE_FAILED, f'plant stopped: {exc}')
             return
+        self.times.spent('math', cpu)
         self.applied = applied
         if self.plant.last_slack:
             verdict = 'lets it go slack' if getattr(self.plant, 'slack_is_modelled', False) else 'does not hold'
@@ -349,6 +353,11 @@ class PlantNode(GraphNode):
         return TeamState(self.plant.stamp_ns, self.plant.steps, payload, cables, self.applied)
 
     def _publish(self):
+        cpu = time.thread_time()
+        self._send_step()
+        self.times.spent('publish', cpu)
+
+    def _send_step(self):
         self.crash.check(self.plant.stamp_ns)      # faults.kill: before the state of that step goes out
         team = self.team_state()
         stamp = team.stamp_ns
