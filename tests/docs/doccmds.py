@@ -5,7 +5,9 @@ A doc's commands are
 * every line of a fenced block marked ``bash`` or ``sh`` (``\\`` continues a line; ``#`` lines are
   comments), one block at a time, as a user pastes it into a shell: :class:`Block`;
 * ``console`` blocks: transcripts, ``$ COMMAND`` followed by what it prints (``...`` stands for
-  any text): the command runs and its output must contain the shown lines (numbers and all);
+  any text): the command runs and its output must contain the shown lines (numbers and all); a
+  transcript that shows an error (a shown line says ``error``) is one of a command that fails,
+  so there a non-zero exit is what the doc shows, not a failure (:attr:`Block.shows_error`);
 * a ``text`` block right after a ``bash`` block: what that block prints (checked the same way);
 * every inline code span that starts with ``ros2_ws/cbf`` and is not a synopsis (a synopsis has
   placeholders: ``[...]``, ``|``, ``...`` or a word in capitals such as ``BAG``, ``DIR``, ``FILE``).
@@ -33,6 +35,10 @@ class Block:
     expected: list[str] = field(default_factory=list)   # lines its output must contain, in order
     skipped: list[str] = field(default_factory=list)    # lines marked SKIP_MARK (with their reason)
     kind: str = 'bash'             # bash, console or inline
+
+    @property
+    def shows_error(self) -> bool:
+        return self.kind == 'console' and any('error' in ln.lower() for ln in self.expected)
 
     @property
     def where(self) -> str:

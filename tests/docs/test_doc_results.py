@@ -11,8 +11,9 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(1800)]
 
 
 def test_every_result_block_of_the_docs_is_what_the_code_gives(capsys):
-    found = {p.name: doc_results.blocks_in(p.read_text()) for p in doc_results.docs()}
-    assert {'headline', 'matrix', 'fault', 'lab'} <= set(found['README.md']), found['README.md']
+    root = doc_results.root()
+    found = {str(p.relative_to(root)): doc_results.blocks_in(p.read_text()) for p in doc_results.docs()}
+    assert {'headline', 'matrix', 'fault', 'lab', 'live'} <= set(found['README.md']), found
     code = doc_results.main(['--check'])
     assert code == 0, capsys.readouterr().err[-6000:]
 

@@ -20,6 +20,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -40,7 +41,7 @@ def _user_env(clone: Path) -> dict:
     env = {k: os.environ[k] for k in keep if k in os.environ}
     env['PATH'] = os.pathsep.join(p for p in os.environ.get('PATH', '').split(os.pathsep)
                                   if '/ros2_ws/' not in p and '.venv' not in p)
-    env['CBF_VENV'] = str(ROOT / 'ros2_ws' / '.venv')
+    env['CBF_VENV'] = os.environ.get('CBF_VENV', str(ROOT / 'ros2_ws' / '.venv'))   # as ros2_ws/cbf picks it
     env['CBF_MAX_DURATION'] = SHORT
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     return env
@@ -64,11 +65,29 @@ def clone(tmp_path_factory):
     shutil.rmtree(dest.parent, ignore_errors=True)
 
 
+TIMES: list = []        # (seconds, first command) of every block run: printed at the end of the module
+
+
 def run_block(clone: Path, commands: list[str], timeout: float = 900) -> subprocess.CompletedProcess:
     """The block as one bash script: stops at the first failing line and names it."""
     script = 'set -o pipefail\ntrap \'echo "[doc test] FAILED: $BASH_COMMAND" >&2\' ERR\nset -e\n' + '\n'.join(commands) + '\n'
-    return subprocess.run(['bash', '-c', script], cwd=clone, env=_user_env(clone), capture_output=True, text=True,
-                          timeout=timeout, start_new_session=True)
+    t0 = time.monotonic()
+    try:
+        return subprocess.run(['bash', '-c', script], cwd=clone, env=_user_env(clone), capture_output=True,
+                              text=True, timeout=timeout, start_new_session=True)
+    finally:
+        TIMES.append((time.monotonic() - t0, commands[0] if commands else ''))
+
+
+@pytest.fixture(scope='module', autouse=True)
+def _print_times():
+    """Where the module's time went (the slowest blocks), on the terminal past pytest's capture."""
+    t0 = time.monotonic()
+    yield
+    slow = sorted(TIMES, reverse=True)[:12]
+    sys.__stderr__.write(f'\n[doc test] {len(TIMES)} blocks in {sum(t for t, _ in TIMES):.0f} s (module '
+                         f'{time.monotonic() - t0:.0f} s with the clone\'s set-up); slowest:\n'
+                         + ''.join(f'  {t:6.1f} s  {c[:110]}\n' for t, c in slow))
 
 
 _RAN: dict = {}
@@ -88,7 +107,7 @@ def test_every_command_of_the_doc_runs_as_written(clone, doc):
         if r is None:
             continue
         text = r.stdout + r.stderr
-        if r.returncode != 0:
+        if r.returncode != 0 and not b.shows_error:
             failed.append(f'{b.where}: exit {r.returncode}: {b.commands}\n{text[-3000:]}')
             continue
         missing = output_matches(b.expected, text)

@@ -145,10 +145,16 @@ def live() -> str:
     cfg = closed_loop.load(root() / 'config' / SCENARIO)
     res = closed_loop.run(cfg, live=requests(root() / 'config'))
     m = res.metrics()
-    out = ['```text'] + [f'[send_path] {describe(a)}' for a in res.path_answers] + ['```', '']
+    # the plant time at which a real-time allocator answers a rejected path depends on the machine
+    # (the doc says so): shown as ``...``, what a reader's run matches
+    out = ['```text'] + [f'[send_path] {_machine_time(describe(a), a)}' for a in res.path_answers] + ['```', '']
     out.append(f'In process: RMS {100 * m["position_rms"]:.2f} cm after {m["window_start"]:g} s (max '
                f'{100 * m["position_max"]:.2f} cm), min h {_sign(m["min_h"])}, {m["slack_steps"]} slack steps.')
     return '\n'.join(out)
+
+
+def _machine_time(text: str, answer) -> str:
+    return text if answer.accepted else re.sub(r'at plant t = [0-9.]+ s', 'at plant t = ... s', text, count=1)
 
 
 def fault() -> str:
