@@ -80,23 +80,51 @@ def run_block(clone: Path, commands: list[str], timeout: float = 900) -> subproc
 
 
 @pytest.fixture(scope='module', autouse=True)
-def _print_times():
-    """Where the module's time went (the slowest blocks), on the terminal past pytest's capture."""
+def _print_times(request):
+    """Where the module's time went (the slowest blocks), on pytest's terminal."""
     t0 = time.monotonic()
     yield
-    slow = sorted(TIMES, reverse=True)[:12]
-    sys.__stderr__.write(f'\n[doc test] {len(TIMES)} blocks in {sum(t for t, _ in TIMES):.0f} s (module '
-                         f'{time.monotonic() - t0:.0f} s with the clone\'s set-up); slowest:\n'
-                         + ''.join(f'  {t:6.1f} s  {c[:110]}\n' for t, c in slow))
+    tr = request.config.pluginmanager.getplugin('terminalreporter')
+    if tr is None:
+        return
+    tr.write_line(f'[doc test] {len(TIMES)} blocks in {sum(t for t, _ in TIMES):.0f} s (module '
+                  f'{time.monotonic() - t0:.0f} s with the clone\'s set-up); the slowest:')
+    for t, c in sorted(TIMES, reverse=True)[:15]:
+        tr.write_line(f'  {t:6.1f} s  {c[:110]}')
 
 
 _RAN: dict = {}
+_DONE: dict = {}        # a workspace command line, comment stripped -> the output of the passed block it ran in
+
+
+def _key(command: str) -> str:
+    return re.sub(r'\s+#\s.*$', '', command).strip()
+
+
+def _run_doc_block(clone: Path, commands: list[str]) -> subprocess.CompletedProcess:
+    """The block, with the workspace commands that an earlier doc's block already ran as written
+    (the same line, in the same clone; e.g. a package README repeating the README) left out: their
+    output is that block's. Shell lines (``export``, ``wait``) and background jobs always run."""
+    def done(c):
+        return c.startswith('ros2_ws/cbf ') and not c.rstrip().endswith('&') and _key(c) in _DONE
+    earlier = list(dict.fromkeys(_DONE[_key(c)] for c in commands if done(c)))
+    todo = [c for c in commands if not done(c)]
+    if todo:
+        r = run_block(clone, todo)
+    else:
+        r = subprocess.CompletedProcess(commands, 0, '', '')
+    r = subprocess.CompletedProcess(r.args, r.returncode, ''.join(earlier) + r.stdout, r.stderr)
+    if r.returncode == 0:
+        for c in todo:
+            if c.startswith('ros2_ws/cbf '):
+                _DONE.setdefault(_key(c), r.stdout + r.stderr)
+    return r
 
 
 def ran(clone: Path, doc: str) -> list:
     """The doc's blocks, run in order (once per module): [(block, completed process or None)]."""
     if doc not in _RAN:
-        _RAN[doc] = [(b, run_block(clone, b.commands) if b.commands else None) for b in blocks(clone / doc)]
+        _RAN[doc] = [(b, _run_doc_block(clone, b.commands) if b.commands else None) for b in blocks(clone / doc)]
     return _RAN[doc]
 
 
