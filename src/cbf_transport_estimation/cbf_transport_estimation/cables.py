@@ -82,4 +82,9 @@ def cable_covariance(J: np.ndarray, P_trans: np.ndarray, P_att: np.ndarray, P_ua
 def bound(P: np.ndarray, k_sigma: float) -> float:
     """``k_sigma sqrt(largest eigenvalue of P)``: the radius of the ball that holds the
     ``k_sigma`` ellipsoid of ``P`` (same units as the square root of P's entries)."""
-    return float(k_sigma * np.sqrt(max(float(np.linalg.eigvalsh(P)[-1]), 0.0)))
+    return float(bounds(np.asarray(P)[None], k_sigma)[0])
+
+
+def bounds(Ps: np.ndarray, k_sigma: float) -> np.ndarray:
+    """:func:`bound` of each matrix of the stack ``Ps`` (m, 3, 3), in one LAPACK call."""
+    return k_sigma * np.sqrt(np.maximum(np.linalg.eigvalsh(Ps)[:, -1], 0.0))

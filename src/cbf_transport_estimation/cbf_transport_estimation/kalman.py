@@ -28,6 +28,7 @@ Attitude error convention: ``R_true = R^ exp(hat(dtheta))``, ``dtheta`` a body-f
 from __future__ import annotations
 
 import copy
+import functools
 import math
 
 import numpy as np
@@ -52,21 +53,28 @@ def log_so3(r: np.ndarray) -> np.ndarray:
     return skew * (angle / (2.0 * math.sin(angle)))
 
 
+@functools.lru_cache(maxsize=512)
 def _transition(dt: float) -> np.ndarray:
+    """F of the module docstring (read-only: one array per ``dt``, the same few recur)."""
     F = np.eye(9)
     for k in range(3):
         F[k, 3 + k] = F[3 + k, 6 + k] = dt
         F[k, 6 + k] = 0.5 * dt * dt
+    F.flags.writeable = False
     return F
 
 
+@functools.lru_cache(maxsize=512)
 def _process(dt: float, sigma_a: float, sigma_b: float) -> np.ndarray:
+    """Q of the module docstring (read-only, cached as :func:`_transition`)."""
     a, b = sigma_a * sigma_a, sigma_b * sigma_b
     d2, d3, d4, d5 = dt * dt, dt ** 3, dt ** 4, dt ** 5
     m = np.array([[a * d3 / 3.0 + b * d5 / 20.0, a * d2 / 2.0 + b * d4 / 8.0, b * d3 / 6.0],
                   [a * d2 / 2.0 + b * d4 / 8.0, a * dt + b * d3 / 3.0, b * d2 / 2.0],
                   [b * d3 / 6.0, b * d2 / 2.0, b * dt]])
-    return np.kron(m, np.eye(3))
+    Q = np.kron(m, np.eye(3))
+    Q.flags.writeable = False
+    return Q
 
 
 def _update(P: np.ndarray, y: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -152,7 +160,7 @@ class AttitudeFilter(_BodyFilter):
 
     def _transition(self, dt: float) -> np.ndarray:
         """At the current ``Omega``: the body-frame attitude error rotates with the body."""
-        F = _transition(dt)
+        F = _transition(dt).copy()
         F[0:3, 0:3] = expm_so3(-self.Omega * dt)
         return F
 

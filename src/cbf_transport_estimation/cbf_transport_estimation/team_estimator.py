@@ -40,7 +40,7 @@ from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.sensors import MocapFrame, body_names
 
-from .cables import bound, cable_covariance, cable_jacobian, cable_state, cross
+from .cables import bounds, cable_covariance, cable_jacobian, cable_state, cross
 from .kalman import AttitudeFilter, TranslationFilter
 from .params import EstimatorParams
 from .predictor import CommandHistory, ModelPredictor
@@ -206,16 +206,16 @@ class TeamEstimator:
                                      bool(tension[i] <= 0.0), ACTIVE))
         age = (t_ns - self.filter_ns) * 1e-9
         P, A = b.trans.P, b.att.P
+        eps = bounds(np.concatenate([np.stack([P[0:3, 0:3], P[3:6, 3:6], A[0:3, 0:3], A[3:6, 3:6]]),
+                                     cov[:, 0:3, 0:3], cov[:, 3:6, 3:6]]), k)
         info = {
             'stamp_ns': t_ns, 'filter_ns': self.filter_ns, 'age': age, 'stale': age > self.params.max_horizon,
             'cov_x_L': P[0:3, 0:3].copy(), 'cov_v_L': P[3:6, 3:6].copy(),
             'cov_R_L': A[0:3, 0:3].copy(), 'cov_Omega_L': A[3:6, 3:6].copy(),
             'cov_uav_position': np.array([f.P[0:3, 0:3] for f in b.uavs]),
             'cov_cable': cov, 'cov_q': cov[:, 0:3, 0:3].copy(), 'cov_omega': cov[:, 3:6, 3:6].copy(),
-            'eps_x_L': bound(P[0:3, 0:3], k), 'eps_v_L': bound(P[3:6, 3:6], k),
-            'eps_R_L': bound(A[0:3, 0:3], k), 'eps_Omega_L': bound(A[3:6, 3:6], k),
-            'eps_q': np.array([bound(c[0:3, 0:3], k) for c in cov]),
-            'eps_omega': np.array([bound(c[3:6, 3:6], k) for c in cov]),
+            'eps_x_L': float(eps[0]), 'eps_v_L': float(eps[1]), 'eps_R_L': float(eps[2]), 'eps_Omega_L': float(eps[3]),
+            'eps_q': eps[4:4 + n].copy(), 'eps_omega': eps[4 + n:].copy(),
             'tension': np.asarray(tension, dtype=float).copy(),
             'accel_bias_L': b.trans.b.copy(), 'angular_accel_bias_L': b.att.beta.copy(),
             'accel_bias_uav': np.array([f.b for f in b.uavs]),
