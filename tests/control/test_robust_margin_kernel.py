@@ -62,3 +62,22 @@ def test_a_margin_of_nothing_leaves_the_step_unchanged():
         rows[name] = [ctrl.step(*args)[0].thrust for args in samples()]
     assert all(np.array_equal(x, y) for x, y in zip(rows['off'], rows['zero']))
     assert any(not np.array_equal(x, y) for x, y in zip(rows['off'], rows['some']))
+
+
+def test_the_certified_margin_is_finite_and_capped_however_large_the_input():
+    """A margin that does not settle (the hold's bounds grow without end for a large input) is the
+    row's relaxation's: the step takes ``MARGIN_CAP``, never inf or NaN (which OSQP refuses)."""
+    rng = np.random.default_rng(7)
+    capped = 0
+    for _ in range(300):
+        ang, az = rng.uniform(0, 0.19), rng.uniform(0, 2 * math.pi)
+        q = (math.sin(ang) * math.cos(az), math.sin(ang) * math.sin(az), math.cos(ang))
+        w = tuple(rng.normal(0, 3.0, 3))
+        un = tuple(rng.normal(0, 10.0 ** rng.uniform(0, 3), 3))
+        P = _P(rng.uniform(0, 0.05), rng.uniform(0, 0.5), 0.005)
+        c = cbf.RowConstants(delta=0.5, bound='tight')
+        a, b0, bnd = cbf.row(np.array(q), np.array(w), c)
+        M = UK.certified_margin(q, w, un, tuple(a), b0 - bnd, bnd, rng.uniform(0, 50), P, True)
+        assert math.isfinite(M) and 0.0 <= M <= UK.MARGIN_CAP, (q, w, un, M)
+        capped += M == UK.MARGIN_CAP
+    assert capped > 0           # some inputs do reach the cap (the case this test is for)

@@ -183,14 +183,17 @@ class RobustMargin(Schema):
     """The CBF row's measurement-robust and sampled-data margin (docs/paper/measurement_robust_cbf.md):
     the row is tightened so that it holds for the true state whenever the estimate is within
     ``eps_q`` / ``eps_omega`` of it, and over the whole hold ``sample_period`` (+ ``latency``) of the
-    command, not only at the step. Off: the paper's row on the state as given (exact states)."""
+    command, not only at the step. Off: the paper's row on the state as given (exact states). The
+    default bounds are the lab profile's estimate errors (RMS, config/paper_lab.yaml)."""
 
     enabled: bool = spec(False, what='tighten the CBF row by the measurement-robust and sampled-data margin')
-    eps_q: float = spec(0.005, lo=0.0, hi=0.5, what='bound of |q_i - q_i^| of the state the UAV is given [-]')
-    eps_omega: float = spec(0.08, lo=0.0, hi=10.0, what='bound of |omega_i - omega_i^| [rad/s]')
+    eps_q: float = spec(0.002, lo=0.0, hi=0.5, what='bound of |q_i - q_i^| of the state the UAV is given [-]')
+    eps_omega: float = spec(0.02, lo=0.0, hi=10.0, what='bound of |omega_i - omega_i^| [rad/s]')
     eps_accel: float = spec(0.0, lo=0.0, hi=100.0, what='bound of the feed-forward acceleration error [m/s^2]')
-    sample_period: float = spec(0.005, lo=0.0, hi=1.0, what=(
-        'the hold of each command [s]: 1 / simulator.control_rate (0: no sampled-data margin)'))
+    sample_period: float = spec(0.0, lo=0.0, hi=1.0, what=(
+        'the hold of each command [s] the row is made robust over, e.g. 1 / simulator.control_rate; 0 '
+        '(the default): no sampled-data margin, whose worst case as derived takes most of the row and '
+        'makes the loop fail (docs/results/measurement_robust_margin.md)'))
     latency: float = spec(0.0, lo=0.0, hi=1.0, what='latency of the state not compensated by the estimator [s]')
     tension_max: float = spec(20.0, lo=0.0, hi=1e4, what='bound of the cable tension on the hold [N]')
     force_rate: float = spec(50.0, lo=0.0, hi=1e6, what="bound of the rate of the cable's relative force on the hold [N/s]")

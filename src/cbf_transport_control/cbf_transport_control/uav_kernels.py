@@ -267,7 +267,9 @@ def certified_margin(q, w, un, a, b, bnd, tension_cmd, P, tilt):
         if a_norm <= 0.0:
             break
         U = un_norm + max(0.0, dot(a, un) - (b - M)) / a_norm
-    return robust_margin(q, w, U, P, tilt, tension_cmd, a_norm, bnd) if a_norm > 0.0 else M
+    if a_norm > 0.0:
+        M = robust_margin(q, w, U, P, tilt, tension_cmd, a_norm, bnd)
+    return M if M < MARGIN_CAP else MARGIN_CAP       # an unbounded (or NaN) margin is capped too
 
 
 @kernel
