@@ -22,11 +22,11 @@ from cbf_transport_msgs.msg import TeamState as TeamStateMsg
 pytestmark = [pytest.mark.ros]
 
 
-def uav_child(ros, tmp_path, peer_timeout):
+def uav_child(ros, tmp_path, peer_timeout, **sections):
     from rosutil import CONFIG
 
     from cbf_transport_scenario.scenario_file import load_config
-    cfg = load_config(CONFIG / 'paper.yaml', {'faults': {'peer_timeout': peer_timeout}})
+    cfg = load_config(CONFIG / 'paper.yaml', {'faults': {'peer_timeout': peer_timeout}, **sections})
     p = cfg.node_params('uav')
     p['uav'] = {'index': 1}
     p['graph']['record'] = False        # no recorder here: the test's subscriptions stand in for plant + allocator
@@ -91,6 +91,40 @@ def test_silent_allocator_gives_safe_hold_and_nan_too(ros, tmp_path):
         wait_for(lambda: len(got['safety']) >= 3, 0.8 * peer_timeout, 'the safe hold of the next step, without a second wait')
         assert got['safety'][2].qp_status == SafetyStatus.QP_SAFE_HOLD
         assert child.output().count('the allocator is silent') == 1, child.output()
+    finally:
+        child.stop()
+
+
+def test_the_runs_last_state_is_not_waited_on(ros, tmp_path):
+    """In lockstep the allocator does not answer the run's last state (the plant will not step
+    again); the UAV does not wait for that answer either, so a shutdown slower than
+    graph.peer_timeout is not logged as a silent allocator (seen on a loaded machine)."""
+    peer_timeout, steps = 0.5, 4
+    child, cfg = uav_child(ros, tmp_path, peer_timeout=peer_timeout, run={'duration': steps * 0.005})
+    node = ros.node('fake_graph')
+    q = qos(topics.LOCKSTEP)
+    got = []
+    node.create_subscription(ThrustCommand, topics.thrust_command(1), got.append, q)
+    pub_t = node.create_publisher(TeamStateMsg, topics.TEAM_STATE, q)
+    pub_a = node.create_publisher(AllocatorCommandMsg, topics.allocator_command(1), q)
+    try:
+        wait_for(lambda: pub_t.get_subscription_count() >= 1 and pub_a.get_subscription_count() >= 1,
+                 30, 'the UAV node to subscribe')
+        z = np.zeros(3)
+        qdir = np.array([0.0, 0.0, 1.0])
+        for k in range(steps + 1):
+            stamp = k * 5_000_000
+            cables = [CableState(stamp, i, qdir, z, 1.0, qdir, z, 5.0) for i in (1, 2, 3)]
+            fb = [UavFeedback(i, False, 0, z, False) for i in (1, 2, 3)]
+            pub_t.publish(cv.encode_team_state(TeamState(stamp, k, PayloadState(stamp, z, z, np.eye(3), z),
+                                                         cables, fb)))
+            if k < steps:       # the allocator answers every state but the last
+                pub_a.publish(cv.encode_allocator_command(AllocatorCommand(stamp, 1, np.array([0, 0, 5.0]),
+                                                                           z, z, z, z, z, z, False)))
+                wait_for(lambda: len(got) >= k + 1, 30, f'the thrust of step {k}')
+        with pytest.raises(TimeoutError):     # three times the timeout: no hold, no error
+            wait_for(lambda: 'silent' in child.output() or len(got) > steps, 3 * peer_timeout, 'a hold')
+        assert len(got) == steps and '[ERROR]' not in child.output(), child.output()
     finally:
         child.stop()
 

@@ -128,6 +128,10 @@ class UavNode(GraphNode):
             if self.first_state_rx is None:
                 self.first_state_rx = now
             if self.lockstep:
+                if run_ended(self.graph, stamp):
+                    # the run's last state: the allocator does not answer it (the plant will not
+                    # step again), so it is not waited on either (a slow shutdown is not a fault)
+                    return
                 self.first_seen.setdefault(stamp, now)
         self.sync.put(stamp, slot, value)
         self._try_step()
