@@ -124,7 +124,7 @@ def test_cli_rejects_missing_and_corrupt_bags(tmp_path, capsys):
     assert str(missing) in err and 'does not exist' in err
     broken = tmp_path / 'broken'
     S.write_synthetic_run(broken, steps=5)
-    f = broken / 'broken_0.mcap'
+    f, = broken.glob('*.mcap')          # the bag's one storage file
     f.write_bytes(b'\x89MCAP0\r\n' + b'\0' * 64)
     assert analysis.main([str(broken), '--no-figures']) == 1
     err = capsys.readouterr().err

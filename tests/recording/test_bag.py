@@ -165,6 +165,23 @@ def test_split_bag_without_merge_reads_the_same(tmp_path):
     assert out['mcap_counts'] == out['anyreader_counts'] == {t: len(v) for t, v in written.items()}
 
 
+@pytest.mark.parametrize('storage', STORAGES)
+def test_a_bag_of_one_segment_has_the_merged_name_too(tmp_path, storage):
+    """A clean close gives ``<name><ext>`` however many flushes the run took (one segment, as a
+    short run within one flush interval has, is renamed; the recorder's test saw ``run_0.mcap``)."""
+    path = tmp_path / 'one'
+    with bag.BagWriter(path, storage=storage, flush_interval=3600) as w:
+        w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        store = bag.make_typestore()
+        clock = store.types['rosgraph_msgs/msg/Clock'](store.types['builtin_interfaces/msg/Time'](sec=1, nanosec=0))
+        for k in range(3):
+            w.write('/clock', bytes(store.serialize_cdr(clock, 'rosgraph_msgs/msg/Clock')), 1000 + k)
+    ext = '.mcap' if storage == 'mcap' else '.db3'
+    assert sorted(p.name for p in path.glob('*' + ext)) == ['one' + ext]
+    run = bag.load_run(path)
+    assert run.clean_close and not run.problems and run.counts == {'/clock': 3}
+
+
 WRITER_CHILD = textwrap.dedent('''
     import json, mmap, struct, sys, time
     from cbf_transport_recording import bag

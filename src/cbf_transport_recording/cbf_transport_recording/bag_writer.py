@@ -308,8 +308,22 @@ class BagWriter:
         self._custom[f'{_KEY}clean_close'] = 'true'
         if self.merge_on_close and len(self._segments) > 1:
             self._merge()
+        elif self.merge_on_close and len(self._segments) == 1:
+            self._rename_single()
         else:
             _write_metadata(self.path, self.storage, self._segments, self._listed, self._custom)
+
+    def _rename_single(self) -> None:
+        """A bag of one segment gets the merged bag's name ``<name><ext>`` too (a clean close
+        always gives the same file name, however many flushes the run took); a kill between the
+        rename and the metadata rewrite is repaired as one during a merge."""
+        seg = self._segments[0]
+        name = f'{self.path.name}{self._ext}'
+        if seg.name != name:
+            os.replace(self.path / seg.name, self.path / name)
+            self._segments = [dataclasses.replace(seg, name=name)]
+        self._custom[f'{_KEY}merged'] = 'true'
+        _write_metadata(self.path, self.storage, self._segments, self._listed, self._custom)
 
     def abort(self) -> None:
         """Drop the open segment (as a crash would) and stop; closed segments stay readable."""
