@@ -88,16 +88,22 @@ class GraphParams(FaultSettings):
         'subscribes; 0 = off'))
     visualizer: bool = spec(False, what=(
         'a visualiser is part of the graph: the plant waits for it before the first step'))
+    estimator: bool = spec(False, what=(
+        'an estimator node is part of the graph (sensors.enabled): it subscribes to the thrusts too, '
+        'so a UAV waits for it and the plant before its first thrust'))
 
-def expected_subscribers(topic_kind: str, n: int, record: bool) -> int:
+def expected_subscribers(topic_kind: str, n: int, record: bool, estimator: bool = False) -> int:
     """How many subscriptions each publisher of the graph must have matched before it may
     publish its first message (so no message of a lockstep run is lost to discovery).
 
     ``team_state``: allocator + n UAVs; ``allocator_command``: that UAV; ``thrust_command``: the
-    plant; telemetry (``safety_status``, ``allocator_status``, ``plant_status``): nobody but the
-    recorder.
+    plant, and the estimator when it is part of the graph (counting only the plant there, a UAV
+    could see the estimator and the recorder matched before the plant, and its first thrust
+    never reached the plant: the lockstep run then stalled until the UAV was declared lost);
+    telemetry (``safety_status``, ``allocator_status``, ``plant_status``): nobody but the recorder.
     """
-    base = {'team_state': 1 + n, 'allocator_command': 1, 'thrust_command': 1}.get(topic_kind, 0)
+    base = {'team_state': 1 + n, 'allocator_command': 1,
+            'thrust_command': 2 if estimator else 1}.get(topic_kind, 0)
     return base + (1 if record else 0)
 
 

@@ -75,7 +75,7 @@ class UavNode(GraphNode):
         self.sync = StepSync({'state', 'command'} if self.lockstep else {'state'})
         rec = self.graph.record
         self.readers = ReadersMatched(
-            self, [(self.pub_thrust, expected_subscribers('thrust_command', self.system.n, rec)),
+            self, [(self.pub_thrust, expected_subscribers('thrust_command', self.system.n, rec, self.graph.estimator)),
                    (self.pub_safety, expected_subscribers('safety_status', self.system.n, rec))],
             'the plant and the allocator', self.graph.discovery_timeout)
         self.command = None                 # newest allocator command (real time)

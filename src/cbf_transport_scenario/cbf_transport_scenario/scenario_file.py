@@ -287,7 +287,8 @@ class ScenarioConfig:
              'lockstep': plant.mode == 'lockstep',
              'telemetry_decimation': int(self.run.telemetry_decimation),
              'viz_rate': float(self.run.viz_rate),
-             'visualizer': bool(self.objects['launch'].visualizer)}
+             'visualizer': bool(self.objects['launch'].visualizer),
+             'estimator': bool(self.objects['sensors'].enabled)}
         g.update(self.objects['faults'].graph())
         g.update(extra)
         sec = Section(g, self.path, 'graph')
