@@ -85,12 +85,14 @@ def _print_times(request):
     t0 = time.monotonic()
     yield
     tr = request.config.pluginmanager.getplugin('terminalreporter')
-    if tr is None:
+    capman = request.config.pluginmanager.getplugin('capturemanager')
+    if tr is None or capman is None:
         return
-    tr.write_line(f'[doc test] {len(TIMES)} blocks in {sum(t for t, _ in TIMES):.0f} s (module '
-                  f'{time.monotonic() - t0:.0f} s with the clone\'s set-up); the slowest:')
-    for t, c in sorted(TIMES, reverse=True)[:15]:
-        tr.write_line(f'  {t:6.1f} s  {c[:110]}')
+    with capman.global_and_fixture_disabled():      # a teardown's output is captured otherwise
+        tr.write_line(f'[doc test] {len(TIMES)} blocks in {sum(t for t, _ in TIMES):.0f} s (module '
+                      f'{time.monotonic() - t0:.0f} s with the clone\'s set-up); the slowest:')
+        for t, c in sorted(TIMES, reverse=True)[:15]:
+            tr.write_line(f'  {t:6.1f} s  {c[:110]}')
 
 
 _RAN: dict = {}

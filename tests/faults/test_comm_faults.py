@@ -1,6 +1,10 @@
 """Communication faults (issue 6, item 6): in real time, faults.link_drop / link_delay act on the
 allocator -> UAV commands: the bag shows the dropped commands (fewer allocator commands than
-allocator steps), the log counts them, and the run goes on (UAVs hold the newest command)."""
+allocator steps), the log counts them, and the run goes on (UAVs hold the newest command).
+
+The real-time runs here are at 100 Hz (1 ms RK4 steps as at 200 Hz): what they test does not
+depend on the rate, and the launcher's preflight refuses a real-time rate the machine cannot hold
+with a margin (200 Hz needs 250 lockstep steps/s; a loaded 2-core machine held 213 in CI)."""
 
 import re
 
@@ -11,11 +15,12 @@ from faultutil import launch, scenario
 from cbf_transport_recording.bag import load_run
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
+REALTIME = {'mode': 'realtime', 'command_timeout': 2.0, 'control_rate': 100.0, 'substeps': 10}
 
 
 def test_lossy_delayed_link_in_real_time(tmp_path):
     cfg = scenario(tmp_path, run={'duration': 3.0}, trajectory={'start': 'smooth'},
-                   simulator={'mode': 'realtime', 'command_timeout': 2.0},
+                   simulator=REALTIME,
                    faults={'link_drop': 0.3, 'link_delay': 0.01, 'link_seed': 1, 'peer_timeout': 3.0})
     code, log, out = launch(tmp_path, cfg)
     assert code == 0, log[-3000:]
@@ -43,7 +48,7 @@ def test_real_time_starts_after_every_uav_answered_t0_with_a_command(tmp_path):
     answered t = 0, and the UAVs answer it with a real allocator command (not the safe hold
     of "no command yet", which is what a UAV whose first command is still in flight sends)."""
     cfg = scenario(tmp_path, run={'duration': 1.0}, trajectory={'start': 'smooth'},
-                   simulator={'mode': 'realtime', 'command_timeout': 2.0}, faults={'peer_timeout': 3.0})
+                   simulator=REALTIME, faults={'peer_timeout': 3.0})
     code, log, out = launch(tmp_path, cfg)
     assert code == 0, log[-3000:]
     assert 'every UAV answered t = 0' in (out / 'logs' / 'simulator.log').read_text()

@@ -268,12 +268,14 @@ def blocks_in(text: str) -> list[str]:
 
 
 def render(text: str, computed: dict) -> str:
-    return BLOCK.sub(lambda m: m.group(1) + computed[m.group(2)].rstrip('\n') + '\n' + m.group(4), text)
+    return BLOCK.sub(lambda m: m.group(1) + computed[m.group(2)].rstrip('\n') + '\n' + m.group(4)
+                     if m.group(2) in computed else m.group(0), text)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog='cbf_docs', description=__doc__.split('\n\n')[0])
-    ap.add_argument('names', nargs='*', help=f'print these blocks ({", ".join(RESULTS)})')
+    ap.add_argument('names', nargs='*', help=f'print these blocks ({", ".join(RESULTS)}); with --check or '
+                                              '--write, check or rewrite only these')
     what = ap.add_mutually_exclusive_group()
     what.add_argument('--check', action='store_true', help='exit 1 if a doc\'s block differs from the code\'s')
     what.add_argument('--write', action='store_true', help='rewrite the blocks of the docs')
@@ -281,11 +283,13 @@ def main(argv=None) -> int:
     unknown = [n for n in a.names if n not in RESULTS]
     if unknown:
         ap.error(f'no block {unknown[0]!r}; the blocks are: {", ".join(RESULTS)}')
-    if a.names:
+    if a.names and not (a.check or a.write):
         for n in a.names:
             print(RESULTS[n]())
         return 0
     found = {p: blocks_in(p.read_text()) for p in docs()}
+    if a.names:
+        found = {p: [n for n in names if n in a.names] for p, names in found.items()}
     bad = sorted({n for names in found.values() for n in names if n not in RESULTS})
     if bad:
         print(f'[docs] unknown result blocks {bad}; the blocks are: {", ".join(RESULTS)}', file=sys.stderr)
@@ -296,7 +300,7 @@ def main(argv=None) -> int:
         if not names:
             continue
         text = p.read_text()
-        new = render(text, computed)
+        new = render(text, computed)     # a block not computed (not among the names) is kept as it is
         if new != text:
             stale.append(p)
             if a.write:
@@ -307,7 +311,7 @@ def main(argv=None) -> int:
         for p in stale:
             old = {m.group(2): m.group(3) for m in BLOCK.finditer(p.read_text())}
             for n, body in old.items():
-                if body.rstrip('\n') != computed[n].rstrip('\n'):
+                if n in computed and body.rstrip('\n') != computed[n].rstrip('\n'):
                     print(f'--- {p.name}: block {n} in the doc\n{body}+++ what the code gives now\n{computed[n]}\n',
                           file=sys.stderr)
         return 1
