@@ -23,6 +23,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TeamState.msg"
   "msg/UavState.msg"
   "msg/AllocatorCommand.msg"
+  "msg/TeamCommand.msg"
   "msg/ThrustCommand.msg"
   "msg/SafetyStatus.msg"
   "msg/SeparationPair.msg"

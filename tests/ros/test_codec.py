@@ -18,6 +18,7 @@ from cbf_transport_msgs.msg import (
     AllocatorStatus,
     SafetyStatus,
     Separations,
+    TeamCommand,
     TeamState,
     ThrustCommand,
     UavState,
@@ -82,10 +83,10 @@ def team_msg(s: states.TeamState) -> TeamState:
     return m
 
 
-def same_wire(cls, ours: bytes, theirs: bytes, sizes=None) -> bool:
+def same_wire(cls, ours: bytes, theirs: bytes, sizes=None, strings=None) -> bool:
     """Equal bytes, but for the padding CDR leaves unspecified (rclpy leaves stale memory there)
     and the up to 4 bytes rclpy may append to a message that ends in an empty sequence."""
-    lay = Codec(cls).layout(sizes, {'header.frame_id': 'world'})
+    lay = Codec(cls).layout(sizes, {'header.frame_id': 'world', **(strings or {})})
     return len(ours) == lay.size + 4 and 0 <= len(theirs) - len(ours) <= 4 and \
         lay.without_padding(theirs) == lay.without_padding(ours) == ours
 
@@ -141,6 +142,31 @@ def test_commands_and_telemetry_are_bit_exact_with_rclpy():
         m = deserialize_message(wire, Separations)
         assert same_wire(Separations, wire, serialize_message(m), {'pairs': len(pairs)}) and len(m.pairs) == len(pairs)
         assert cv.decode_separations(wire) == (st, pairs)
+
+
+def test_team_command_is_bit_exact_with_rclpy_and_each_uav_finds_its_own():
+    for n in (0, 1, 3, 4):
+        st = rnd_stamp()
+        active = sorted(RNG.sample(range(1, 6), n))
+        cmds = [states.AllocatorCommand(st, i, *(vec3() for _ in range(7)), RNG.random() < .5) for i in active]
+        wire = cv.encode_team_command(st, cmds)
+        m = deserialize_message(wire, TeamCommand)
+        assert [c.uav_index for c in m.commands] == active and m.header.frame_id == 'world'
+        assert same_wire(TeamCommand, wire, serialize_message(m), {'commands': n},
+                         {'commands.header.frame_id': 'world'})
+        back = cv.decode_team_command(serialize_message(m))
+        assert [c.uav_index for c in back] == active
+        for i in range(1, 6):
+            mine = cv.command_for(wire, i)
+            if i not in active:
+                assert mine is None
+                continue
+            sent = cmds[active.index(i)]
+            assert mine.uav_index == i and mine.stamp_ns == st and mine.hold_estimates == sent.hold_estimates
+            for f in ('desired_cable_force', 'payload_acceleration', 'angular_velocity_error'):
+                assert same_bits(getattr(mine, f), getattr(sent, f)), (i, f)
+    with pytest.raises(cv.DecodeError, match='TeamCommand'):
+        cv.command_for(wire[:-5], 1)
 
 
 def test_allocator_status_with_empty_and_full_active_lists():

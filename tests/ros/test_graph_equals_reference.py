@@ -9,8 +9,10 @@ from rosutil import CONFIG
 
 from cbf_transport_analysis.metrics import flight_metrics
 from cbf_transport_analysis.run_arrays import flight_from_bag
+from cbf_transport_common import topics as T
 from cbf_transport_inprocess import closed_loop
 from cbf_transport_launch.launcher import Launcher
+from cbf_transport_recording.bag import bag_counts
 from cbf_transport_scenario.scenario_file import load_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -26,13 +28,18 @@ MISMATCH = {'mismatch': {'payload_mass': 0.2, 'cable_length': 0.05, 'attachment_
             'disturbances': {'profile': 'random', 'seed': 2, 'gust_rate': 2.0}}
 
 
-@pytest.mark.parametrize('cbf, extra', [(True, {}), (False, {}), (True, MISMATCH)],
-                         ids=['cbf', 'no_cbf', 'mismatch_random'])
+@pytest.mark.parametrize('cbf, extra', [(True, {}), (False, {}), (True, MISMATCH),
+                                        (True, {'launch': {'command_layout': 'team'}})],
+                         ids=['cbf', 'no_cbf', 'mismatch_random', 'team_command'])
 def test_graph_bag_equals_in_process_run(tmp_path, cbf, extra):
     over = {'run': {'duration': DURATION}, 'controller': {'cbf': {'enabled': cbf}}, **extra}
     cfg = load_config(CONFIG / 'paper.yaml', over)
     assert Launcher(cfg, tmp_path / 'graph', quiet=True).run() == 0
     graph = flight_from_bag(tmp_path / 'graph' / 'bag')
+    counts = bag_counts(tmp_path / 'graph' / 'bag')
+    team = extra.get('launch', {}).get('command_layout') == 'team'    # every command in one message a step
+    assert counts.get(T.TEAM_COMMAND, 0) == (round(DURATION * 200) if team else 0), counts
+    assert counts.get(T.allocator_command(1), 0) == (0 if team else round(DURATION * 200)), counts
     ref = closed_loop.run(load_config(CONFIG / 'paper.yaml', over))
     k = len(ref.t)
     assert k == round(DURATION * 200) and graph.steps == k

@@ -118,6 +118,32 @@ def scenario_of(run: bagmod.Run) -> dict | None:
     return json.loads(text) if text else None
 
 
+def allocator_commands(run: bagmod.Run, n: int) -> list[bagmod.TopicData | None]:
+    """The allocator's commands to each of the ``n`` UAVs (``stamp_ns`` and the command's fields),
+    from ``/uav<i>/allocator_command`` or, in the team layout, from the elements of
+    ``/team/allocator_command`` that name UAV i (None: no command of that UAV in the bag)."""
+    team = run.get(T.TEAM_COMMAND)
+    if team is None or not team.count:
+        return [run.get(T.allocator_command(i)) for i in range(1, n + 1)]
+    idx = team['commands.uav_index']
+    fields = [k[len('commands.'):] for k in team if k.startswith('commands.') and k != 'commands.uav_index']
+    rows: list[list] = [[] for _ in range(n)]          # per UAV: (message, element)
+    for m in range(team.count):
+        for e, i in enumerate(np.atleast_1d(idx[m])):
+            if 1 <= int(i) <= n:
+                rows[int(i) - 1].append((m, e))
+    out: list[bagmod.TopicData | None] = []
+    for i, r in enumerate(rows):
+        cols = {'stamp_ns': np.array([team['stamp_ns'][m] for m, _ in r], dtype=np.int64),
+                'uav_index': np.full(len(r), i + 1)}
+        for f in fields:
+            col = team[f'commands.{f}']
+            cols[f] = np.array([np.atleast_1d(col[m])[e] for m, e in r])
+        out.append(bagmod.TopicData(T.allocator_command(i + 1), 'cbf_transport_msgs/msg/AllocatorCommand',
+                                    cols, len(r)))
+    return out
+
+
 def _by_stamp(stamps: np.ndarray, data: bagmod.TopicData | None, cols) -> dict:
     """Arrays of ``data``'s fields aligned to ``stamps`` (NaN where the topic has no message)."""
     out = {}
@@ -156,9 +182,9 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
     system = sc['system']
     stamps_all = team['stamp_ns'].astype(np.int64)
     n = team['uavs.uav_index'].shape[1]
+    commands = allocator_commands(run, n)
     answered = set()
-    for i in range(1, n + 1):
-        c = run.get(T.allocator_command(i))
+    for c in commands:
         if c is not None and c.count:
             answered.update(int(s) for s in c['stamp_ns'])
     rows = np.array([s in answered for s in stamps_all.tolist()]) if answered else \
@@ -182,7 +208,7 @@ def flight_from_bag(path: Path | str, label: str = '', scenario: dict | None = N
     for i in range(n):
         th = _by_stamp(stamps, run.get(T.thrust_command(i + 1)), [('u', lambda d: d.vec('thrust'), 3)])
         thrust[:, i] = th['u']
-        cm = _by_stamp(stamps, run.get(T.allocator_command(i + 1)),
+        cm = _by_stamp(stamps, commands[i],
                        [('mu', lambda d: d.vec('desired_cable_force'), 3)])
         mu_d[:, i] = cm['mu']
         ss = run.get(T.safety_status(i + 1))

@@ -18,7 +18,7 @@ import time
 import cbf_transport_msgs.msg as M
 from cbf_transport_common.domain import local_discovery, reserve_domain_id
 
-TYPES = ['TeamState', 'AllocatorCommand', 'ThrustCommand', 'SafetyStatus',
+TYPES = ['TeamState', 'AllocatorCommand', 'TeamCommand', 'ThrustCommand', 'SafetyStatus',
          'Separations', 'PlantStatus', 'AllocatorStatus', 'PathSegments', 'PathStatus']
 IN = '/smoke/in/'
 OUT = '/smoke/out/'

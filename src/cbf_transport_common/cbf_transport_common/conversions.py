@@ -36,6 +36,7 @@ from cbf_transport_msgs.msg import (
     PlantStatus,
     SafetyStatus,
     Separations,
+    TeamCommand,
     TeamState,
     ThrustCommand,
 )
@@ -49,6 +50,7 @@ _FRAME = {'header.frame_id': WORLD}
 
 _team = Codec(TeamState)
 _command = Codec(AllocatorCommand)
+_team_command = Codec(TeamCommand)
 _thrust = Codec(ThrustCommand)
 _safety = Codec(SafetyStatus)
 _alloc_status = Codec(AllocatorStatus)
@@ -133,16 +135,54 @@ def decode_team_state(data: bytes) -> states.TeamState:
 
 # -- allocator -> UAV ----------------------------------------------------------------------------
 def encode_allocator_command(s: states.AllocatorCommand) -> bytes:
-    return _command.pack([*_sec_nsec(s.stamp_ns), int(s.uav_index), *_v(s.desired_cable_force),
-                          *_v(s.payload_acceleration), *_v(s.payload_angular_acceleration),
-                          *_v(s.position_error), *_v(s.velocity_error), *_v(s.attitude_error),
-                          *_v(s.angular_velocity_error), bool(s.hold_estimates)], None, _FRAME)
+    return _command.pack(_command_values(s), None, _FRAME)
+
+
+def _command_values(s: states.AllocatorCommand) -> list:
+    return [*_sec_nsec(s.stamp_ns), int(s.uav_index), *_v(s.desired_cable_force),
+            *_v(s.payload_acceleration), *_v(s.payload_angular_acceleration),
+            *_v(s.position_error), *_v(s.velocity_error), *_v(s.attitude_error),
+            *_v(s.angular_velocity_error), bool(s.hold_estimates)]
+
+
+_COMMAND_VALUES = 25
+
+
+def _command_of(v, k: int = 0) -> states.AllocatorCommand:
+    return states.AllocatorCommand(v[k] * _NS + v[k + 1], int(v[k + 2]), _arr(v, k + 3), _arr(v, k + 6),
+                                   _arr(v, k + 9), _arr(v, k + 12), _arr(v, k + 15), _arr(v, k + 18),
+                                   _arr(v, k + 21), bool(v[k + 24]))
 
 
 def decode_allocator_command(data: bytes) -> states.AllocatorCommand:
     v, _ = _unpack(_command, data, 'cbf_transport_msgs/AllocatorCommand')
-    return states.AllocatorCommand(v[0] * _NS + v[1], int(v[2]), _arr(v, 3), _arr(v, 6), _arr(v, 9),
-                                   _arr(v, 12), _arr(v, 15), _arr(v, 18), _arr(v, 21), bool(v[24]))
+    return _command_of(v)
+
+
+# -- allocator -> every UAV, in one message (launch.command_layout: team) -------------------------
+def encode_team_command(stamp_ns: int, commands: list[states.AllocatorCommand]) -> bytes:
+    """The commands of one step (each names its UAV) as one ``TeamCommand``."""
+    vals: list = [*_sec_nsec(stamp_ns)]
+    for c in commands:
+        vals += _command_values(c)
+    return _team_command.pack(vals, {'commands': len(commands)},
+                              {**_FRAME, 'commands.header.frame_id': WORLD})
+
+
+def decode_team_command(data: bytes) -> list[states.AllocatorCommand]:
+    """-> the commands of the message, in its order."""
+    v, _ = _unpack(_team_command, data, 'cbf_transport_msgs/TeamCommand')
+    return [_command_of(v, k) for k in range(2, len(v), _COMMAND_VALUES)]
+
+
+def command_for(data: bytes, uav_index: int) -> states.AllocatorCommand | None:
+    """UAV ``uav_index``'s command in a ``TeamCommand`` (None when the message has none for it:
+    the allocator no longer commands that UAV). Only that element is built."""
+    v, _ = _unpack(_team_command, data, 'cbf_transport_msgs/TeamCommand')
+    for k in range(2, len(v), _COMMAND_VALUES):
+        if v[k + 2] == uav_index:
+            return _command_of(v, k)
+    return None
 
 
 # -- UAV -> plant --------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from .schema import Schema, spec
+from .topics import COMMAND_LAYOUTS
 
 UAV_LOSS = ('hold', 'drop', 'hover')
 
@@ -59,6 +60,10 @@ class GraphParams(FaultSettings):
         link_seed: seed of the drop RNG (runs with the same seed drop the same messages).
         telemetry_decimation: telemetry (safety status, allocator status, separations, /clock)
             goes out every this many control steps, and only while something subscribes.
+        command_layout: how the allocator's commands travel: ``per_uav``, one ``AllocatorCommand``
+            per UAV on ``/uav<i>/allocator_command``; ``team``, one ``TeamCommand`` with every
+            UAV's on ``/team/allocator_command`` (one publish per step instead of n; each UAV
+            node takes the message and uses its own element).
         visualizer: a visualiser is part of the graph: the plant waits for its subscription to
             ``/viz/team_state`` before the first step (so a recorded scene starts at t = 0).
         viz_rate: the plant publishes ``/viz/team_state`` (a copy of the team state for the
@@ -88,6 +93,9 @@ class GraphParams(FaultSettings):
         'subscribes; 0 = off'))
     visualizer: bool = spec(False, what=(
         'a visualiser is part of the graph: the plant waits for it before the first step'))
+    command_layout: str = spec('per_uav', choices=COMMAND_LAYOUTS, what=(
+        "the allocator's commands: per_uav = one message per UAV on /uav<i>/allocator_command; team = "
+        'all in one TeamCommand on /team/allocator_command, each UAV taking its element'))
     estimator: bool = spec(False, what=(
         'an estimator node is part of the graph (sensors.enabled): it subscribes to the thrusts too, '
         'so a UAV waits for it and the plant before its first thrust'))
@@ -96,13 +104,14 @@ def expected_subscribers(topic_kind: str, n: int, record: bool, estimator: bool 
     """How many subscriptions each publisher of the graph must have matched before it may
     publish its first message (so no message of a lockstep run is lost to discovery).
 
-    ``team_state``: allocator + n UAVs; ``allocator_command``: that UAV; ``thrust_command``: the
+    ``team_state``: allocator + n UAVs; ``allocator_command``: that UAV; ``team_command`` (every
+    UAV's command in one message): the n UAVs; ``thrust_command``: the
     plant, and the estimator when it is part of the graph (counting only the plant there, a UAV
     could see the estimator and the recorder matched before the plant, and its first thrust
     never reached the plant: the lockstep run then stalled until the UAV was declared lost);
     telemetry (``safety_status``, ``allocator_status``, ``plant_status``): nobody but the recorder.
     """
-    base = {'team_state': 1 + n, 'allocator_command': 1,
+    base = {'team_state': 1 + n, 'allocator_command': 1, 'team_command': n,
             'thrust_command': 2 if estimator else 1}.get(topic_kind, 0)
     return base + (1 if record else 0)
 

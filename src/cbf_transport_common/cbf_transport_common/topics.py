@@ -43,6 +43,10 @@ VIZ = QosSpec(reliable=False, transient_local=False, depth=1)
 
 CLOCK_TOPIC = '/clock'
 TEAM_STATE = '/team/state'
+# The allocator's commands to every UAV in one message (launch.command_layout: team) instead of one
+# /uav<i>/allocator_command per UAV (per_uav).
+TEAM_COMMAND = '/team/allocator_command'
+COMMAND_LAYOUTS = ('per_uav', 'team')
 SEPARATIONS = '/separations'
 PLANT_STATUS = '/plant/status'
 ALLOCATOR_STATUS = '/allocator/status'
@@ -100,11 +104,18 @@ def safety_status(i: int) -> str:
     return f'{uav_namespace(i)}/safety_status'
 
 
-def control_topics(n: int) -> dict[str, str]:
-    """The topics of one control step of an ``n``-UAV graph (every step) -> message type."""
+def control_topics(n: int, layout: str = 'per_uav') -> dict[str, str]:
+    """The topics of one control step of an ``n``-UAV graph (every step) -> message type; the
+    allocator's commands go on the per-UAV topics (``per_uav``) or on :data:`TEAM_COMMAND`
+    (``team``), by the ``layout`` of :data:`COMMAND_LAYOUTS`."""
+    if layout not in COMMAND_LAYOUTS:
+        raise ValueError(f'command layout {layout!r}: use one of {", ".join(COMMAND_LAYOUTS)}')
     topics = {TEAM_STATE: 'cbf_transport_msgs/msg/TeamState'}
+    if layout == 'team':
+        topics[TEAM_COMMAND] = 'cbf_transport_msgs/msg/TeamCommand'
     for i in range(1, n + 1):
-        topics[allocator_command(i)] = 'cbf_transport_msgs/msg/AllocatorCommand'
+        if layout == 'per_uav':
+            topics[allocator_command(i)] = 'cbf_transport_msgs/msg/AllocatorCommand'
         topics[thrust_command(i)] = 'cbf_transport_msgs/msg/ThrustCommand'
     return topics
 
@@ -145,7 +156,7 @@ def measurement_topics(n: int) -> dict[str, str]:
     return out
 
 
-def graph_topics(n: int) -> dict[str, str]:
-    """What the recorder records by default: the control topics, the telemetry and the live
-    reference's paths and answers."""
-    return {**control_topics(n), **telemetry_topics(n), **reference_topics()}
+def graph_topics(n: int, layout: str = 'per_uav') -> dict[str, str]:
+    """What the recorder records by default: the control topics (of the command ``layout``), the
+    telemetry and the live reference's paths and answers."""
+    return {**control_topics(n, layout), **telemetry_topics(n), **reference_topics()}

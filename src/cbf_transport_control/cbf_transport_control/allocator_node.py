@@ -1,8 +1,9 @@
 """The allocator node: payload controller and force split (``allocator.py``) on the graph.
 
 Takes ``/team/state`` only (bridge contract: the payload, every cable, and what the plant applied
-of each UAV's last command -- its disturbance estimate and CBF flag); publishes
-``/uav<i>/allocator_command`` and, as telemetry, ``/allocator/status`` (every
+of each UAV's last command -- its disturbance estimate and CBF flag); publishes the commands of a
+step on ``/uav<i>/allocator_command``, one message per UAV (``graph.command_layout: per_uav``), or
+all in one ``TeamCommand`` on ``/team/allocator_command`` (``team``); and, as telemetry, ``/allocator/status`` (every
 ``graph.telemetry_decimation`` steps, only while something subscribes). Wire bytes both ways
 (``conversions.py``). Each team state is one step, computed in its callback; before the first
 command the node waits until every UAV (and the recorder, when there is one) has subscribed.
@@ -21,7 +22,8 @@ Faults (``graph`` section):
   SPLIT_DEGRADED (the remaining UAVs are asked to hold the payload's weight) and the log says so.
 * A silent plant (no state for ``peer_timeout`` once running) is logged (throttled).
 * Real time only: ``graph.link_delay`` / ``graph.link_drop`` emulate a slow / lossy link on the
-  commands to the UAVs (a seeded RNG drops, a queue released by a steady 1 ms timer delays).
+  commands to the UAVs (a seeded RNG drops, a queue released by a steady 1 ms timer delays; in
+  the team layout one message carries every UAV's command, so a drop or delay takes all).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from cbf_transport_common import conversions as cv
 from cbf_transport_common import topics
 from cbf_transport_common.graph import expected_subscribers, run_ended
 from cbf_transport_common.ros import GraphNode, Listened, ReadersMatched, declare_config, qos, spin_node
-from cbf_transport_msgs.msg import AllocatorCommand, AllocatorStatus, PathSegments, PathStatus, TeamState
+from cbf_transport_msgs.msg import AllocatorCommand, AllocatorStatus, PathSegments, PathStatus, TeamCommand, TeamState
 
 from .allocator import Allocator
 from .params import ControllerParams
@@ -54,15 +56,20 @@ class AllocatorNode(GraphNode):
             self.get_logger().warning(trajectory.feasibility_note)
         self.core = Allocator(self.system, self.params, trajectory)
         n = self.n = self.system.n
-        self.pub_cmd = [self.pubs.create(AllocatorCommand, topics.allocator_command(i), qos(topics.LOCKSTEP))
-                        for i in range(1, n + 1)]
+        self.team_layout = self.graph.command_layout == 'team'
+        if self.team_layout:
+            self.pub_cmd = [self.pubs.create(TeamCommand, topics.TEAM_COMMAND, qos(topics.LOCKSTEP))]
+        else:
+            self.pub_cmd = [self.pubs.create(AllocatorCommand, topics.allocator_command(i), qos(topics.LOCKSTEP))
+                            for i in range(1, n + 1)]
         self.pub_status = self.pubs.create(AllocatorStatus, topics.ALLOCATOR_STATUS, qos(topics.TELEMETRY))
         self.status_listened = Listened(self.pub_status)
         self.pubs.subscribe(TeamState, topics.TEAM_STATE, self._on_team, qos(topics.LOCKSTEP), raw=True)
         self.pub_path_status = self.pubs.create(PathStatus, topics.PATH_STATUS, qos(topics.STATUS))
         self.pubs.subscribe(PathSegments, topics.PATH, self._on_path, qos(topics.PATH_QOS))
         self.readers = ReadersMatched(
-            self, [(p, expected_subscribers('allocator_command', n, self.graph.record)) for p in self.pub_cmd]
+            self, [(p, expected_subscribers('team_command' if self.team_layout else 'allocator_command', n,
+                                            self.graph.record)) for p in self.pub_cmd]
             + ([(self.pub_status, 1)] if self.graph.record else []), 'every UAV', self.graph.discovery_timeout)
         self.waiting: bytes | None = None      # a team state that came before the subscriptions
         self.last_state_rx: float | None = None
@@ -121,8 +128,11 @@ class AllocatorNode(GraphNode):
         commands, status = self.core.step(team)
         cpu = self.times.spent('math', cpu)
         self.times.mark('cmd_tx', team.stamp_ns)
-        for c in commands:
-            self._send(self.pub_cmd[c.uav_index - 1], cv.encode_allocator_command(c))
+        if self.team_layout:
+            self._send(self.pub_cmd[0], cv.encode_team_command(team.stamp_ns, commands))
+        else:
+            for c in commands:
+                self._send(self.pub_cmd[c.uav_index - 1], cv.encode_allocator_command(c))
         if team.step % self.graph.telemetry_decimation == 0 and self.status_listened():
             self.pub_status.publish(cv.encode_allocator_status(status))
         self.times.spent('publish', cpu)

@@ -1,7 +1,8 @@
 """One UAV's node: its cable-direction controller and conic-CBF QP (``uav_controller.py``).
 
 Run once per vehicle in the namespace ``/uav<i>`` with parameter ``uav.index = i``. Takes
-``/team/state`` (bridge contract) and its own ``allocator_command``; publishes ``thrust_command``
+``/team/state`` (bridge contract) and its own ``allocator_command`` (or its element of the
+team's ``/team/allocator_command``, ``graph.command_layout: team``); publishes ``thrust_command``
 (the thrust u_i, its disturbance estimate and CBF flag), and, as telemetry, ``safety_status``
 (every ``graph.telemetry_decimation`` steps, only while something subscribes). Wire bytes both
 ways (``conversions.py``). Lockstep: the step of stamp t_k runs once both inputs of t_k are in.
@@ -39,7 +40,7 @@ from cbf_transport_common.ros import GraphNode, Listened, ReadersMatched, declar
 from cbf_transport_common.schema import Schema, spec
 from cbf_transport_common.sync import StepSync
 from cbf_transport_common.validation import ConfigError
-from cbf_transport_msgs.msg import AllocatorCommand, SafetyStatus, TeamState, ThrustCommand
+from cbf_transport_msgs.msg import AllocatorCommand, SafetyStatus, TeamCommand, TeamState, ThrustCommand
 
 from .params import ControllerParams
 from .uav_controller import UavController
@@ -69,8 +70,13 @@ class UavNode(GraphNode):
         self.safety_listened = Listened(self.pub_safety)
         self.pubs.subscribe(TeamState, topics.TEAM_STATE,
                                  lambda m: self._put(m, 'state', self._decode_state), q, raw=True)
-        self.pubs.subscribe(AllocatorCommand, topics.allocator_command(i),
-                                 lambda m: self._put(m, 'command', cv.decode_allocator_command), q, raw=True)
+        if self.graph.command_layout == 'team':
+            # a message without this UAV's element (the allocator no longer commands it) is skipped
+            self.pubs.subscribe(TeamCommand, topics.TEAM_COMMAND,
+                                lambda m: self._put(m, 'command', lambda d: cv.command_for(d, i)), q, raw=True)
+        else:
+            self.pubs.subscribe(AllocatorCommand, topics.allocator_command(i),
+                                lambda m: self._put(m, 'command', cv.decode_allocator_command), q, raw=True)
         self.lockstep = self.graph.lockstep
         self.sync = StepSync({'state', 'command'} if self.lockstep else {'state'})
         rec = self.graph.record

@@ -123,6 +123,7 @@ class Launcher:
         if cfg.run.record:
             rec = {'bag_path': str(self.bag_path), 'storage': cfg.run.storage,
                    'flush_interval': float(cfg.run.flush_interval), 'num_uavs': n,
+                   'command_layout': ln.command_layout,
                    'scenario': json.dumps(cfg.resolved()), 'counts_dir': counts}
             extra = {**(topics.viz_topics() if viz else {}),
                      **(topics.measurement_topics(n) if cfg['sensors'].enabled else {})}

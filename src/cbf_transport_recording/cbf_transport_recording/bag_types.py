@@ -22,6 +22,7 @@ CUSTOM_TYPES = (
     'cbf_transport_msgs/msg/SafetyStatus',
     'cbf_transport_msgs/msg/SeparationPair',
     'cbf_transport_msgs/msg/Separations',
+    'cbf_transport_msgs/msg/TeamCommand',
     'cbf_transport_msgs/msg/TeamState',
     'cbf_transport_msgs/msg/ThrustCommand',
     'cbf_transport_msgs/msg/UavState',

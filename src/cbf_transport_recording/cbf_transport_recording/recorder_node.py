@@ -1,14 +1,14 @@
 """Recorder node: every topic of the graph into a crash-safe rosbag2 (``bag.BagWriter``).
 
 Subscribes with ``raw=True`` (the exact CDR bytes on the wire; no conversion here) to every
-topic of ``graph_topics(num_uavs)`` plus ``extra_topics``, with reliable, volatile QoS and a deep
+topic of ``graph_topics(num_uavs, command_layout)`` plus ``extra_topics``, with reliable, volatile QoS and a deep
 queue (``queue_depth``), and writes each message stamped with its wall-clock receive time. It
 publishes nothing.
 
 Parameters (read-only, checked at start-up):
   ``bag_path`` (string, required; must not exist), ``storage`` (``mcap`` | ``sqlite3``),
   ``flush_interval`` (s, wall clock: the most a SIGKILL can lose; see ``bag.py``),
-  ``num_uavs``, ``extra_topics`` (``['/name:pkg/msg/Type', ...]``), ``queue_depth``,
+  ``num_uavs``, ``command_layout`` (``per_uav`` | ``team``), ``extra_topics`` (``['/name:pkg/msg/Type', ...]``), ``queue_depth``,
   ``merge_on_close`` (merge the bag's segments into one file on a clean stop), ``scenario``
   (the checked scenario as JSON, stored in the bag's metadata as ``cbf_transport.scenario`` so
   the bag says what it recorded), ``nice`` (the recorder lowers its own CPU priority by this
@@ -37,7 +37,7 @@ from rclpy.parameter import Parameter
 
 from cbf_transport_common.ros import qos, spin_node
 from cbf_transport_common.steptimes import StepTimes
-from cbf_transport_common.topics import CLOCK, HISTORY, graph_topics, subscriber_qos
+from cbf_transport_common.topics import CLOCK, COMMAND_LAYOUTS, HISTORY, graph_topics, subscriber_qos
 from cbf_transport_common.validation import ConfigError
 
 from . import bag
@@ -93,6 +93,9 @@ class RecorderNode(Node):
             'SIGKILL can lose', lo=0.05, hi=3600.0))
         self.declare_parameter('num_uavs', 3, _descriptor(
             'num_uavs', P.INTEGER, 'number of UAVs: records graph_topics(num_uavs)', lo=1, hi=64))
+        self.declare_parameter('command_layout', 'per_uav', _descriptor(
+            'command_layout', P.STRING, "layout of the allocator's commands (graph.command_layout): "
+            'per_uav or team; records graph_topics(num_uavs, command_layout)'))
         self.declare_parameter('extra_topics', P.STRING_ARRAY, _descriptor(
             'extra_topics', P.STRING_ARRAY, 'more topics to record, as "/topic:pkg/msg/Type"'))
         self.declare_parameter('queue_depth', HISTORY, _descriptor(
@@ -118,7 +121,11 @@ class RecorderNode(Node):
             raise ConfigError(f'recorder parameter storage={storage!r}: use one of '
                               f'{", ".join(bag.STORAGES)}')
         extra = self.get_parameter('extra_topics').value if self._is_set('extra_topics') else []
-        self.topics = dict(graph_topics(int(self.get_parameter('num_uavs').value)))
+        layout = str(self.get_parameter('command_layout').value)
+        if layout not in COMMAND_LAYOUTS:
+            raise ConfigError(f'recorder parameter command_layout={layout!r}: use one of '
+                              f'{", ".join(COMMAND_LAYOUTS)}')
+        self.topics = dict(graph_topics(int(self.get_parameter('num_uavs').value), layout))
         self.topics.update(parse_extra_topics(list(extra)))
         classes = {t: message_class(m) for t, m in self.topics.items()}
         flush = float(self.get_parameter('flush_interval').value)

@@ -54,6 +54,7 @@ from cbf_transport_common.paramfile import merge, set_dotted, trace_to_params
 from cbf_transport_common.registry import config_sections
 from cbf_transport_common.schema import Schema, read, section, spec
 from cbf_transport_common.system import SystemParams
+from cbf_transport_common.topics import COMMAND_LAYOUTS
 from cbf_transport_common.validation import ConfigError, Section
 from cbf_transport_common.yamlfile import load_text, load_value
 
@@ -140,6 +141,9 @@ class LaunchParams(Schema):
     preflight_duration: float = spec(2.0, lo=0.1, hi=60.0, what='plant seconds of the lockstep measurement')
     visualizer: bool = spec(False, what=(
         'start visualizer_node: the 3D scene on /viz/markers, recorded with the run (cbf_launch --viz)'))
+    command_layout: str = spec('per_uav', choices=COMMAND_LAYOUTS, what=(
+        "the allocator's commands: per_uav = one message per UAV (/uav<i>/allocator_command); team = "
+        'every UAV\'s in one message (/team/allocator_command), one publish a step instead of one per UAV'))
 
 
 def _kills(entries: tuple) -> tuple:
@@ -288,6 +292,7 @@ class ScenarioConfig:
              'telemetry_decimation': int(self.run.telemetry_decimation),
              'viz_rate': float(self.run.viz_rate),
              'visualizer': bool(self.objects['launch'].visualizer),
+             'command_layout': str(self.objects['launch'].command_layout),
              'estimator': bool(self.objects['sensors'].enabled)}
         g.update(self.objects['faults'].graph())
         g.update(extra)
