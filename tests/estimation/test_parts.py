@@ -113,3 +113,40 @@ def test_command_history():
     assert len(h) == 2 and h.at(25)[0, 0] == 5
     with pytest.raises(ValueError, match='not finite'):
         h.add(40, np.full((3, 3), np.nan))
+
+
+def test_the_prediction_with_a_lag_is_the_plants_motion():
+    """The predictor over a history of commands with a motor lag integrates the same lagged force
+    as the plant's actuators (every RK4 stage time): from the plant's state, 20 control steps of
+    changing commands predict the plant's state to rounding, whether predicted in one call or in
+    pieces that end between commands; without the lag in the model its velocities are 1e4 times further off."""
+    from cbf_transport_common.system import SystemParams
+    from cbf_transport_estimation.predictor import ModelPredictor
+    from cbf_transport_sim.actuators import ActuatorParams
+    from cbf_transport_sim.cable_model import PayloadCableModel
+    from cbf_transport_sim.disturbances import ZeroDisturbances
+    from cbf_transport_sim.plant import Plant, initial_state_hanging
+
+    system, period, tau = SystemParams(), 5_000_000, 0.03
+    model = PayloadCableModel(system)
+    hover = model.hover_thrust()
+    plant = Plant(system, ZeroDisturbances(system.n), period, 5, initial_state_hanging(system),
+                  initial_thrust=hover, actuators=ActuatorParams(lag=tau))
+    s0 = plant.state
+    history, unlagged = CommandHistory(hover, lag=tau), CommandHistory(hover)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        u = hover + rng.normal(scale=2.0, size=hover.shape)
+        history.add(plant.stamp_ns, u)
+        unlagged.add(plant.stamp_ns, u)
+        plant.step(u)
+    pred = ModelPredictor(model, 1e-3)
+    whole = pred.predict(s0, 0, plant.stamp_ns, history)
+    mid = pred.predict(s0, 0, 37_500_000, history)                  # ends inside a command's piece
+    pieces = pred.predict(mid, 37_500_000, plant.stamp_ns, history)
+    truth = plant.state
+    for s in (whole, pieces):
+        assert np.max(np.abs(s.x - truth.x)) < 1e-9 and np.max(np.abs(s.q - truth.q)) < 1e-9
+        assert np.max(np.abs(s.v - truth.v)) < 1e-8
+    off = pred.predict(s0, 0, plant.stamp_ns, unlagged)
+    assert np.max(np.abs(off.v - truth.v)) > 1e-4

@@ -15,8 +15,10 @@ Prints a table and writes JSON (``--json PATH``); ``--report PATH`` reprints a s
    (process CPU time, DDS included), messages taken and published, the CPU those deliveries
    imply at the floor's prices, and the split of that CPU the node measures itself: decoding,
    its math, building and publishing, and the rest (executor, DDS threads, bookkeeping).
-   ``--executors`` repeats the lockstep runs with each executor (``CBF_EXECUTOR``) side by side;
-   the first is the one every other figure is of.
+   ``--executors`` repeats the lockstep runs with each executor (``CBF_EXECUTOR``) side by side,
+   and ``--layouts`` with each layout of the allocator's commands (``launch.command_layout``:
+   one message per UAV, or the team's in one); the first of each is the one every other figure
+   is of.
 4. **Graph in real time** at the ``--realtime-rates``: UAVs lost, late and missed commands (the
    plant's counters), plant tick jitter (|interval - period| of its own timer), median and p99.
 
@@ -38,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from cbf_transport_common.ros import EXECUTORS
+from cbf_transport_common.topics import COMMAND_LAYOUTS
 from cbf_transport_launch import launcher
 from cbf_transport_scenario import options
 from cbf_transport_scenario.scenario_file import load_config
@@ -61,9 +64,12 @@ TARGETS = {
     'rt500_rec_late_pct': ('real time 500 Hz, recording: late commands [%]', '<=', 0.5),
     'rt1000_lost': ('real time 1 kHz, graph alone: UAVs lost', '<=', 0),
     'rt1000_late_pct': ('real time 1 kHz, graph alone: late commands [%]', '<=', 5.0),
+    'lockstep_rtf_200_estimator': ('graph with the estimator node, lockstep 200 Hz (issue 22)', '>=', 1.0),
     'inprocess_step_ratio': ('in-process step / plant step, means (issue 15)', '<=', 2.5),
     'inprocess_step_ratio_median': ('  the same against the plant step\'s median', '<=', 2.5),
 }
+#: targets measured only with some configs (the estimator's: sensors enabled); not printed otherwise
+OPTIONAL_TARGETS = {'lockstep_rtf_200_estimator'}
 HOPS = ('plant_to_allocator', 'allocator_to_uav', 'uav_to_plant')
 PARTS = ('decode', 'math', 'publish', 'rest')
 VARIANTS = (('graph', False), ('recording', True))
@@ -114,13 +120,15 @@ def bench_inprocess(config, duration: float) -> dict:
 
 
 # -- 2./3. the graph --------------------------------------------------------------------------------
-def run_graph(config, out: Path, rate: int, duration: float, mode: str, record: bool) -> dict:
+def run_graph(config, out: Path, rate: int, duration: float, mode: str, record: bool,
+              layout: str = 'per_uav', extra: dict | None = None) -> dict:
     """One launch of the whole graph; every figure comes from the nodes themselves: the pace
     and CPU per node from the launcher, hop latencies from the nodes' step marks
     (``steptimes``), the real-time plant's timer ticks and its counters from its status."""
     from cbf_transport_common.steptimes import hop_latencies, load_timing, pace
-    over = {'run': {'duration': duration, 'record': record}, 'launch': {'preflight': 'off'},
-            'simulator': {'control_rate': float(rate), 'substeps': SUBSTEPS[rate], 'mode': mode}}
+    over = {'run': {'duration': duration, 'record': record},
+            'launch': {'preflight': 'off', 'command_layout': layout},
+            'simulator': {'control_rate': float(rate), 'substeps': SUBSTEPS[rate], 'mode': mode}, **(extra or {})}
     cfg = load_config(config, over)
     t0 = time.monotonic()
     launch = launcher.Launcher(cfg, out, quiet=True, progress_interval=1e9)
@@ -254,6 +262,35 @@ def report(doc: dict) -> str:
                              f"CPU {_f((cpu.get('allocator') or {}).get('median'), '.0f')}, "
                              f"{_f((cpu.get('uav1') or {}).get('median'), '.0f')}")
             lines.append(f"  {exe:<8} " + '; '.join(cells))
+    by_layout = doc.get('layouts') or {}
+    if len(by_layout) > 1:
+        lines.append("Layouts of the allocator's commands side by side (lockstep, executor "
+                     f"{doc.get('executor', 'events')}; real-time factor graph alone / recording; CPU per step of "
+                     'the allocator, of UAV 1 and of the recorder [us]; messages the allocator publishes and '
+                     'the recorder takes per step)')
+        for lay, rates in by_layout.items():
+            cells = []
+            for rate, r in rates.items():
+                g, rec = r['graph'], r['recording']
+
+                def med(d, name):
+                    return (d.get(name) or {}).get('median')
+                cells.append(f"{rate} Hz {_f(g['rtf']['median'], '.2f')} / {_f(rec['rtf']['median'], '.2f')}x, "
+                             f"CPU {_f(med(g['cpu_us'], 'allocator'), '.0f')}, {_f(med(g['cpu_us'], 'uav1'), '.0f')}, "
+                             f"rec {_f(med(rec['cpu_us'], 'recorder'), '.0f')}; allocator publishes "
+                             f"{_f(med(g['publishes'], 'allocator'), '.1f')}, recorder takes "
+                             f"{_f(med(rec['takes'], 'recorder'), '.1f')}")
+            lines.append(f"  {lay:<8} " + '; '.join(cells))
+    noest = doc.get('without_estimator') or {}
+    if noest:
+        cells = []
+        for rate, r in noest.items():
+            w, wo = doc['lockstep'].get(rate, {}).get('graph', {}).get('rtf', {}).get('median'), r['rtf']['median']
+            est = (doc['lockstep'].get(rate, {}).get('graph', {}).get('cpu_us', {}).get('estimator') or {}).get('median')
+            cells.append(f"{rate} Hz {_f(w, '.2f')}x with it, {_f(wo, '.2f')}x without"
+                         + (f' (ratio {w / wo:.2f})' if w and wo else '') + f", estimator CPU {_f(est, '.0f')} us a step")
+        lines.append('Estimator node (sensors on; lockstep, graph alone, against the same graph without it in this '
+                     'run): ' + '; '.join(cells))
     lines.append('  compute inside the hops (median): ' + ', '.join(
         f"{rate} Hz allocator {_f(_cell(r['graph']['hops_us']['allocator_compute']), '.0f')} us / UAV "
         f"{_f(_cell(r['graph']['hops_us']['uav_compute']), '.0f')} us" for rate, r in doc['lockstep'].items()))
@@ -275,6 +312,8 @@ def report(doc: dict) -> str:
     lines.append('Targets (issue 12; the machine\'s own floor measured in this run)')
     for key, (what, op, goal) in TARGETS.items():
         v = doc['targets'].get(key)
+        if v is None and key in OPTIONAL_TARGETS:
+            continue
         ok = v is not None and {'>=': v >= goal, '<=': v <= goal, '<': v < goal}[op]
         lines.append(f"  {'MET ' if ok else 'MISS'}  {what:<55} {op} {goal:<6g} measured {_f(v, '.2f')}")
     return '\n'.join(lines)
@@ -312,6 +351,7 @@ def targets(doc: dict) -> dict:
         'step_ratio_23': step_ratio_23,
         'rt500_rec_lost': rtv(500, 'recording', 'lost'), 'rt500_rec_late_pct': rtv(500, 'recording', 'late_pct'),
         'rt1000_lost': rtv(1000, 'graph', 'lost'), 'rt1000_late_pct': rtv(1000, 'graph', 'late_pct'),
+        'lockstep_rtf_200_estimator': rtf(200, 'graph') if doc.get('without_estimator') else None,
         'inprocess_step_ratio': ((_med(ip['step_us']) or 0) / _med(ip['plant_mean_us']))
         if _med(ip.get('plant_mean_us')) else None,
         'inprocess_step_ratio_median': ((_med(ip['step_us']) or 0) / _med(ip['plant_us']))
@@ -333,6 +373,9 @@ def main(argv=None) -> int:
     ap.add_argument('--executors', nargs='+', default=['events'], choices=EXECUTORS,
                     help='lockstep runs with each executor, side by side (default: events); the first is the '
                          'one every other figure is of')
+    ap.add_argument('--layouts', nargs='+', default=['per_uav'], choices=COMMAND_LAYOUTS,
+                    help="lockstep runs with each layout of the allocator's commands, side by side (default: "
+                         'per_uav); the first is the one every other figure is of')
     ap.add_argument('--json', type=Path, help='write the figures as JSON here')
     ap.add_argument('--report', type=Path, metavar='JSON', help='print the table of a saved --json file and exit')
     a = ap.parse_args(argv)
@@ -364,28 +407,44 @@ def main(argv=None) -> int:
     for k in ('one_way_us', 'publish_cpu_us', 'take_cpu_us'):
         doc['floor'][k] = spread([f[k] for f in floors])
     print('[bench] floor done', flush=True)
-    doc['executors'] = {}
-    for exe in dict.fromkeys(a.executors):
+    layout = a.layouts[0]
+
+    def lockstep(exe: str, lay: str) -> dict:
         os.environ['CBF_EXECUTOR'] = exe
-        by_rate = doc['executors'][exe] = {}
+        by_rate: dict = {}
         for rate in a.rates:
             by_rate[rate] = {}
             for variant, record in VARIANTS:
-                runs = [run_graph(config, tmp / f'ls{rate}_{variant}_{exe}_{k}', rate, a.lockstep_duration,
-                                  'lockstep', record) for k in range(a.repeats)]
+                runs = [run_graph(config, tmp / f'ls{rate}_{variant}_{exe}_{lay}_{k}', rate, a.lockstep_duration,
+                                  'lockstep', record, lay) for k in range(a.repeats)]
                 by_rate[rate][variant] = summarize(runs)
-                print(f'[bench] lockstep {rate} Hz, {variant}, executor {exe}: real-time factor '
+                print(f'[bench] lockstep {rate} Hz, {variant}, executor {exe}, layout {lay}: real-time factor '
                       f'{_f(by_rate[rate][variant]["rtf"]["median"], ".2f")}', flush=True)
+        return by_rate
+    doc['executors'] = {exe: lockstep(exe, layout) for exe in dict.fromkeys(a.executors)}
     doc['executor'] = a.executors[0]
     doc['lockstep'] = doc['executors'][a.executors[0]]
+    doc['layout'] = layout
+    doc['layouts'] = {lay: doc['lockstep'] if lay == layout else lockstep(a.executors[0], lay)
+                      for lay in dict.fromkeys(a.layouts)}
     os.environ['CBF_EXECUTOR'] = a.executors[0]
+    if load_config(config).objects['sensors'].enabled:
+        # the graph flies on the estimator's state: the same graph without it (the plant's exact
+        # state to the controllers), in the same run, is what the estimator node costs
+        doc['without_estimator'] = {}
+        for rate in a.rates:
+            runs = [run_graph(config, tmp / f'ls{rate}_noest_{k}', rate, a.lockstep_duration, 'lockstep', False,
+                              layout, {'sensors': {'enabled': False}}) for k in range(a.repeats)]
+            doc['without_estimator'][rate] = summarize(runs)
+            print(f'[bench] lockstep {rate} Hz, graph without the estimator: real-time factor '
+                  f'{_f(doc["without_estimator"][rate]["rtf"]["median"], ".2f")}', flush=True)
     doc['realtime'] = {}
     doc['realtime_duration'] = a.realtime_duration
     for rate in a.realtime_rates:
         doc['realtime'][rate] = {}
         for variant, record in VARIANTS:
             runs = [run_graph(config, tmp / f'rt{rate}_{variant}_{k}', rate, a.realtime_duration,
-                              'realtime', record) for k in range(max(1, a.realtime_repeats or a.repeats))]
+                              'realtime', record, layout) for k in range(max(1, a.realtime_repeats or a.repeats))]
             doc['realtime'][rate][variant] = summarize(runs)
             print(f'[bench] real time {rate} Hz, {variant} done', flush=True)
     doc['targets'] = targets(doc)

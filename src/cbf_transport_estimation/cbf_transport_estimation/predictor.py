@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from cbf_transport_sim.actuators import LaggedDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.dynamics import PlantState
@@ -109,14 +110,10 @@ class ModelPredictor:
         for a, b, u in commands.segments(t0_ns, t1_ns):
             dt = (b - a) * 1e-9
             steps = max(1, math.ceil(dt / self.step - 1e-9))
-            if commands.lag > 0.0:          # the lagged force at the middle of each step
-                h = dt / steps
-                for j in range(steps):
-                    f = commands.applied(a + round((j + 0.5) * h * 1e9))
-                    y, _ = it.steps_flat(y, f, self._zero, a * 1e-9 + j * h, h, 1)
-                    y = np.asarray(y, dtype=float)
-                continue
-            y, _ = it.steps_flat(y, u, self._zero, a * 1e-9, dt / steps, steps)
+            dist = self._zero
+            if commands.lag > 0.0:          # the lagged force, at every RK4 stage time
+                dist = LaggedDisturbances(self._zero, a * 1e-9, commands.applied(a) - u, commands.lag)
+            y, _ = it.steps_flat(y, u, dist, a * 1e-9, dt / steps, steps)
             y = np.asarray(y, dtype=float)
         return it.unpack(y)
 
