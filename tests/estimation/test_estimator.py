@@ -36,6 +36,26 @@ def test_exact_frames_converge_to_the_truth():
                                    + c.length * c.direction, atol=1e-14)
 
 
+def test_covariances_are_computed_when_first_read(monkeypatch):
+    """The controllers' state does not wait for the covariances: ``estimate`` leaves them to the
+    first reading of one of them (once per estimate), and they are then the same numbers as
+    when read at once."""
+    d = drive(0.1, sensors=LAB, warm=0.05)
+    calls = []
+    real = TeamEstimator._covariances
+    monkeypatch.setattr(TeamEstimator, '_covariances', lambda self, b: calls.append(1) or real(self, b))
+    t = d.plant.stamp_ns
+    _, _, info = d.estimator.estimate(t)
+    assert info['stamp_ns'] == t and info['tension'].shape == (3,) and 'eps_q' in info and not calls
+    eps_q = info['eps_q']
+    assert len(calls) == 1 and eps_q.shape == (3,) and np.all(eps_q > 0.0)
+    assert info['cov_cable'].shape == (3, 6, 6) and len(calls) == 1
+    again = dict(d.estimator.estimate(t).info)          # every key read at once
+    assert len(calls) == 2 and set(again) == set(info) and len(again) == len(info)
+    for key in ('eps_q', 'eps_omega', 'cov_cable', 'cov_x_L'):
+        np.testing.assert_array_equal(np.asarray(again[key]), np.asarray(info[key]))
+
+
 def test_noisy_frames_stay_within_their_bounds():
     """The lab's frames (120 Hz, 10 ms, 1 mm, 0.5 deg, 1 % lost) under the paper's disturbances:
     the errors of q_i and omega_i are within the k-sigma bounds eps_q, eps_omega (the inputs of

@@ -13,6 +13,8 @@ What is checked, with the tolerance of each check:
 - convergence order on a smooth trajectory (constant thrust, disturbances on, 1 s): error vs a
   16x finer reference for h = 1/50 .. 1/400 s; every observed order in [3.7, 4.3] (RK4: 4);
 - disturbances sampled at t, t + h/2, t + h of each step, thrust held over the step;
+- several steps, or several pieces of steps with their own thrusts and lags, in one kernel call
+  give what the single steps give;
 - cross-check against the independent Lagrange-multiplier model over 3 s (swinging cables,
   spinning payload, 5.1 disturbances, thrust changing every 5 ms, 2.5 ms steps in both):
   positions, velocities, attitude, cable directions and rates agree to 1e-6, tensions to 1e-5 N.
@@ -168,6 +170,35 @@ def test_several_steps_in_one_call_are_the_single_steps_exactly(model):
     assert np.array_equal(np.asarray(y5), np.asarray(y)) and tm5 == tmin
     y1, tm1 = integ.steps_flat(y0, u, dist, 0.7, 0.002, 1)
     assert np.array_equal(np.asarray(y1), np.asarray(integ.step_flat(y0, u, dist, 0.7, 0.002)[0]))
+
+
+def test_pieces_in_one_call_are_one_steps_call_per_piece(model):
+    """``pieces_flat`` (three pieces of different steps and thrusts, one kernel call) gives what
+    one ``steps_flat`` call per piece gives with ``actuators.LaggedDisturbances`` of the piece's
+    start on no other disturbance: to 1e-13 with a 30 ms lag (the lag's exponentials are the
+    same up to rounding of their arguments), bit for bit without a lag."""
+    from cbf_transport_sim.actuators import LaggedDisturbances
+
+    integ = RK4Integrator(model)
+    zero = ZeroDisturbances()
+    y0 = integ.pack(swinging_state())
+    hover = model.hover_thrust()
+    rng = np.random.default_rng(5)
+    pieces = [(0.0007, 3, hover + rng.normal(size=(3, 3)), rng.normal(size=(3, 3))),
+              (0.001, 5, hover + rng.normal(size=(3, 3)), rng.normal(size=(3, 3))),
+              (0.0004, 1, hover + rng.normal(size=(3, 3)), rng.normal(size=(3, 3)))]
+    for lag in (0.03, 0.0):
+        y, t, tmin = y0, 0.2, np.inf
+        for h, steps, u, dev in pieces:
+            dist = LaggedDisturbances(zero, t, dev, lag) if lag > 0.0 else zero
+            y, tm = integ.steps_flat(y, u, dist, t, h, steps)
+            t, tmin = t + h * steps, min(tmin, tm)
+        yp, tp = integ.pieces_flat(y0, pieces, lag)
+        if lag > 0.0:
+            assert np.max(np.abs(np.asarray(yp) - np.asarray(y))) < 1e-13 and abs(tp - tmin) < 1e-9
+            assert np.max(np.abs(np.asarray(integ.pieces_flat(y0, pieces, 0.0)[0]) - np.asarray(y))) > 1e-6
+        else:
+            assert np.array_equal(np.asarray(yp), np.asarray(y)) and tp == tmin
 
 
 def test_matches_the_independent_lagrange_multiplier_model(system, model):

@@ -36,13 +36,29 @@ def cross(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+def cross_rows(a, b) -> np.ndarray:
+    """``a x b`` row by row (``(..., 3)`` arrays, broadcast against each other)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def cable_states(x_L, v_L, R, Omega, x_uav, v_uav, rho, l) -> tuple[np.ndarray, np.ndarray]:
+    """``(q, omega)`` (N, 3) (unit [-], [rad/s]; world) of every cable at once, by the module
+    docstring's formulas: ``x_uav``, ``v_uav`` (N, 3) [m, m/s; world], ``rho`` (N, 3) [m; body],
+    ``l`` (N,) [m], the payload's ``Omega`` [rad/s; body]."""
+    rho = np.asarray(rho, dtype=float).reshape(-1, 3)
+    d = np.asarray(x_uav, dtype=float).reshape(-1, 3) - np.asarray(x_L) - rho @ R.T
+    q = d / np.sqrt(np.einsum('ij,ij->i', d, d))[:, None]
+    w = np.asarray(v_uav, dtype=float).reshape(-1, 3) - np.asarray(v_L) - rho @ (R @ hat(Omega)).T
+    return q, cross_rows(q, w) / np.asarray(l, dtype=float).reshape(-1, 1)
+
+
 def cable_state(x_L, v_L, R, Omega, x_i, v_i, rho, l: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(q_i, omega_i)`` (unit [-], [rad/s]; world) of the module docstring's formulas
-    (``rho`` [m; body], ``Omega`` [rad/s; body], ``l`` [m])."""
-    d = np.asarray(x_i) - np.asarray(x_L) - R @ rho
-    q = d / np.linalg.norm(d)
-    w = np.asarray(v_i) - np.asarray(v_L) - R @ cross(Omega, rho)
-    return q, cross(q, w) / l
+    """``(q_i, omega_i)`` (unit [-], [rad/s]; world) of one cable (:func:`cable_states`;
+    ``rho`` [m; body], ``Omega`` [rad/s; body], ``l`` [m])."""
+    q, om = cable_states(x_L, v_L, R, Omega, x_i, v_i, rho, [l])
+    return q[0], om[0]
 
 
 def cable_jacobian(x_L, v_L, R, Omega, x_i, v_i, rho, l: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -77,15 +77,18 @@ def _process(dt: float, sigma_a: float, sigma_b: float) -> np.ndarray:
     return Q
 
 
+_EYE3, _EYE9 = np.eye(3), np.eye(9)
+
+
 def _update(P: np.ndarray, y: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, float]:
     """The correction ``K y`` (9,), the Joseph-form covariance and the normalised innovation
     squared, for ``H = [I 0 0]`` and measurement noise ``r I``."""
-    S = P[0:3, 0:3] + r * np.eye(3)
-    K = np.linalg.solve(S, P[0:3, :]).T
-    A = np.eye(9)
+    S_inv = np.linalg.inv(P[0:3, 0:3] + r * _EYE3)      # 3 x 3, symmetric positive definite
+    K = P[:, 0:3] @ S_inv
+    A = _EYE9.copy()
     A[:, 0:3] -= K
     out = A @ P @ A.T + r * (K @ K.T)
-    return K @ y, 0.5 * (out + out.T), float(y @ np.linalg.solve(S, y))
+    return K @ y, 0.5 * (out + out.T), float(y @ S_inv @ y)
 
 
 class _BodyFilter:
@@ -97,12 +100,9 @@ class _BodyFilter:
         self.sigma_a, self.sigma_b = float(sigma_a), float(sigma_b)
 
     def copy(self):
-        """An independent copy (every array copied)."""
-        out = copy.copy(self)
-        for name, value in vars(self).items():
-            if isinstance(value, np.ndarray):
-                setattr(out, name, value.copy())
-        return out
+        """A copy that shares the arrays: no method changes an array in place (each assigns a new
+        one), so the copy and the original evolve independently."""
+        return copy.copy(self)
 
     def _transition(self, dt: float) -> np.ndarray:
         return _transition(dt)

@@ -6,7 +6,8 @@ acts on ``[t_k, t_k+1)``); before the first command the ``initial`` thrust appli
 default). No disturbances: what the model does not know is the filters' process noise. With
 ``lag`` > 0 (``estimator.actuator_lag``: the estimator's model of the vehicles' motors, which the
 controllers do not know) the force applied follows each command with that first-order lag, as
-the plant's actuators apply it, evaluated at the middle of every RK4 step.
+the plant's actuators apply it, evaluated at every RK4 stage time (the samples
+``actuators.LaggedDisturbances`` gives the plant's integrator).
 """
 
 from __future__ import annotations
@@ -16,9 +17,7 @@ import math
 
 import numpy as np
 
-from cbf_transport_sim.actuators import LaggedDisturbances
 from cbf_transport_sim.cable_model import PayloadCableModel
-from cbf_transport_sim.disturbances import ZeroDisturbances
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.integrator import RK4Integrator
 
@@ -101,21 +100,20 @@ class ModelPredictor:
         self.model = model
         self.integrator = RK4Integrator(model)
         self.step = float(step)
-        self._zero = ZeroDisturbances(model.n)
 
     def predict(self, state: PlantState, t0_ns: int, t1_ns: int, commands: CommandHistory) -> PlantState:
-        """The state at ``t1_ns`` from ``state`` at ``t0_ns`` [ns] (``t1 >= t0``; a new object)."""
+        """The state at ``t1_ns`` from ``state`` at ``t0_ns`` [ns] (``t1 >= t0``; a new object):
+        every command's piece in one kernel call (``RK4Integrator.pieces_flat``)."""
         it = self.integrator
-        y = it.pack(state)
+        pieces = []
         for a, b, u in commands.segments(t0_ns, t1_ns):
             dt = (b - a) * 1e-9
             steps = max(1, math.ceil(dt / self.step - 1e-9))
-            dist = self._zero
-            if commands.lag > 0.0:          # the lagged force, at every RK4 stage time
-                dist = LaggedDisturbances(self._zero, a * 1e-9, commands.applied(a) - u, commands.lag)
-            y, _ = it.steps_flat(y, u, dist, a * 1e-9, dt / steps, steps)
-            y = np.asarray(y, dtype=float)
-        return it.unpack(y)
+            pieces.append((dt / steps, steps, u, commands.applied(a) - u))
+        if not pieces:
+            return it.unpack(it.pack(state))
+        y, _ = it.pieces_flat(it.pack(state), pieces, commands.lag)
+        return it.unpack(np.asarray(y, dtype=float))
 
     def tensions(self, state: PlantState, u: np.ndarray) -> np.ndarray:
         """The model's tensions (N,) [N] at ``state`` under the thrust ``u`` and no disturbance."""
@@ -124,4 +122,5 @@ class ModelPredictor:
 
     def kinematics(self, state: PlantState) -> tuple[np.ndarray, np.ndarray]:
         """UAV positions and velocities (N, 3) [m, m/s; world] of ``state`` (on the cables)."""
-        return self.model.uav_positions(state), self.model.uav_velocities(state)
+        k = self.model.kinematics(state)
+        return k[1], k[2]

@@ -20,7 +20,9 @@ filter's linear model.
 * :meth:`TeamEstimator.estimate` (t): the filters predicted to ``t >= filter_ns`` (latency
   compensation; the filters themselves are not changed) as the controllers' states, and
   ``info``: covariances, ``k_sigma`` error bounds (``eps_q``, ``eps_omega`` per UAV: the inputs of
-  ``cbf.robust_margin``), the prediction's age and ``stale`` (age > ``max_horizon``).
+  ``cbf.robust_margin``), the prediction's age and ``stale`` (age > ``max_horizon``). The
+  covariances and bounds are computed when ``info`` is first read for one of them (:class:`Info`):
+  the controllers' state does not wait for them.
 
 Cable states: ``q_i``, ``omega_i`` from the bodies (``cables.py``) and their covariance by
 first-order propagation; the reported UAV positions and velocities are those of the cable model
@@ -30,17 +32,19 @@ disturbance. No rclpy here.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from typing import NamedTuple
 
 import numpy as np
 
+from cbf_transport_common.geometry import hat
 from cbf_transport_common.states import ACTIVE, CableState, PayloadState
 from cbf_transport_common.system import SystemParams
 from cbf_transport_sim.cable_model import PayloadCableModel
 from cbf_transport_sim.dynamics import PlantState
 from cbf_transport_sim.sensors import MocapFrame, body_names
 
-from .cables import bounds, cable_covariance, cable_jacobian, cable_state, cross
+from .cables import bounds, cable_covariance, cable_jacobian, cable_states, cross_rows
 from .kalman import AttitudeFilter, TranslationFilter
 from .params import EstimatorParams
 from .predictor import CommandHistory, ModelPredictor
@@ -51,7 +55,40 @@ class TeamEstimate(NamedTuple):
 
     payload: PayloadState
     cables: list
-    info: dict
+    info: 'Info'
+
+
+class Info(Mapping):
+    """A read-only mapping of the keys ``now`` (given) and of those ``later()`` returns, which it
+    calls once, when one of them (or the whole mapping) is first read."""
+
+    def __init__(self, now: dict, later: Callable[[], dict], later_keys: tuple):
+        self._d, self._later, self._later_keys = dict(now), later, later_keys
+
+    def _complete(self) -> None:
+        if self._later is not None:
+            self._d.update(self._later())
+            self._later = None
+
+    def __getitem__(self, key):
+        if key not in self._d:
+            self._complete()
+        return self._d[key]
+
+    def __iter__(self):
+        self._complete()
+        return iter(self._d)
+
+    def __len__(self) -> int:
+        return len(self._d) + (len(self._later_keys) if self._later is not None else 0)
+
+    def __contains__(self, key) -> bool:
+        return key in self._d or (self._later is not None and key in self._later_keys)
+
+
+#: the keys of ``info`` computed on first reading (:class:`Info`)
+_LATER = ('cov_x_L', 'cov_v_L', 'cov_R_L', 'cov_Omega_L', 'cov_uav_position', 'cov_cable', 'cov_q', 'cov_omega',
+          'eps_x_L', 'eps_v_L', 'eps_R_L', 'eps_Omega_L', 'eps_q', 'eps_omega')
 
 
 class _Bodies:
@@ -61,6 +98,7 @@ class _Bodies:
         self.trans, self.att, self.uavs = trans, att, uavs
 
     def copy(self) -> '_Bodies':
+        """Copies of the filters (sharing arrays that no filter changes in place: ``kalman.py``)."""
         return _Bodies(self.trans.copy(), self.att.copy(), [u.copy() for u in self.uavs])
 
 
@@ -86,8 +124,8 @@ class TeamEstimator:
         self.predictor = ModelPredictor(self.model, self.params.step)
         u0 = self.model.hover_thrust() if initial_command is None else initial_command
         self.commands = CommandHistory(np.asarray(u0, dtype=float).reshape(self.n, 3), self.params.actuator_lag)
-        self.rho = self.model.rho
-        self.l = self.model.l
+        self.rho = np.asarray(self.model.rho, dtype=float).reshape(self.n, 3)
+        self.l = np.asarray(self.model.l, dtype=float).reshape(self.n)
         self.filter_ns: int | None = None
         self._b: _Bodies | None = None
         self.frames_used = 0
@@ -142,12 +180,12 @@ class TeamEstimator:
 
     # --- prediction --------------------------------------------------------------------------
     def _plant_state(self, b: _Bodies) -> PlantState:
-        """The model's state of the bodies' means (the cables from ``cables.cable_state``)."""
+        """The model's state of the bodies' means (the cables from ``cables.cable_states``; the
+        arrays are the filters' own, which nothing changes in place)."""
         R, Om = b.att.R, b.att.Omega
-        q, om = np.zeros((self.n, 3)), np.zeros((self.n, 3))
-        for i, f in enumerate(b.uavs):
-            q[i], om[i] = cable_state(b.trans.x, b.trans.v, R, Om, f.x, f.v, self.rho[i], self.l[i])
-        return PlantState(b.trans.x.copy(), b.trans.v.copy(), R.copy(), Om.copy(), q, om)
+        q, om = cable_states(b.trans.x, b.trans.v, R, Om, [f.x for f in b.uavs], [f.v for f in b.uavs], self.rho,
+                             self.l)
+        return PlantState(b.trans.x, b.trans.v, R, Om, q, om)
 
     def _predicted(self, b: _Bodies, t0_ns: int, t1_ns: int) -> _Bodies:
         """The filters ``b`` of ``t0`` predicted to ``t1`` [ns] (a new object): means by the model,
@@ -162,12 +200,12 @@ class TeamEstimator:
         for f in out.uavs:
             f.predict_covariance(dt)
         xi, vi = self.predictor.kinematics(s)
-        out.trans.x, out.trans.v = s.x.copy(), s.v.copy()
-        out.att.R, out.att.Omega = s.R.copy(), s.Omega.copy()
+        out.trans.x, out.trans.v = s.x, s.v             # s is a new state of its own arrays
+        out.att.R, out.att.Omega = s.R, s.Omega
         out.trans.add_bias(dt)
         out.att.add_bias(dt)
         for i, f in enumerate(out.uavs):
-            f.x, f.v = xi[i].copy(), vi[i].copy()
+            f.x, f.v = xi[i], vi[i]
             f.add_bias(dt)
         return out
 
@@ -189,35 +227,40 @@ class TeamEstimator:
             raise ValueError(f'TeamEstimator.estimate: t = {t_ns} ns is before the last frame ({self.filter_ns} ns); '
                              'the filters do not go back in time')
         b = self._predicted(self._b, self.filter_ns, t_ns)
-        k = self.params.k_sigma
         R, Om = b.att.R, b.att.Omega
-        payload = PayloadState(t_ns, b.trans.x.copy(), b.trans.v.copy(), rotation=R.copy(), angular_velocity=Om.copy())
+        x_L, v_L = b.trans.x, b.trans.v
+        payload = PayloadState(t_ns, x_L.copy(), v_L.copy(), rotation=R.copy(), angular_velocity=Om.copy())
         state = self._plant_state(b)
-        tension = self.predictor.tensions(state, self.commands.applied(t_ns))
-        n = self.n
-        cov = np.zeros((n, 6, 6))
-        cables = []
-        for i, f in enumerate(b.uavs):
-            q, om, J = cable_jacobian(b.trans.x, b.trans.v, R, Om, f.x, f.v, self.rho[i], self.l[i])
-            cov[i] = cable_covariance(J, b.trans.P[0:6, 0:6], b.att.P[0:6, 0:6], f.P[0:6, 0:6])
-            xi = b.trans.x + R @ self.rho[i] + self.l[i] * q
-            vi = b.trans.v + R @ cross(Om, self.rho[i]) + self.l[i] * cross(om, q)
-            cables.append(CableState(t_ns, i + 1, q, om, float(self.l[i]), xi, vi, float(tension[i]),
-                                     bool(tension[i] <= 0.0), ACTIVE))
+        tension = np.asarray(self.predictor.tensions(state, self.commands.applied(t_ns)), dtype=float).copy()
+        q, om, rho, l = state.q, state.omega, self.rho, self.l
+        xi = x_L + rho @ R.T + l[:, None] * q
+        vi = v_L + rho @ (R @ hat(Om)).T + l[:, None] * cross_rows(om, q)
+        cables = [CableState(t_ns, i + 1, q[i].copy(), om[i].copy(), float(l[i]), xi[i], vi[i], float(tension[i]),
+                             bool(tension[i] <= 0.0), ACTIVE) for i in range(self.n)]
         age = (t_ns - self.filter_ns) * 1e-9
+        now = {
+            'stamp_ns': t_ns, 'filter_ns': self.filter_ns, 'age': age, 'stale': age > self.params.max_horizon,
+            'tension': tension, 'accel_bias_L': b.trans.b.copy(), 'angular_accel_bias_L': b.att.beta.copy(),
+            'accel_bias_uav': np.array([f.b for f in b.uavs]),
+        }
+        return TeamEstimate(payload, cables, Info(now, lambda: self._covariances(b), _LATER))
+
+    def _covariances(self, b: _Bodies) -> dict:
+        """The keys ``_LATER`` of ``info`` for the predicted filters ``b`` (:meth:`estimate`)."""
+        n, k = self.n, self.params.k_sigma
+        R, Om = b.att.R, b.att.Omega
+        cov = np.zeros((n, 6, 6))
+        for i, f in enumerate(b.uavs):
+            _, _, J = cable_jacobian(b.trans.x, b.trans.v, R, Om, f.x, f.v, self.rho[i], self.l[i])
+            cov[i] = cable_covariance(J, b.trans.P[0:6, 0:6], b.att.P[0:6, 0:6], f.P[0:6, 0:6])
         P, A = b.trans.P, b.att.P
         eps = bounds(np.concatenate([np.stack([P[0:3, 0:3], P[3:6, 3:6], A[0:3, 0:3], A[3:6, 3:6]]),
                                      cov[:, 0:3, 0:3], cov[:, 3:6, 3:6]]), k)
-        info = {
-            'stamp_ns': t_ns, 'filter_ns': self.filter_ns, 'age': age, 'stale': age > self.params.max_horizon,
+        return {
             'cov_x_L': P[0:3, 0:3].copy(), 'cov_v_L': P[3:6, 3:6].copy(),
             'cov_R_L': A[0:3, 0:3].copy(), 'cov_Omega_L': A[3:6, 3:6].copy(),
             'cov_uav_position': np.array([f.P[0:3, 0:3] for f in b.uavs]),
             'cov_cable': cov, 'cov_q': cov[:, 0:3, 0:3].copy(), 'cov_omega': cov[:, 3:6, 3:6].copy(),
             'eps_x_L': float(eps[0]), 'eps_v_L': float(eps[1]), 'eps_R_L': float(eps[2]), 'eps_Omega_L': float(eps[3]),
             'eps_q': eps[4:4 + n].copy(), 'eps_omega': eps[4 + n:].copy(),
-            'tension': np.asarray(tension, dtype=float).copy(),
-            'accel_bias_L': b.trans.b.copy(), 'angular_accel_bias_L': b.att.beta.copy(),
-            'accel_bias_uav': np.array([f.b for f in b.uavs]),
         }
-        return TeamEstimate(payload, cables, info)

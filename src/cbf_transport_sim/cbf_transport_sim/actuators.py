@@ -147,10 +147,11 @@ class LaggedDisturbances:
         d_xl, d_xi, d_rl = self.base(t)
         return d_xl, np.asarray(d_xi, dtype=float) + self.deviation.reshape(self.n, 3) * math.exp(-(t - self.t0) / self.tau), d_rl
 
-    def flat_samples(self, times) -> list[float]:
-        """The base model's samples (``integrator.sample_flat``' layout) plus the deviation."""
+    def flat_samples(self, times) -> np.ndarray:
+        """The base model's samples (``integrator.sample_flat``' layout) plus the deviation, as one
+        float64 array."""
         k, n = len(times), self.n
         s = np.array(sample_flat(self.base, times), dtype=float).reshape(k, 6 + 3 * n)
         decay = np.exp(-(np.asarray(times, dtype=float) - self.t0) / self.tau)
         s[:, 6:] += decay[:, None] * self.deviation[None, :]
-        return s.reshape(-1).tolist()
+        return s.reshape(-1)

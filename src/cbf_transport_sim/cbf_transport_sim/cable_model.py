@@ -126,6 +126,11 @@ class PayloadCableModel:
         return self._kinematics_flat(np.concatenate((state.x, state.v, np.reshape(state.R, 9), state.Omega,
                                                     np.reshape(state.q, -1), np.reshape(state.omega, -1))))
 
+    def kinematics(self, state: PlantState) -> np.ndarray:
+        """Attachment points ``x_L + R rho_i``, UAV positions and UAV velocities of ``state``:
+        one new array (3, N, 3) [m, m, m/s; world] (the three methods below in one evaluation)."""
+        return self._kinematics_of(state)
+
     def attachment_points_world(self, state: PlantState) -> np.ndarray:
         """``x_L + R rho_i`` (N, 3) [m; world]."""
         return self._kinematics_of(state)[0]

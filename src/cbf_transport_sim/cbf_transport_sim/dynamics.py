@@ -387,6 +387,41 @@ def _rk4_steps(y, u, d, h, P, n, project, steps, ys, K, T, a, b, out):
 
 
 @_kernel
+def _rk4_pieces(y, us, devs, hs, counts, lag, P, n, project, pieces, ys, K, T, a, b, d, out):
+    """RK4 steps from ``y`` into ``out`` over ``pieces`` pieces of time: piece ``p`` takes
+    ``counts[p]`` steps of ``hs[p]`` with the thrust ``us[p]`` (3N) held and, on the UAVs' forces,
+    the deviation ``devs[p] exp(-s / lag)`` at ``s`` seconds into the piece (a first-order lag of
+    time constant ``lag`` from the applied force ``us[p] + devs[p]`` at its start; none with
+    ``lag`` <= 0); no other disturbance. ``d`` (3 (6 + 3N)) is scratch for one step's samples.
+    Returns the smallest stage tension."""
+    nd = 6 + 3 * n
+    total = 0
+    for p in range(pieces):
+        total += counts[p]
+    for k in range(3 * nd):
+        d[k] = 0.0
+    t_min = math.inf
+    src = y
+    j_all = 0
+    for p in range(pieces):
+        h = hs[p]
+        dev = devs[p]
+        for j in range(counts[p]):
+            if lag > 0.0:
+                for st in range(3):         # the samples at the step's start, middle and end
+                    w = math.exp(-(j * h + 0.5 * st * h) / lag)
+                    for k in range(3 * n):
+                        d[st * nd + 6 + k] = dev[k] * w
+            dst = out if j_all == total - 1 else (a if j_all % 2 == 0 else b)
+            tm = _rk4_step_at(src, us[p], d, 0, h, P, n, project, ys, K, T, dst)
+            if tm < t_min:
+                t_min = tm
+            src = dst
+            j_all += 1
+    return t_min
+
+
+@_kernel
 def _kinematics(y, P, n, out):
     """Where the cables end, at the flat state ``y``: writes ``out[0:3N]`` = the attachment points
     ``x_L + R rho_i``, ``out[3N:6N]`` = the UAV positions ``x_i = x_L + R rho_i + l_i q_i`` and

@@ -48,11 +48,15 @@ DisturbanceFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 def sample_flat(disturbances: DisturbanceFn, times) -> np.ndarray | list:
     """The disturbance samples at ``times`` one after the other, each flat as ``[d_xL, d_RL,
     d_x1, ..., d_xN]``, as a buffer for the kernels: by ``disturbances.flat_samples(times)`` when
-    the model has it (those of ``disturbances.py``: one call, the same numbers), else by calling
+    the model has it (those of ``disturbances.py``: one call, the same numbers; a list of floats
+    or a flat float64 array), else by calling
     ``disturbances(t)`` for each time in turn."""
     flat_samples = getattr(disturbances, 'flat_samples', None)
     if flat_samples is not None:
-        return _dyn._from_list(flat_samples(times))
+        values = flat_samples(times)         # a list of floats, or a flat float64 array
+        if isinstance(values, np.ndarray):
+            return _dyn._flat(values) if _dyn.JIT else values.tolist()
+        return _dyn._from_list(values)
     parts = []
     for t in times:
         d = disturbances(t)
@@ -83,6 +87,7 @@ class RK4Integrator:
         self._T = buf(n)
         self._a = buf(self.size)      # intermediate states of steps_flat
         self._b = buf(self.size)
+        self._d = buf(3 * (6 + 3 * n))  # one step's disturbance samples in pieces_flat
         # numba compiles the kernel on its first call (seconds; later processes load it from the
         # on-disk cache in milliseconds): do it now, on a hanging state at rest, not in a step
         y = np.zeros(self.size)
@@ -92,6 +97,9 @@ class RK4Integrator:
                        True, self._ys, self._K, self._T, _dyn._buffer(self.size))
         _dyn._rk4_steps(_dyn._flat(y), _dyn._buffer(3 * n), _dyn._buffer(6 * (6 + 3 * n)), 1e-3, model._P, n,
                         True, 2, self._ys, self._K, self._T, self._a, self._b, _dyn._buffer(self.size))
+        _dyn._rk4_pieces(_dyn._flat(y), _dyn._buffer(3 * n, 1), _dyn._buffer(3 * n, 1), _dyn._flat(np.full(1, 1e-3)),
+                         np.full(1, 2) if _dyn.JIT else [2], 0.03, model._P, n, True, 1, self._ys, self._K, self._T,
+                         self._a, self._b, self._d, _dyn._buffer(self.size))
 
     # --- packing ---------------------------------------------------------------------------
     def pack(self, s: PlantState) -> np.ndarray:
@@ -155,6 +163,29 @@ class RK4Integrator:
         out = _dyn._buffer(self.size)
         t_min = _dyn._rk4_steps(y, u, d, float(h), self.model._P, n, bool(self.project), int(steps),
                                 self._ys, self._K, self._T, self._a, self._b, out)
+        return (out if _dyn.JIT else np.array(out)), float(t_min)
+
+    def pieces_flat(self, y: np.ndarray, pieces: list, lag: float = 0.0) -> tuple[np.ndarray, float]:
+        """Steps from ``y`` over consecutive pieces of time, in one kernel call: ``pieces`` holds
+        ``(h, steps, u, deviation)`` per piece, ``steps`` steps of ``h`` [s] under the thrust ``u``
+        (N, 3) [N] held, plus on the UAVs' forces ``deviation (N, 3) exp(-s / lag)`` at ``s`` s
+        into the piece (the first-order lag of time constant ``lag`` [s] from the force ``u +
+        deviation`` applied at the piece's start, as ``actuators.LaggedDisturbances`` samples it;
+        none for ``lag`` <= 0), and no other disturbance. Returns ``(y_new, min stage tension)``."""
+        n, m = self.n, len(pieces)
+        y = _dyn._flat(y)
+        if len(y) != self.size or m < 1 or any(int(p[1]) < 1 for p in pieces):
+            raise ValueError(f'RK4Integrator.pieces_flat: need y ({self.size},) and >= 1 pieces of >= 1 steps; '
+                             f'got {len(y)} numbers and steps {[int(p[1]) for p in pieces]}')
+        us = np.array([p[2] for p in pieces], dtype=np.float64).reshape(m, 3 * n)
+        devs = np.array([p[3] for p in pieces], dtype=np.float64).reshape(m, 3 * n)
+        hs = np.array([p[0] for p in pieces], dtype=np.float64)
+        counts = np.array([int(p[1]) for p in pieces], dtype=np.int64)
+        if not _dyn.JIT:
+            us, devs, hs, counts = us.tolist(), devs.tolist(), hs.tolist(), counts.tolist()
+        out = _dyn._buffer(self.size)
+        t_min = _dyn._rk4_pieces(y, us, devs, hs, counts, float(lag), self.model._P, n, bool(self.project), m,
+                                 self._ys, self._K, self._T, self._a, self._b, self._d, out)
         return (out if _dyn.JIT else np.array(out)), float(t_min)
 
     def step(self, state: PlantState, u: np.ndarray, disturbances: DisturbanceFn, t: float,
