@@ -11,6 +11,8 @@ from est_cases import EXACT, LAB, SYSTEM, drive
 from cbf_transport_common.validation import ConfigError, Section
 from cbf_transport_estimation.params import EstimatorParams
 from cbf_transport_estimation.team_estimator import TeamEstimator
+from cbf_transport_sim.cable_model import PayloadCableModel
+from cbf_transport_sim.disturbances import PaperDisturbances
 from cbf_transport_sim.sensors import SensorParams
 
 
@@ -54,6 +56,40 @@ def test_covariances_are_computed_when_first_read(monkeypatch):
     assert len(calls) == 2 and set(again) == set(info) and len(again) == len(info)
     for key in ('eps_q', 'eps_omega', 'cov_cable', 'cov_x_L'):
         np.testing.assert_array_equal(np.asarray(again[key]), np.asarray(info[key]))
+
+
+def test_a_step_predicted_ahead_is_the_same_step():
+    """``EstimatorStep.ahead`` (the prediction made when the thrusts are in, before the step's
+    measurements) changes no number: 0.4 s of the lab's frames (120 Hz against 200 Hz steps, so
+    about 2 steps in 5 bring no frame) give bit for bit the same team states with and without it,
+    and the steps without a frame used the estimate made ahead."""
+    from est_cases import PERIOD_NS, wobbly
+
+    from cbf_transport_common.states import ThrustCommand
+    from cbf_transport_estimation.team_step import EstimatorStep
+    from cbf_transport_sim.plant import Plant, initial_state_hanging
+    model = PayloadCableModel(SYSTEM)
+    plant = Plant(SYSTEM, PaperDisturbances(3), PERIOD_NS, 5, initial_state_hanging(SYSTEM), model.hover_thrust(),
+                  sensors=LAB)
+    s0 = initial_state_hanging(SYSTEM)
+    plain, early = EstimatorStep(SYSTEM, EstimatorParams(), s0), EstimatorStep(SYSTEM, EstimatorParams(), s0)
+    thrusts, no_frame = [], 0
+    for k in range(80):
+        t = plant.stamp_ns
+        if thrusts:
+            early.ahead(t, thrusts)
+        frames = plant.frames_due(t)
+        no_frame += not frames
+        a = plain.step(t, k, frames, [0, 0, 0], thrusts)
+        b = early.step(t, k, frames, [0, 0, 0], thrusts)
+        for x, y in [(a.payload.position, b.payload.position), (a.payload.angular_velocity, b.payload.angular_velocity)] + [
+                (ca.direction, cb.direction) for ca, cb in zip(a.cables, b.cables)] + [
+                (ca.angular_velocity, cb.angular_velocity) for ca, cb in zip(a.cables, b.cables)]:
+            assert np.array_equal(x, y), k
+        u = wobbly(model, plant.t)
+        thrusts = [ThrustCommand(t, i + 1, u[i], np.zeros(3)) for i in range(3)]
+        plant.step(u)
+    assert no_frame >= 20 and early.ahead_used == no_frame - 1 and plain.ahead_used == 0
 
 
 def test_noisy_frames_stay_within_their_bounds():

@@ -10,7 +10,10 @@ robot_localization publishes). The math is ``team_step.py``; this node converts 
 
 Step k runs once its measurements and the thrusts of step k-1 of every UAV the measurements
 call ACTIVE are in (a lockstep run is deterministic: the same numbers as the in-process loop);
-in real time a thrust that has not come within ``graph.peer_timeout`` is not waited for.
+in real time a thrust that has not come within ``graph.peer_timeout`` is not waited for. When
+every thrust is in before the measurements, the prediction of step k is made then, while the
+plant integrates (``EstimatorStep.ahead``): a step whose measurements bring no frame only
+publishes.
 Parameters: ``system`` (the controllers' model), ``estimator``, ``initial`` (where the team
 starts), ``graph``.
 """
@@ -54,6 +57,8 @@ class EstimatorNode(GraphNode):
         self.thrusts: dict[int, dict] = {}          # stamp -> {uav index: ThrustCommand}
         self.step_k = 0
         self.last_stamp = None
+        self.stamp_before = None                    # the stamp of the step before the last
+        self.ahead_for = None                       # the last stamp whose thrusts ahead() took
         self.waiting_since = None
         self.readers = ReadersMatched(
             self, [(self.pub_team, expected_subscribers('team_state', n, self.graph.record))], 'the controllers',
@@ -69,6 +74,22 @@ class EstimatorNode(GraphNode):
         self.times.spent('decode', cpu)
         self.thrusts.setdefault(th.stamp_ns, {})[th.uav_index] = th
         self._run()
+        self._ahead()
+
+    def _ahead(self):
+        """Once every UAV's thrust of the last step is in and the next measurements are not,
+        predict the next step's state now, while the plant integrates (``EstimatorStep.ahead``;
+        the next stamp taken one period, as between the last two, after the last)."""
+        prev, before = self.last_stamp, self.stamp_before
+        if self.pending or prev is None or before is None or self.ahead_for == prev:
+            return
+        got = self.thrusts.get(prev, {})
+        if len(got) < self.n:
+            return
+        cpu = time.thread_time()
+        self.ahead_for = prev
+        self.core.ahead(2 * prev - before, [got[i] for i in sorted(got)])
+        self.times.spent('math', cpu)
 
     def _on_measurements(self, msg: Measurements):
         cpu = time.thread_time()
@@ -103,7 +124,7 @@ class EstimatorNode(GraphNode):
             team = self.core.step(stamp, self.step_k, frames, status, [got[i] for i in sorted(got)])
             for s in [s for s in self.thrusts if prev is None or s <= prev]:
                 del self.thrusts[s]
-            self.last_stamp = stamp
+            self.last_stamp, self.stamp_before = stamp, prev
             self.step_k += 1
             cpu = self.times.spent('math', cpu)
             self.times.mark('cmd_tx', stamp)

@@ -10,6 +10,10 @@ t_k and each UAV's status) and the thrusts the UAVs sent for t_{k-1} are in:
 3. the team is predicted to t_k (``TeamEstimator.estimate``: the latency compensated) and given
    each UAV's status, as a ``states.TeamState`` stamped t_k.
 
+Steps 1 and 3 need only the thrusts when no frame comes: :meth:`EstimatorStep.ahead` does them as
+soon as the thrusts are in, and a step without a frame then returns that estimate (the same
+numbers): the node's step waits on the frames' fusion only when there are frames.
+
 Before the first frame arrives the estimate starts from the scenario's initial state
 (:func:`prior_frame`, fused as a frame captured at t = 0: a team is set up where it is known to
 be), so the controllers have a state from the first step on.
@@ -49,21 +53,45 @@ class EstimatorStep:
         self.core.add_frame(prior_frame(system, initial_state))
         self.feedback = [UavFeedback(i, False, 0, np.zeros(3), False) for i in range(1, self.n + 1)]
         self.info: dict = {}
+        self._ahead = None           # (stamp_ns, command, estimate) of :meth:`ahead`
+        self.ahead_used = 0          # steps that returned the estimate :meth:`ahead` made
+
+    def _commands(self, thrusts) -> np.ndarray | None:
+        """Step 1 of the module docstring: the thrusts as the command of their stamp (the UAVs
+        not among them keep their last command); returns that command (N, 3), None without
+        thrusts. Giving the same thrusts twice changes nothing."""
+        if not thrusts:
+            return None
+        stamp = thrusts[0].stamp_ns
+        u = self.core.commands.at(stamp).copy()       # the others keep their last command
+        for th in thrusts:
+            u[th.uav_index - 1] = np.asarray(th.thrust, dtype=float)
+            self.feedback[th.uav_index - 1] = UavFeedback.of(th)
+        self.core.add_command(stamp, u)
+        return u
+
+    def ahead(self, stamp_ns: int, thrusts) -> None:
+        """Predict the team to ``stamp_ns`` now, from the previous step's ``thrusts`` (all a step
+        of that stamp will be given), before the step's measurements are in: if they bring no
+        frame, :meth:`step` returns this estimate (the same numbers it would compute; a node
+        calls this while the plant integrates, off the critical path)."""
+        u = self._commands(thrusts)
+        self._ahead = (int(stamp_ns), u, self.core.estimate(stamp_ns))
 
     def step(self, stamp_ns: int, k: int, frames, uav_status, thrusts) -> TeamState:
         """The team state of step ``k`` at ``stamp_ns`` from this step's ``frames``
         (``states.MocapFrame``, capture order), ``uav_status`` (N) and ``thrusts`` (the
         ``states.ThrustCommand`` s of the previous step that came in)."""
-        if thrusts:
-            stamp = thrusts[0].stamp_ns
-            u = self.core.commands.at(stamp).copy()       # the others keep their last command
-            for th in thrusts:
-                u[th.uav_index - 1] = np.asarray(th.thrust, dtype=float)
-                self.feedback[th.uav_index - 1] = UavFeedback.of(th)
-            self.core.add_command(stamp, u)
+        u = self._commands(thrusts)
+        ahead, self._ahead = self._ahead, None
         for f in frames:
             self.core.add_frame(f)
-        payload, cables, info = self.core.estimate(stamp_ns)
+        if (not frames and ahead is not None and ahead[0] == int(stamp_ns)
+                and (ahead[1] is None) == (u is None) and (u is None or np.array_equal(ahead[1], u))):
+            payload, cables, info = ahead[2]
+            self.ahead_used += 1
+        else:
+            payload, cables, info = self.core.estimate(stamp_ns)
         for c, st in zip(cables, uav_status):
             c.status = int(st)
             if st:
