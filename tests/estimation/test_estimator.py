@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from est_cases import EXACT, LAB, SYSTEM, drive
+from est_cases import EXACT, LAB, PERIOD_NS, SYSTEM, drive, wobbly
 
 from cbf_transport_common.validation import ConfigError, Section
 from cbf_transport_estimation.params import EstimatorParams
@@ -63,8 +63,6 @@ def test_a_step_predicted_ahead_is_the_same_step():
     measurements) changes no number: 0.4 s of the lab's frames (120 Hz against 200 Hz steps, so
     about 2 steps in 5 bring no frame) give bit for bit the same team states with and without it,
     and the steps without a frame used the estimate made ahead."""
-    from est_cases import PERIOD_NS, wobbly
-
     from cbf_transport_common.states import ThrustCommand
     from cbf_transport_estimation.team_step import EstimatorStep
     from cbf_transport_sim.plant import Plant, initial_state_hanging
