@@ -86,6 +86,37 @@ def test_log_so3_inverts_the_exponential():
             np.testing.assert_allclose(log_so3(expm_so3(w)), w, atol=1e-7 if angle > 3.1 else 1e-12)
 
 
+def test_translation_filter_per_axis_is_the_full_filter():
+    """The translation filter keeps one axis's 3 x 3 covariance: 40 predictions of varying steps
+    and updates with noisy positions give the same mean, covariance and NIS as the 9 x 9 filter
+    (``F P F^T + Q``, the Joseph update with ``H = [I 0 0]``) to 1e-12; a covariance with a
+    cross-axis term is refused by name."""
+    from cbf_transport_estimation.kalman import _process, _transition, _update
+
+    P0 = np.diag([1e-6] * 3 + [0.25] * 3 + [1.0] * 3)
+    f = TranslationFilter(np.zeros(3), np.zeros(3), np.zeros(3), P0, 0.03, 0.15)
+    x, P = np.zeros(9), P0.copy()
+    rng = np.random.default_rng(4)
+    truth = np.array([0.3, -0.2, 0.1])
+    for k in range(40):
+        dt = float(rng.choice([0.004, 0.0083, 0.0125]))
+        F = _transition(dt)
+        f.predict_covariance(dt)
+        P, x = F @ P @ F.T + _process(dt, 0.03, 0.15), F @ x
+        f.x, f.v = f.x + dt * f.v + 0.5 * dt * dt * f.b, f.v + dt * f.b      # the mean, as the model moves it
+        z = truth + rng.normal(scale=1e-3, size=3)
+        nis = f.update(z, 1e-3)
+        dx, P, nis9 = _update(P, z - x[0:3], 1e-6)
+        x = x + dx
+        np.testing.assert_allclose(f.P, P, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(np.concatenate([f.x, f.v, f.b]), x, rtol=1e-9, atol=1e-12)
+        assert abs(nis - nis9) <= 1e-9 * max(1.0, nis9), k
+    bad = P0.copy()
+    bad[0, 4] = bad[4, 0] = 1e-3
+    with pytest.raises(ValueError, match='kron'):
+        TranslationFilter(np.zeros(3), np.zeros(3), np.zeros(3), bad, 0.03, 0.15)
+
+
 def test_translation_filter_covariance_is_the_integrated_noise():
     """From zero covariance, the white acceleration alone grows the position variance as
     sigma^2 dt^3 / 3, whether predicted in one step or in many."""

@@ -26,6 +26,8 @@ are zero: the filters are separate).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cbf_transport_common.geometry import hat
@@ -46,12 +48,28 @@ def cross_rows(a, b) -> np.ndarray:
 def cable_states(x_L, v_L, R, Omega, x_uav, v_uav, rho, l) -> tuple[np.ndarray, np.ndarray]:
     """``(q, omega)`` (N, 3) (unit [-], [rad/s]; world) of every cable at once, by the module
     docstring's formulas: ``x_uav``, ``v_uav`` (N, 3) [m, m/s; world], ``rho`` (N, 3) [m; body],
-    ``l`` (N,) [m], the payload's ``Omega`` [rad/s; body]."""
-    rho = np.asarray(rho, dtype=float).reshape(-1, 3)
-    d = np.asarray(x_uav, dtype=float).reshape(-1, 3) - np.asarray(x_L) - rho @ R.T
-    q = d / np.sqrt(np.einsum('ij,ij->i', d, d))[:, None]
-    w = np.asarray(v_uav, dtype=float).reshape(-1, 3) - np.asarray(v_L) - rho @ (R @ hat(Omega)).T
-    return q, cross_rows(q, w) / np.asarray(l, dtype=float).reshape(-1, 1)
+    ``l`` (N,) [m], the payload's ``Omega`` [rad/s; body]. (Scalar code: for three or four cables
+    it costs a quarter of the same in numpy's small-array calls.)"""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(R, dtype=float).tolist()
+    x0, x1, x2 = np.asarray(x_L, dtype=float).tolist()
+    v0, v1, v2 = np.asarray(v_L, dtype=float).tolist()
+    o0, o1, o2 = np.asarray(Omega, dtype=float).tolist()
+    q, om = [], []
+    for (a0, a1, a2), (b0, b1, b2), (p0, p1, p2), li in zip(
+            np.asarray(x_uav, dtype=float).reshape(-1, 3).tolist(), np.asarray(v_uav, dtype=float).reshape(-1, 3).tolist(),
+            np.asarray(rho, dtype=float).reshape(-1, 3).tolist(), np.asarray(l, dtype=float).reshape(-1).tolist()):
+        d0 = a0 - x0 - (r00 * p0 + r01 * p1 + r02 * p2)          # x_i - x_L - R rho_i
+        d1 = a1 - x1 - (r10 * p0 + r11 * p1 + r12 * p2)
+        d2 = a2 - x2 - (r20 * p0 + r21 * p1 + r22 * p2)
+        nd = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        q0, q1, q2 = d0 / nd, d1 / nd, d2 / nd
+        c0, c1, c2 = o1 * p2 - o2 * p1, o2 * p0 - o0 * p2, o0 * p1 - o1 * p0    # Omega x rho_i
+        w0 = b0 - v0 - (r00 * c0 + r01 * c1 + r02 * c2)          # v_i - v_L - R (Omega x rho_i)
+        w1 = b1 - v1 - (r10 * c0 + r11 * c1 + r12 * c2)
+        w2 = b2 - v2 - (r20 * c0 + r21 * c1 + r22 * c2)
+        q.append((q0, q1, q2))
+        om.append(((q1 * w2 - q2 * w1) / li, (q2 * w0 - q0 * w2) / li, (q0 * w1 - q1 * w0) / li))
+    return np.array(q), np.array(om)
 
 
 def cable_state(x_L, v_L, R, Omega, x_i, v_i, rho, l: float) -> tuple[np.ndarray, np.ndarray]:

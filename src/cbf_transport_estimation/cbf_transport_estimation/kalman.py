@@ -21,6 +21,11 @@ of ``R = R^ exp(hat(dtheta))`` rotates with the body), and :meth:`add_bias` move
 the bias over ``dt`` (``p += b dt^2/2``, ``v += b dt``) after the model's prediction. Updates
 (a measured position or attitude, ``H = [I 0 0]``) are Joseph-form.
 
+The translation filter's axes do not interact: ``F``, ``Q``, ``H`` and the measurement noise are
+the same 3 x 3 on each axis (``kron(., I3)``), so from a covariance of that form (its first
+frame's) its 9 x 9 covariance stays ``kron(C, I3)``: it keeps the 3 x 3 ``C`` (position,
+velocity, bias of one axis) and does each step in 3 x 3 (``P`` gives the 9 x 9 when asked).
+
 Attitude error convention: ``R_true = R^ exp(hat(dtheta))``, ``dtheta`` a body-frame rotation vector
 [rad]; a measured attitude ``R_m`` gives the residual ``log(R^^T R_m)``.
 """
@@ -53,6 +58,9 @@ def log_so3(r: np.ndarray) -> np.ndarray:
     return skew * (angle / (2.0 * math.sin(angle)))
 
 
+_EYE3, _EYE9 = np.eye(3), np.eye(9)
+
+
 @functools.lru_cache(maxsize=512)
 def _transition(dt: float) -> np.ndarray:
     """F of the module docstring (read-only: one array per ``dt``, the same few recur)."""
@@ -65,19 +73,31 @@ def _transition(dt: float) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=512)
-def _process(dt: float, sigma_a: float, sigma_b: float) -> np.ndarray:
-    """Q of the module docstring (read-only, cached as :func:`_transition`)."""
+def _transition_axis(dt: float) -> np.ndarray:
+    """F of one axis (3 x 3; read-only, cached as :func:`_transition`)."""
+    f = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    f.flags.writeable = False
+    return f
+
+
+@functools.lru_cache(maxsize=512)
+def _process_axis(dt: float, sigma_a: float, sigma_b: float) -> np.ndarray:
+    """Q of one axis (3 x 3; read-only, cached as :func:`_transition`)."""
     a, b = sigma_a * sigma_a, sigma_b * sigma_b
     d2, d3, d4, d5 = dt * dt, dt ** 3, dt ** 4, dt ** 5
     m = np.array([[a * d3 / 3.0 + b * d5 / 20.0, a * d2 / 2.0 + b * d4 / 8.0, b * d3 / 6.0],
                   [a * d2 / 2.0 + b * d4 / 8.0, a * dt + b * d3 / 3.0, b * d2 / 2.0],
                   [b * d3 / 6.0, b * d2 / 2.0, b * dt]])
-    Q = np.kron(m, np.eye(3))
+    m.flags.writeable = False
+    return m
+
+
+@functools.lru_cache(maxsize=512)
+def _process(dt: float, sigma_a: float, sigma_b: float) -> np.ndarray:
+    """Q of the module docstring (read-only, cached as :func:`_transition`)."""
+    Q = np.kron(_process_axis(dt, sigma_a, sigma_b), _EYE3)
     Q.flags.writeable = False
     return Q
-
-
-_EYE3, _EYE9 = np.eye(3), np.eye(9)
 
 
 def _update(P: np.ndarray, y: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, float]:
@@ -92,11 +112,9 @@ def _update(P: np.ndarray, y: np.ndarray, r: float) -> tuple[np.ndarray, np.ndar
 
 
 class _BodyFilter:
-    """What both filters hold and do alike: the 9 x 9 covariance ``P``, the noise densities
-    ``sigma_a``, ``sigma_b``, its growth over a step and the Joseph-form correction."""
+    """What both filters hold alike: the noise densities ``sigma_a``, ``sigma_b`` and copies."""
 
-    def __init__(self, P: np.ndarray, sigma_a: float, sigma_b: float):
-        self.P = np.array(P, dtype=float).reshape(9, 9)
+    def __init__(self, sigma_a: float, sigma_b: float):
         self.sigma_a, self.sigma_b = float(sigma_a), float(sigma_b)
 
     def copy(self):
@@ -104,31 +122,37 @@ class _BodyFilter:
         one), so the copy and the original evolve independently."""
         return copy.copy(self)
 
-    def _transition(self, dt: float) -> np.ndarray:
-        return _transition(dt)
-
-    def predict_covariance(self, dt: float) -> None:
-        """``P <- F P F^T + Q`` over ``dt`` [s] (the mean is set by the caller)."""
-        F = self._transition(dt)
-        self.P = F @ self.P @ F.T + _process(dt, self.sigma_a, self.sigma_b)
-
-    def _correct(self, y: np.ndarray, std: float) -> tuple[np.ndarray, float]:
-        """Fuse the residual ``y`` (3,) of a measurement of noise ``std`` per axis: the
-        correction (9,) of the mean, and the normalised innovation squared."""
-        dx, self.P, nis = _update(self.P, y, std * std)
-        return dx, nis
-
 
 class TranslationFilter(_BodyFilter):
     """Position ``x`` [m; world], velocity ``v`` [m/s; world] and acceleration bias ``b``
-    [m/s^2; world] of one body, covariance ``P`` (9 x 9); ``sigma_a`` [m/s^2/sqrt(Hz)] and
-    ``sigma_b`` [m/s^3/sqrt(Hz)] the noise densities (module docstring)."""
+    [m/s^2; world] of one body; ``C`` (3 x 3) the covariance of one axis's (position, velocity,
+    bias), the same on every axis (module docstring), ``P`` the 9 x 9 ``kron(C, I3)``;
+    ``sigma_a`` [m/s^2/sqrt(Hz)] and ``sigma_b`` [m/s^3/sqrt(Hz)] the noise densities.
+
+    ``P`` given (9 x 9) must be of that form: the same 3 x 3 on each axis, no cross-axis terms."""
 
     def __init__(self, x: np.ndarray, v: np.ndarray, b: np.ndarray, P: np.ndarray, sigma_a: float, sigma_b: float):
-        super().__init__(P, sigma_a, sigma_b)
+        super().__init__(sigma_a, sigma_b)
+        P = np.array(P, dtype=float).reshape(9, 9)
+        C = P[0::3, 0::3].copy()
+        if not np.allclose(P, np.kron(C, _EYE3), rtol=1e-12, atol=1e-300):
+            raise ValueError('TranslationFilter: P must be kron(C, I3), the same 3 x 3 covariance on every axis '
+                             f'and none between axes (the filter keeps one axis); got\n{P}')
+        self.C = C
         self.x = np.array(x, dtype=float).reshape(3)
         self.v = np.array(v, dtype=float).reshape(3)
         self.b = np.array(b, dtype=float).reshape(3)
+
+    @property
+    def P(self) -> np.ndarray:
+        """The 9 x 9 covariance of ``(x, v, b)``: ``kron(C, I3)`` (a new array)."""
+        return np.kron(self.C, _EYE3)
+
+    def predict_covariance(self, dt: float) -> None:
+        """``C <- f C f^T + q`` over ``dt`` [s] (one axis of ``P <- F P F^T + Q``; the mean is
+        set by the caller)."""
+        f = _transition_axis(dt)
+        self.C = f @ self.C @ f.T + _process_axis(dt, self.sigma_a, self.sigma_b)
 
     def add_bias(self, dt: float) -> None:
         """Move the mean by the bias over ``dt`` [s]: ``x += b dt^2/2``, ``v += b dt``."""
@@ -136,13 +160,22 @@ class TranslationFilter(_BodyFilter):
         self.v = self.v + dt * self.b
 
     def update(self, z: np.ndarray, std: float) -> float:
-        """Fuse a measured position ``z`` [m] of noise ``std`` per axis [m]; returns the
-        normalised innovation squared ``y^T S^-1 y`` (for checks)."""
-        dx, nis = self._correct(np.asarray(z, dtype=float).reshape(3) - self.x, std)
-        self.x = self.x + dx[0:3]
-        self.v = self.v + dx[3:6]
-        self.b = self.b + dx[6:9]
-        return nis
+        """Fuse a measured position ``z`` [m] of noise ``std`` per axis [m] (one scalar Kalman
+        update per axis, the same gain on each; Joseph form); returns the normalised innovation
+        squared ``y^T S^-1 y`` (for checks)."""
+        r = std * std
+        C = self.C
+        y = np.asarray(z, dtype=float).reshape(3) - self.x
+        s = float(C[0, 0]) + r
+        k = C[:, 0] / s
+        self.x = self.x + k[0] * y
+        self.v = self.v + k[1] * y
+        self.b = self.b + k[2] * y
+        A = _EYE3.copy()
+        A[:, 0] -= k
+        out = A @ C @ A.T + r * np.outer(k, k)
+        self.C = 0.5 * (out + out.T)
+        return float(y @ y) / s
 
 
 class AttitudeFilter(_BodyFilter):
@@ -153,16 +186,18 @@ class AttitudeFilter(_BodyFilter):
 
     def __init__(self, R: np.ndarray, Omega: np.ndarray, beta: np.ndarray, P: np.ndarray, sigma_a: float,
                  sigma_b: float):
-        super().__init__(P, sigma_a, sigma_b)
+        super().__init__(sigma_a, sigma_b)
+        self.P = np.array(P, dtype=float).reshape(9, 9)
         self.R = np.array(R, dtype=float).reshape(3, 3)
         self.Omega = np.array(Omega, dtype=float).reshape(3)
         self.beta = np.array(beta, dtype=float).reshape(3)
 
-    def _transition(self, dt: float) -> np.ndarray:
-        """At the current ``Omega``: the body-frame attitude error rotates with the body."""
+    def predict_covariance(self, dt: float) -> None:
+        """``P <- F P F^T + Q`` over ``dt`` [s] with ``F`` at the current ``Omega`` (the body-frame
+        attitude error rotates with the body; the mean is set by the caller)."""
         F = _transition(dt).copy()
         F[0:3, 0:3] = expm_so3(-self.Omega * dt)
-        return F
+        self.P = F @ self.P @ F.T + _process(dt, self.sigma_a, self.sigma_b)
 
     def add_bias(self, dt: float) -> None:
         """Move the mean by the bias over ``dt`` [s]: ``R <- R exp(hat(beta dt^2/2))``,
@@ -173,7 +208,8 @@ class AttitudeFilter(_BodyFilter):
     def update(self, R_meas: np.ndarray, std: float) -> float:
         """Fuse a measured attitude ``R_meas`` of noise ``std`` per axis [rad]; returns the
         normalised innovation squared."""
-        dx, nis = self._correct(log_so3(self.R.T @ np.asarray(R_meas, dtype=float).reshape(3, 3)), std)
+        dx, self.P, nis = _update(self.P, log_so3(self.R.T @ np.asarray(R_meas, dtype=float).reshape(3, 3)),
+                                  std * std)
         self.R = self.R @ expm_so3(dx[0:3])
         self.Omega = self.Omega + dx[3:6]
         self.beta = self.beta + dx[6:9]

@@ -249,11 +249,11 @@ class TeamEstimator:
         """The keys ``_LATER`` of ``info`` for the predicted filters ``b`` (:meth:`estimate`)."""
         n, k = self.n, self.params.k_sigma
         R, Om = b.att.R, b.att.Omega
+        P, A = b.trans.P, b.att.P
         cov = np.zeros((n, 6, 6))
         for i, f in enumerate(b.uavs):
             _, _, J = cable_jacobian(b.trans.x, b.trans.v, R, Om, f.x, f.v, self.rho[i], self.l[i])
-            cov[i] = cable_covariance(J, b.trans.P[0:6, 0:6], b.att.P[0:6, 0:6], f.P[0:6, 0:6])
-        P, A = b.trans.P, b.att.P
+            cov[i] = cable_covariance(J, P[0:6, 0:6], A[0:6, 0:6], f.P[0:6, 0:6])
         eps = bounds(np.concatenate([np.stack([P[0:3, 0:3], P[3:6, 3:6], A[0:3, 0:3], A[3:6, 3:6]]),
                                      cov[:, 0:3, 0:3], cov[:, 3:6, 3:6]]), k)
         return {
