@@ -32,7 +32,6 @@ Attitude error convention: ``R_true = R^ exp(hat(dtheta))``, ``dtheta`` a body-f
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 
@@ -120,7 +119,9 @@ class _BodyFilter:
     def copy(self):
         """A copy that shares the arrays: no method changes an array in place (each assigns a new
         one), so the copy and the original evolve independently."""
-        return copy.copy(self)
+        out = object.__new__(type(self))
+        out.__dict__.update(self.__dict__)
+        return out
 
 
 class TranslationFilter(_BodyFilter):
