@@ -45,7 +45,7 @@ def test_covariances_are_computed_when_first_read(monkeypatch):
     d = drive(0.1, sensors=LAB, warm=0.05)
     calls = []
     real = TeamEstimator._covariances
-    monkeypatch.setattr(TeamEstimator, '_covariances', lambda self, b: calls.append(1) or real(self, b))
+    monkeypatch.setattr(TeamEstimator, '_covariances', lambda self, *a: calls.append(1) or real(self, *a))
     t = d.plant.stamp_ns
     _, _, info = d.estimator.estimate(t)
     assert info['stamp_ns'] == t and info['tension'].shape == (3,) and 'eps_q' in info and not calls

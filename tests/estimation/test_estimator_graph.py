@@ -33,6 +33,8 @@ def test_the_lab_profile_through_the_graph_equals_the_in_process_run(tmp_path):
     run = load_run(tmp_path / 'run' / 'bag', topics=[T.MEASUREMENTS, T.TRUE_STATE, T.TEAM_STATE, T.odometry('payload')])
     assert run[T.TRUE_STATE].count == run[T.TEAM_STATE].count - 0 or run[T.TRUE_STATE].count >= 300
     assert run[T.MEASUREMENTS].count >= 300          # one per step, frames or none
-    assert run[T.odometry('payload')].count >= 299
+    odom = run[T.odometry('payload')]          # at estimator.odometry_rate: 50 Hz of plant time
+    assert 74 <= odom.count <= 76, odom.count
+    assert np.all(np.diff(np.asarray(odom['header.stamp.sec']) + 1e-9 * np.asarray(odom['header.stamp.nanosec'])) >= 0.0199)
     cov = run[T.odometry('payload')]['pose.covariance']
     assert np.all(np.asarray(cov)[:, 0] > 0.0)        # the position variance is there

@@ -5,8 +5,8 @@ the plant with ``sensors.enabled`` or from a bridge; docs/bridge_contract.md) an
 ``thrust_command`` (the commands of the prediction: the latency is compensated by the model);
 publishes ``/team/state`` (``TeamState``, stamped with the step, exactly what the plant publishes
 without sensors: the allocator and the UAV nodes are unchanged) and, while something subscribes,
-every ``graph.telemetry_decimation`` steps, ``/estimator/<body>/odometry`` (``nav_msgs/Odometry`` with covariances, the form
-robot_localization publishes). The math is ``team_step.py``; this node converts and publishes.
+at ``estimator.odometry_rate`` (plant time), ``/estimator/<body>/odometry`` (``nav_msgs/Odometry``
+with covariances, the form robot_localization publishes; the covariances are computed only then). The math is ``team_step.py``; this node converts and publishes.
 
 Step k runs once its measurements and the thrusts of step k-1 of every UAV the measurements
 call ACTIVE are in (a lockstep run is deterministic: the same numbers as the in-process loop);
@@ -50,6 +50,9 @@ class EstimatorNode(GraphNode):
         self.pub_odom = {b: self.create_publisher(Odometry, topics.odometry(b), qos(topics.TELEMETRY))
                          for b in ['payload'] + [f'uav{i}' for i in range(1, n + 1)]}
         self.odom_listened = {b: Listened(p) for b, p in self.pub_odom.items()}
+        rate = self.params.odometry_rate
+        self.odom_period_ns = round(1e9 / rate) if rate > 0.0 else 0
+        self.odom_slot = None                       # the last period (or step) odometry went out in
         self.pubs.subscribe(Measurements, topics.MEASUREMENTS, self._on_measurements, q)
         for i in range(1, n + 1):
             self.pubs.subscribe(ThrustCommand, topics.thrust_command(i), self._on_thrust, q, raw=True)
@@ -134,8 +137,10 @@ class EstimatorNode(GraphNode):
 
     def _odometry(self, team):
         info = self.core.info
-        if team.step % self.graph.telemetry_decimation or not any(listened() for listened in self.odom_listened.values()):
+        slot = team.stamp_ns // self.odom_period_ns if self.odom_period_ns else team.step
+        if slot == self.odom_slot or not any(listened() for listened in self.odom_listened.values()):
             return
+        self.odom_slot = slot
         import numpy as np
         p = team.payload
         cov = np.zeros((6, 6))

@@ -45,6 +45,9 @@ class EstimatorParams(Schema):
         actuator_lag: the time constant of the first-order lag with which the estimator's model
             applies the commands (the vehicles' motors; ``actuators.lag`` of a simulated plant) [s].
         max_horizon: an estimate predicted further than this from its last frame is stale [s].
+        odometry_rate: the estimator node publishes each body's ``nav_msgs/Odometry`` (with the
+            covariances) at this rate of plant time while something subscribes [Hz]; 0 = every
+            step (robot_localization's ``frequency``: its default is 30 Hz).
     """
 
     payload_accel_noise: float = spec(0.03, **_POS, what='payload white acceleration noise in m/s^2/sqrt(Hz)')
@@ -68,6 +71,9 @@ class EstimatorParams(Schema):
         "the vehicles' motor lag the estimator's model applies to the commands, in s (0 = none); the "
         'controllers do not know it'))
     max_horizon: float = spec(0.1, **_POS, what='seconds of prediction after which an estimate is stale')
+    odometry_rate: float = spec(50.0, lo=0.0, hi=10_000.0, what=(
+        'Hz of plant time at which the estimator node publishes /estimator/<body>/odometry while something '
+        'subscribes; 0 = every step'))
 
     def __post_init__(self):
         validate(self)       # the checks of a config file, for parameters built in code

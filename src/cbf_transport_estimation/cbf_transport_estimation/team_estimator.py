@@ -187,18 +187,26 @@ class TeamEstimator:
                              self.l)
         return PlantState(b.trans.x, b.trans.v, R, Om, q, om)
 
-    def _predicted(self, b: _Bodies, t0_ns: int, t1_ns: int) -> _Bodies:
-        """The filters ``b`` of ``t0`` predicted to ``t1`` [ns] (a new object): means by the model,
-        covariances by each filter's model."""
+    @staticmethod
+    def _grown(b: _Bodies, dt: float) -> _Bodies:
+        """The filters ``b`` with their covariances predicted over ``dt`` [s] (a new object; the
+        means as they are)."""
         out = b.copy()
+        if dt > 0.0:
+            out.att.predict_covariance(dt)          # at the angular velocity of b
+            out.trans.predict_covariance(dt)
+            for f in out.uavs:
+                f.predict_covariance(dt)
+        return out
+
+    def _predicted(self, b: _Bodies, t0_ns: int, t1_ns: int, covariances: bool = True) -> _Bodies:
+        """The filters ``b`` of ``t0`` predicted to ``t1`` [ns] (a new object): means by the model,
+        covariances by each filter's model (``covariances`` False: left as they are)."""
+        dt = (t1_ns - t0_ns) * 1e-9
+        out = self._grown(b, dt) if covariances else b.copy()
         if t1_ns == t0_ns:
             return out
-        dt = (t1_ns - t0_ns) * 1e-9
         s = self.predictor.predict(self._plant_state(b), t0_ns, t1_ns, self.commands)
-        out.att.predict_covariance(dt)          # at the angular velocity of t0
-        out.trans.predict_covariance(dt)
-        for f in out.uavs:
-            f.predict_covariance(dt)
         xi, vi = self.predictor.kinematics(s)
         out.trans.x, out.trans.v = s.x, s.v             # s is a new state of its own arrays
         out.att.R, out.att.Omega = s.R, s.Omega
@@ -226,7 +234,8 @@ class TeamEstimator:
         if t_ns < self.filter_ns:
             raise ValueError(f'TeamEstimator.estimate: t = {t_ns} ns is before the last frame ({self.filter_ns} ns); '
                              'the filters do not go back in time')
-        b = self._predicted(self._b, self.filter_ns, t_ns)
+        base = self._b          # never changed: a frame replaces it (add_frame)
+        b = self._predicted(base, self.filter_ns, t_ns, covariances=False)
         R, Om = b.att.R, b.att.Omega
         x_L, v_L = b.trans.x, b.trans.v
         payload = PayloadState(t_ns, x_L.copy(), v_L.copy(), rotation=R.copy(), angular_velocity=Om.copy())
@@ -243,23 +252,24 @@ class TeamEstimator:
             'tension': tension, 'accel_bias_L': b.trans.b.copy(), 'angular_accel_bias_L': b.att.beta.copy(),
             'accel_bias_uav': np.array([f.b for f in b.uavs]),
         }
-        return TeamEstimate(payload, cables, Info(now, lambda: self._covariances(b), _LATER))
+        return TeamEstimate(payload, cables, Info(now, lambda: self._covariances(b, self._grown(base, age)), _LATER))
 
-    def _covariances(self, b: _Bodies) -> dict:
-        """The keys ``_LATER`` of ``info`` for the predicted filters ``b`` (:meth:`estimate`)."""
+    def _covariances(self, b: _Bodies, grown: _Bodies) -> dict:
+        """The keys ``_LATER`` of ``info`` at the predicted means ``b`` with the covariances of
+        ``grown`` (:meth:`estimate`)."""
         n, k = self.n, self.params.k_sigma
         R, Om = b.att.R, b.att.Omega
-        P, A = b.trans.P, b.att.P
+        P, A = grown.trans.P, grown.att.P
         cov = np.zeros((n, 6, 6))
         for i, f in enumerate(b.uavs):
             _, _, J = cable_jacobian(b.trans.x, b.trans.v, R, Om, f.x, f.v, self.rho[i], self.l[i])
-            cov[i] = cable_covariance(J, P[0:6, 0:6], A[0:6, 0:6], f.P[0:6, 0:6])
+            cov[i] = cable_covariance(J, P[0:6, 0:6], A[0:6, 0:6], grown.uavs[i].P[0:6, 0:6])
         eps = bounds(np.concatenate([np.stack([P[0:3, 0:3], P[3:6, 3:6], A[0:3, 0:3], A[3:6, 3:6]]),
                                      cov[:, 0:3, 0:3], cov[:, 3:6, 3:6]]), k)
         return {
             'cov_x_L': P[0:3, 0:3].copy(), 'cov_v_L': P[3:6, 3:6].copy(),
             'cov_R_L': A[0:3, 0:3].copy(), 'cov_Omega_L': A[3:6, 3:6].copy(),
-            'cov_uav_position': np.array([f.P[0:3, 0:3] for f in b.uavs]),
+            'cov_uav_position': np.array([f.P[0:3, 0:3] for f in grown.uavs]),
             'cov_cable': cov, 'cov_q': cov[:, 0:3, 0:3].copy(), 'cov_omega': cov[:, 3:6, 3:6].copy(),
             'eps_x_L': float(eps[0]), 'eps_v_L': float(eps[1]), 'eps_R_L': float(eps[2]), 'eps_Omega_L': float(eps[3]),
             'eps_q': eps[4:4 + n].copy(), 'eps_omega': eps[4 + n:].copy(),
