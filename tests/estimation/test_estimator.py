@@ -62,7 +62,8 @@ def test_a_step_predicted_ahead_is_the_same_step():
     """``EstimatorStep.ahead`` (the prediction made when the thrusts are in, before the step's
     measurements) changes no number: 0.4 s of the lab's frames (120 Hz against 200 Hz steps, so
     about 2 steps in 5 bring no frame) give bit for bit the same team states with and without it,
-    and the steps without a frame used the estimate made ahead."""
+    whether made at every step or only where ``frame_due`` foresees no frame; the steps without a
+    frame used the estimate made ahead, and the foresight spares most of the redone ones."""
     from cbf_transport_common.states import ThrustCommand
     from cbf_transport_estimation.team_step import EstimatorStep
     from cbf_transport_sim.plant import Plant, initial_state_hanging
@@ -70,16 +71,20 @@ def test_a_step_predicted_ahead_is_the_same_step():
     plant = Plant(SYSTEM, PaperDisturbances(3), PERIOD_NS, 5, initial_state_hanging(SYSTEM), model.hover_thrust(),
                   sensors=LAB)
     s0 = initial_state_hanging(SYSTEM)
-    plain, early = EstimatorStep(SYSTEM, EstimatorParams(), s0), EstimatorStep(SYSTEM, EstimatorParams(), s0)
+    plain, early, timed = (EstimatorStep(SYSTEM, EstimatorParams(), s0) for _ in range(3))
     thrusts, no_frame = [], 0
     for k in range(80):
         t = plant.stamp_ns
         if thrusts:
             early.ahead(t, thrusts)
+            if not timed.frame_due(t):
+                timed.ahead(t, thrusts)
         frames = plant.frames_due(t)
         no_frame += not frames
         a = plain.step(t, k, frames, [0, 0, 0], thrusts)
         b = early.step(t, k, frames, [0, 0, 0], thrusts)
+        c = timed.step(t, k, frames, [0, 0, 0], thrusts)
+        assert all(np.array_equal(ca.direction, cc.direction) for ca, cc in zip(a.cables, c.cables))
         for x, y in [(a.payload.position, b.payload.position), (a.payload.angular_velocity, b.payload.angular_velocity)] + [
                 (ca.direction, cb.direction) for ca, cb in zip(a.cables, b.cables)] + [
                 (ca.angular_velocity, cb.angular_velocity) for ca, cb in zip(a.cables, b.cables)]:
@@ -88,6 +93,9 @@ def test_a_step_predicted_ahead_is_the_same_step():
         thrusts = [ThrustCommand(t, i + 1, u[i], np.zeros(3)) for i in range(3)]
         plant.step(u)
     assert no_frame >= 20 and early.ahead_used == no_frame - 1 and plain.ahead_used == 0
+    assert early.ahead_used + early.ahead_wasted == 79          # every step after the first was predicted ahead
+    assert timed.ahead_used >= 0.8 * early.ahead_used, (timed.ahead_used, early.ahead_used)
+    assert timed.ahead_wasted <= 0.2 * early.ahead_wasted, (timed.ahead_wasted, early.ahead_wasted)
 
 
 def test_noisy_frames_stay_within_their_bounds():

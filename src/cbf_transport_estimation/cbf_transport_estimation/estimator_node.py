@@ -82,15 +82,18 @@ class EstimatorNode(GraphNode):
     def _ahead(self):
         """Once every UAV's thrust of the last step is in and the next measurements are not,
         predict the next step's state now, while the plant integrates (``EstimatorStep.ahead``;
-        the next stamp taken one period, as between the last two, after the last)."""
+        the next stamp taken one period, as between the last two, after the last), unless that
+        step is likely to bring a frame (``EstimatorStep.frame_due``)."""
         prev, before = self.last_stamp, self.stamp_before
         if self.pending or prev is None or before is None or self.ahead_for == prev:
             return
         got = self.thrusts.get(prev, {})
         if len(got) < self.n:
             return
-        cpu = time.thread_time()
         self.ahead_for = prev
+        if self.core.frame_due(2 * prev - before):      # it would be redone after the frame's fusion
+            return
+        cpu = time.thread_time()
         self.core.ahead(2 * prev - before, [got[i] for i in sorted(got)])
         self.times.spent('math', cpu)
 
@@ -158,6 +161,12 @@ class EstimatorNode(GraphNode):
                 self.pub_odom[b].publish(cv.odometry_msg(self.odom_type(), team.stamp_ns, b, c.uav_position,
                                                          (0.0, 0.0, 0.0, 1.0), c.uav_velocity, (0.0, 0.0, 0.0),
                                                          cp, np.zeros((6, 6))))
+
+    def close(self):
+        c = self.core
+        self.get_logger().info(f'{self.step_k} steps; predicted ahead of their measurements: {c.ahead_used} used, '
+                               f'{c.ahead_wasted} redone after a frame')
+        super().close()
 
 
 def main(args=None):

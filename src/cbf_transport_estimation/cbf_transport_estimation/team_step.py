@@ -12,7 +12,9 @@ t_k and each UAV's status) and the thrusts the UAVs sent for t_{k-1} are in:
 
 Steps 1 and 3 need only the thrusts when no frame comes: :meth:`EstimatorStep.ahead` does them as
 soon as the thrusts are in, and a step without a frame then returns that estimate (the same
-numbers): the node's step waits on the frames' fusion only when there are frames.
+numbers): the node's step waits on the frames' fusion only when there are frames. Whether a step
+will bring a frame is foreseen from the frames' period and delay (:class:`FrameClock`); a wrong
+guess costs time, never a number.
 
 Before the first frame arrives the estimate starts from the scenario's initial state
 (:func:`prior_frame`, fused as a frame captured at t = 0: a team is set up where it is known to
@@ -20,6 +22,8 @@ be), so the controllers have a state from the first step on.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 
@@ -43,6 +47,32 @@ def prior_frame(system: SystemParams, state) -> MocapFrame:
     return MocapFrame(0, body_names(n), pos, quat)
 
 
+class FrameClock:
+    """When the next frame will come, from the frames seen: their capture period (the median of
+    the last ``keep`` gaps between captures, so a lost frame does not count) and their delay (from
+    capture to the stamp of the step that brought them; the smallest of the last ``keep``)."""
+
+    def __init__(self, keep: int = 16):
+        self.gaps: deque = deque(maxlen=keep)
+        self.delays: deque = deque(maxlen=keep)
+        self.last: int | None = None
+
+    def seen(self, stamp_ns: int, capture_ns: int) -> None:
+        """A frame captured at ``capture_ns`` came with the step stamped ``stamp_ns`` [ns]."""
+        if self.last is not None and capture_ns > self.last:
+            self.gaps.append(capture_ns - self.last)
+        self.delays.append(stamp_ns - capture_ns)
+        self.last = capture_ns if self.last is None else max(self.last, capture_ns)
+
+    def due(self, stamp_ns: int) -> bool:
+        """True if the step stamped ``stamp_ns`` likely brings a frame (False until three gaps are
+        known)."""
+        if len(self.gaps) < 3:
+            return False
+        period = sorted(self.gaps)[len(self.gaps) // 2]
+        return stamp_ns - (self.last + period) >= min(self.delays)
+
+
 class EstimatorStep:
     """The estimator's step (module docstring) for ``system`` (the model the estimator uses: the
     controllers' ``system``) from ``initial_state`` (``dynamics.PlantState`` at t = 0)."""
@@ -55,6 +85,13 @@ class EstimatorStep:
         self.info: dict = {}
         self._ahead = None           # (stamp_ns, command, estimate) of :meth:`ahead`
         self.ahead_used = 0          # steps that returned the estimate :meth:`ahead` made
+        self.ahead_wasted = 0        # steps that brought a frame after :meth:`ahead`
+        self.clock = FrameClock()    # when the next frame comes (:meth:`frame_due`)
+
+    def frame_due(self, stamp_ns: int) -> bool:
+        """True if the step stamped ``stamp_ns`` likely brings a frame (``FrameClock``): a node
+        then does not predict it ahead (the prediction would be redone after the frame's fusion)."""
+        return self.clock.due(int(stamp_ns))
 
     def _commands(self, thrusts) -> np.ndarray | None:
         """Step 1 of the module docstring: the thrusts as the command of their stamp (the UAVs
@@ -86,6 +123,8 @@ class EstimatorStep:
         ahead, self._ahead = self._ahead, None
         for f in frames:
             self.core.add_frame(f)
+            self.clock.seen(int(stamp_ns), int(f.capture_ns))
+        self.ahead_wasted += bool(frames and ahead is not None)
         if (not frames and ahead is not None and ahead[0] == int(stamp_ns)
                 and (ahead[1] is None) == (u is None) and (u is None or np.array_equal(ahead[1], u))):
             payload, cables, info = ahead[2]
