@@ -2,9 +2,9 @@
 allocator -> UAV commands: the bag shows the dropped commands (fewer allocator commands than
 allocator steps), the log counts them, and the run goes on (UAVs hold the newest command).
 
-The real-time runs here are at 100 Hz (1 ms RK4 steps as at 200 Hz): what they test does not
+The real-time runs here are at 50 Hz (1 ms RK4 steps as at 200 Hz): what they test does not
 depend on the rate, and the launcher's preflight refuses a real-time rate the machine cannot hold
-with a margin (200 Hz needs 250 lockstep steps/s; a loaded 2-core machine held 213 in CI)."""
+with a margin (100 Hz needs 125 lockstep steps/s; a loaded 2-core machine held 81 in CI)."""
 
 import re
 
@@ -15,7 +15,7 @@ from faultutil import launch, scenario
 from cbf_transport_recording.bag import load_run
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-REALTIME = {'mode': 'realtime', 'command_timeout': 2.0, 'control_rate': 100.0, 'substeps': 10}
+REALTIME = {'mode': 'realtime', 'command_timeout': 2.0, 'control_rate': 50.0, 'substeps': 20}
 
 
 def test_lossy_delayed_link_in_real_time(tmp_path):

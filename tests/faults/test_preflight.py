@@ -27,7 +27,9 @@ def test_a_rate_this_machine_cannot_hold_is_refused_before_the_run(tmp_path):
     code, log, out = launch(tmp_path, cfg)
     assert code == 1, log[-3000:]
     assert 'preflight: this machine held' in log and 'it cannot; the highest rate it can hold' in log
-    assert (out / 'preflight' / 'counts' / 'timing').is_dir()
+    # refused only after every try fell short (launch.preflight_tries, 2 by default)
+    assert 'measuring again (2 of 2' in log and log.count('measuring again') == 1, log[-3000:]
+    assert (out / 'preflight' / 'counts' / 'timing').is_dir() and (out / 'preflight_2' / 'counts' / 'timing').is_dir()
     assert not (out / 'logs' / 'simulator.log').exists(), 'the real-time run must not start'
 
 
@@ -39,5 +41,6 @@ def test_a_rate_this_machine_holds_passes_and_the_run_starts(tmp_path):
                    launch={'preflight_duration': 0.5})
     code, log, out = launch(tmp_path, cfg)
     assert code == 0, log[-3000:]
-    assert 'real time at 20 Hz needs 25 (x1.25): it can' in log
+    assert 'real time at 20 Hz needs 25 (x1.25): it can' in log and 'measuring again' not in log
+    assert not (out / 'preflight_2').exists()
     assert 'every UAV answered t = 0' in (out / 'logs' / 'simulator.log').read_text()

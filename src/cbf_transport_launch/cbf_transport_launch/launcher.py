@@ -174,12 +174,23 @@ class Launcher:
             rate = self.cfg['simulator'].control_rate
             _say(f'preflight: can this machine hold {rate:g} Hz in real time? A {self.cfg.launch.preflight_duration:g} s '
                  'lockstep run of the same graph measures it')
-            pace = preflight_pace(self.cfg, self.out / 'preflight', quiet=True)
-            if pace == EXIT_INTERRUPTED:            # Ctrl-C / SIGTERM during the measurement: stop here
-                self.interrupted = True
-                self.failure = 'interrupted during the preflight'
-                return EXIT_INTERRUPTED
-            v = preflight.decide(rate, pace, self.cfg.launch.preflight_margin)
+            tries, best = self.cfg.launch.preflight_tries, None
+            for k in range(tries):
+                pace = preflight_pace(self.cfg, self.out / ('preflight' if k == 0 else f'preflight_{k + 1}'),
+                                      quiet=True)
+                if pace == EXIT_INTERRUPTED:        # Ctrl-C / SIGTERM during the measurement: stop here
+                    self.interrupted = True
+                    self.failure = 'interrupted during the preflight'
+                    return EXIT_INTERRUPTED
+                if pace is not None:
+                    best = pace if best is None else max(best, pace)
+                v = preflight.decide(rate, best, self.cfg.launch.preflight_margin)
+                if v.ok or k == tries - 1:
+                    break
+                got = 'no pace' if pace is None else f'{pace:.0f} steps/s'
+                _say(f'preflight: measured {got}, less than the {self.cfg.launch.preflight_margin * rate:.0f} '
+                     'needed: measuring again '
+                     f'({k + 2} of {tries}; a start-up or a passing load can slow one run)')
             _say(f'preflight: {v.text()}')
             if not v.ok:
                 self.failure = f'preflight: {v.text()}'

@@ -125,7 +125,9 @@ class LaunchParams(Schema):
     * ``preflight``: ``auto`` first runs the same graph in lockstep for ``preflight_duration``
       plant seconds and measures the pace this machine holds; a run whose rate needs more than
       that pace divided by ``preflight_margin`` is refused, naming the highest rate it can hold
-      (``preflight.py``); ``off`` skips the measurement.
+      (``preflight.py``); ``off`` skips the measurement. A rate is refused only when each of
+      ``preflight_tries`` measurements falls short: one run can be slowed by a start-up or a
+      passing load on the machine (a client started beside the launcher, say).
     """
 
     plant: NodeSpec = section(NodeSpec, package='cbf_transport_sim', executable='simulator_node')
@@ -139,6 +141,8 @@ class LaunchParams(Schema):
     preflight_margin: float = spec(1.25, lo=1.0, hi=10.0, what=(
         'lockstep pace needed, as a multiple of the real-time rate'))
     preflight_duration: float = spec(2.0, lo=0.1, hi=60.0, what='plant seconds of the lockstep measurement')
+    preflight_tries: int = spec(2, lo=1, hi=5, what=(
+        'lockstep measurements before a rate is refused (the best counts)'))
     visualizer: bool = spec(False, what=(
         'start visualizer_node: the 3D scene on /viz/markers, recorded with the run (cbf_launch --viz)'))
     command_layout: str = spec('per_uav', choices=COMMAND_LAYOUTS, what=(
