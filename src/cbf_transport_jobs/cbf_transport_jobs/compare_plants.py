@@ -100,15 +100,12 @@ def scenario(case: Case, plant: str, duration: float | None = None):
     return load_config(config_dir() / case.config, over)
 
 
-def run_case(case: Case, plant: str, out: Path, duration: float | None = None, reuse: bool = False) -> int | None:
-    """Run ``case`` on ``plant`` with the launcher into ``out`` (None: reused an existing bag)."""
+def planned_run(case: Case, plant: str, out: Path, duration: float | None = None):
+    """The launch of ``case`` on ``plant`` into ``out`` (a ``lanes.Run``)."""
     from cbf_transport_common.outputs import prepare_output
-    from cbf_transport_launch.launcher import Launcher
-    if reuse and (out / 'bag').exists():
-        return None
+    from cbf_transport_launch.lanes import Run
     prepare_output(out)
-    print(f'[compare] {case.name} on the {plant} plant -> {out}', file=sys.stderr, flush=True)
-    return Launcher(scenario(case, plant, duration), out, quiet=True).run()
+    return Run(f'{case.name}-{plant}', scenario(case, plant, duration), out)
 
 
 def contact_times(bag: Path) -> np.ndarray:
@@ -203,17 +200,29 @@ def main(argv=None) -> int:
     ap.add_argument('--cases', nargs='+', choices=[c.name for c in CASES], default=[c.name for c in CASES])
     ap.add_argument('--duration', type=float, help="plant seconds of the paper case (default: the config's)")
     ap.add_argument('--reuse', action='store_true', help='analyse the bags already in --out')
+    ap.add_argument('--lanes', type=int, default=2, choices=range(1, 5), metavar='N',
+                    help='runs at once (default 2: a lockstep run leaves part of two cores idle; 1-4)')
     a = ap.parse_args(argv)
+    from cbf_transport_launch.lanes import run_lanes
+    from cbf_transport_launch.launcher import EXIT_INTERRUPTED
+
     from .compare_plants_figures import differ_figure, paper_figure
+    pairs = [(case, plant, a.out / f'{case.name}-{plant}') for case in CASES if case.name in a.cases
+             for plant in PLANTS]
+    runs = [planned_run(case, plant, out, a.duration) for case, plant, out in pairs
+            if not (a.reuse and (out / 'bag').exists())]
+    # a run that fails (the printed variant loses its payload) does not stop the others
+    codes = run_lanes(runs, a.lanes, tag='compare', stop_on_failure=False)
+    if any(c == EXIT_INTERRUPTED for c in codes.values()) or len(codes) < len(runs):
+        print('[compare] interrupted: no tables or figures written', file=sys.stderr)
+        return EXIT_INTERRUPTED
     results = []
-    for case in (c for c in CASES if c.name in a.cases):
-        for plant in PLANTS:
-            out = a.out / f'{case.name}-{plant}'
-            code = run_case(case, plant, out, a.duration, a.reuse)
-            if code not in (None, 0):
-                print(f'[compare] {case.name} on {plant}: the launcher exited {code} (see {out}/logs)',
-                      file=sys.stderr)
-            results.append(analyse(case, plant, out, code))
+    for case, plant, out in pairs:
+        code = codes.get(f'{case.name}-{plant}')        # None: its bag was reused
+        if code not in (None, 0):
+            print(f'[compare] {case.name} on {plant}: the launcher exited {code} (see {out}/logs)',
+                  file=sys.stderr)
+        results.append(analyse(case, plant, out, code))
     text = ['## Both plants through the graph', '', table(results), '']
     agree = agreement(results)
     if agree:

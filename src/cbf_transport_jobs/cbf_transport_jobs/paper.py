@@ -17,7 +17,7 @@ from pathlib import Path
 from cbf_transport_common.outputs import prepare_output
 from cbf_transport_common.paramfile import merge
 from cbf_transport_common.validation import ConfigError
-from cbf_transport_launch import launcher
+from cbf_transport_launch import lanes, launcher
 from cbf_transport_scenario import options
 from cbf_transport_scenario.scenario_file import load_config
 
@@ -29,16 +29,17 @@ def main(argv=None) -> int:
     ap.add_argument('--quiet', action='store_true', default=True,
                     help='stream only warnings and errors of the nodes (default)')
     ap.add_argument('--verbose', dest='quiet', action='store_false', help='stream every node log line')
+    ap.add_argument('--lanes', type=int, default=2, choices=(1, 2), metavar='N',
+                    help='runs at once (default 2, both runs side by side; 1: one after the other)')
     ap.add_argument('--no-animation', action='store_true', help='skip flight.gif (the 3D scene is still recorded)')
     a = ap.parse_args(argv)
     if a.no_cbf:
         ap.error('cbf_paper always runs both with and without the CBF; use cbf_launch --no-cbf for one run')
     out = prepare_output(a.out or Path('out') / time.strftime('paper-%Y%m%d-%H%M%S'))
     config = a.config or options.default_config()
-    runs = {'cbf': True, 'no_cbf': False}
+    runs = []
     t0 = time.monotonic()
-    bags = {}
-    for name, cbf in runs.items():
+    for name, cbf in (('cbf', True), ('no_cbf', False)):
         a.no_cbf = not cbf
         try:
             cfg = load_config(config, merge(options.build_overrides(a), {'launch': {'visualizer': True}}))
@@ -47,12 +48,15 @@ def main(argv=None) -> int:
             return launcher.EXIT_CONFIG
         print(f'[paper] run "{name}": {cfg.path}, variant {cfg["controller"].variant}, CBF '
               f'{"on" if cbf else "off"}, {cfg.run.duration:g} s of plant time', flush=True)
-        code = launcher.Launcher(cfg, out / name, quiet=a.quiet).run()
+        runs.append(lanes.Run(name, cfg, out / name))
+    codes = lanes.run_lanes(runs, a.lanes, tag='paper', verbose=not a.quiet)
+    for r in runs:
+        code = codes.get(r.name, launcher.EXIT_INTERRUPTED)
         if code != launcher.EXIT_OK:
-            print(f'[paper] run "{name}" failed (exit {code}); its logs are in {out / name / "logs"}',
+            print(f'[paper] run "{r.name}" failed (exit {code}); its logs are in {r.out / "logs"}',
                   file=sys.stderr)
             return code
-        bags[name] = out / name / 'bag'
+    bags = {r.name: r.out / 'bag' for r in runs}
     from cbf_transport_analysis import analyze as analysis
     code = analysis.main([str(bags['cbf']), str(bags['no_cbf']), '--labels', 'with CBF', 'without CBF',
                           '--out', str(out / 'analysis'), '--window-start', str(cfg.run.window_start)])

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from cbf_transport_common.outputs import prepare_output
 from cbf_transport_common.validation import ConfigError
-from cbf_transport_launch import launcher
+from cbf_transport_launch import lanes, launcher
 from cbf_transport_scenario import options
 from cbf_transport_scenario.scenario_file import load_config
 
@@ -31,36 +31,37 @@ def main(argv=None) -> int:
     options.add_config_option(ap)
     ap.add_argument('--duration', type=options.duration_arg, help='plant seconds of each run')
     ap.add_argument('--out', type=Path, help='output folder (default: out/results-<time>)')
+    ap.add_argument('--lanes', type=int, default=2, choices=range(1, 5), metavar='N',
+                    help='runs at once (default 2: a lockstep run leaves part of two cores idle; 1-4)')
     a = ap.parse_args(argv)
     out = prepare_output(a.out or Path('out') / time.strftime('results-%Y%m%d-%H%M%S'))
     config = a.config or options.default_config()
-    rows = []
-    t0 = time.monotonic()
-    for k, (variant, split, cbf, start) in enumerate(MATRIX, 1):
+    runs = []
+    for variant, split, cbf, start in MATRIX:
         name = f'{variant}_{split}_{"cbf" if cbf else "nocbf"}_{start}'
         over = {'controller': {'variant': variant, 'cbf': {'enabled': cbf}, 'split': {'mode': split}},
                 'trajectory': {'start': start}}
         if a.duration:
             over['run'] = {'duration': a.duration}
         try:
-            cfg = load_config(config, over)
+            runs.append(lanes.Run(name, load_config(config, over), out / name))
         except ConfigError as exc:
             print(f'[results] config error: {exc}', file=sys.stderr)
             return launcher.EXIT_CONFIG
-        print(f'[results] {k}/{len(MATRIX)}: {name}', flush=True)
-        code = launcher.Launcher(cfg, out / name, quiet=True, progress_interval=10.0).run()
-        if code != launcher.EXIT_OK:
-            print(f'[results] {name} failed (exit {code}); logs in {out / name / "logs"}', file=sys.stderr)
-            return code
-        f = flight_from_bag(out / name / 'bag')
-        m = flight_metrics(f, cfg.run.window_start)
+    codes = lanes.run_lanes(runs, a.lanes, tag='results')
+    for r in runs:
+        if codes.get(r.name, launcher.EXIT_INTERRUPTED) != launcher.EXIT_OK:
+            return codes.get(r.name, launcher.EXIT_INTERRUPTED)
+    rows = []
+    for r, (variant, split, _cbf, start) in zip(runs, MATRIX):
+        m = flight_metrics(flight_from_bag(r.out / 'bag'), r.cfg.run.window_start)
         m.update(variant=variant, split=split, start=start)
         rows.append(m)
     table = metrics_table(rows, first=('variant', 'split', 'cbf', 'start'))
     (out / 'results.md').write_text(table + '\n')
     (out / 'results.json').write_text(json.dumps(rows, indent=2, default=str) + '\n')
     print(table)
-    print(f'[results] {len(rows)} runs in {time.monotonic() - t0:.0f} s; table in {out / "results.md"}')
+    print(f'[results] table in {out / "results.md"}')
     return 0
 
 

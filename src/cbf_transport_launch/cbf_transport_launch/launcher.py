@@ -59,8 +59,9 @@ EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
 class Launcher:
     def __init__(self, cfg: ScenarioConfig, out_dir: Path, *, bag_path: Path | None = None,
                  quiet: bool = False, progress_interval: float = 2.0, host_for=None,
-                 realtime_priority: bool | None = None):
+                 realtime_priority: bool | None = None, keep_pace: bool = True):
         self.cfg = cfg
+        self.keep_pace = keep_pace      # a lockstep run's pace is this graph's next estimate
         # the control loop's scheduling class: as launch.priority says for a real-time run
         if realtime_priority is None:
             realtime_priority = cfg['simulator'].mode == 'realtime'
@@ -360,21 +361,24 @@ class Launcher:
         """SIGINT to the controllers, then the plant, the recorder last (it drains what is still
         in flight before it closes the bag); SIGKILL what does not exit in time. The plant goes
         after the controllers so its last publication (the "finished" status the launcher
-        reacts to) is complete before it is told to stop."""
+        reacts to) is complete before it is told to stop. The nodes of one rank are stopped
+        together (each takes about a second to shut down; one after the other, five took five)."""
         timeout = self.cfg.launch.shutdown_timeout
         rank = {'simulator': 1, 'visualizer': 2, 'recorder': 3}
-        order = sorted(self.nodes, key=lambda nd: rank.get(nd.name, 0))
-        for nd in order:
-            nd.expected_exit = True
-            if nd.proc is None:
-                continue
-            if nd.alive():
+        for r in sorted({rank.get(nd.name, 0) for nd in self.nodes}):
+            group = [nd for nd in self.nodes if rank.get(nd.name, 0) == r]
+            for nd in group:
+                nd.expected_exit = True
                 nd.signal(signal.SIGINT)
-                if nd.wait(timeout) is None:
+            deadline = time.monotonic() + timeout
+            for nd in group:
+                if nd.proc is not None and nd.wait(max(0.0, deadline - time.monotonic())) is None:
                     _say(f'{nd.name} did not exit {timeout:g} s after SIGINT: killing it')
                     nd.signal(signal.SIGKILL)
                     nd.wait(timeout)
-            nd.finish()
+            for nd in group:
+                if nd.proc is not None:
+                    nd.finish()
 
     # -- the end --------------------------------------------------------------------------------
     def _report(self, code: int) -> int:
@@ -382,7 +386,7 @@ class Launcher:
         if p is not None:
             self.rtf, self.cpu = p['rtf'], p
             sim = self.cfg['simulator']
-            if code == EXIT_OK and sim.mode == 'lockstep' and p['steps'] >= 100:
+            if self.keep_pace and code == EXIT_OK and sim.mode == 'lockstep' and p['steps'] >= 100:
                 remember_pace(graph_key(self.cfg.system.n, self.cfg.run.record, self.cfg['sensors'].enabled,
                                         self.cfg.launch.visualizer), p['rtf'] * sim.control_rate)
         for nd in self.nodes:
