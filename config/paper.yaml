@@ -6,6 +6,7 @@
 
 run:
   duration: 20.0            # ours: plant seconds of one run (the sine has a 10 s period: two periods)
+  min_duration: 5.0         # ours: a short run (CBF_MAX_DURATION) still ends with the payload on its path (the paper's start is more than 1 m off it until 2.3 s)
   record: true              # ours: write a rosbag of every topic
   storage: mcap             # ours: bag storage (mcap | sqlite3)
   flush_interval: 1.0       # ours: wall seconds between bag flushes

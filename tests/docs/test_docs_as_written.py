@@ -174,7 +174,10 @@ def test_the_main_job_leaves_bags_figures_metrics_and_the_animation(clone):
     with_cbf, without = runs
     assert with_cbf['cbf'] and not without['cbf']
     assert with_cbf['min_h'] >= 0.0 > without['min_h'], (with_cbf['min_h'], without['min_h'])
+    # a short run is still long enough (paper.yaml's run.min_duration) to end with the payload on
+    # its path: the quick look does not call the CBF's run lost
     assert with_cbf['end_time'] >= float(SHORT) - 0.01
+    assert not with_cbf['lost'] and with_cbf['outcome'].startswith('ran'), with_cbf['outcome']
     # the 3D scene was recorded with both runs
     for run in ('cbf', 'no_cbf'):
         assert '/viz/markers' in (out / run / 'bag' / 'metadata.yaml').read_text()

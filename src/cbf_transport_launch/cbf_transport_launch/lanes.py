@@ -13,9 +13,10 @@ ends. Ctrl-C or SIGTERM stops every run in progress (each stops its nodes) and s
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
+import pickle
 import signal
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -39,24 +40,47 @@ class Run:
     out: Path
 
 
-def _child(run: Run, own_domain: bool, preexec, quiet: bool) -> None:
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, signal.SIG_DFL)
-    preexec()                               # SIGTERM when the batch's process dies
-    if own_domain:
-        os.environ.pop('ROS_DOMAIN_ID', None)
-    run.out.mkdir(parents=True, exist_ok=True)
-    fd = os.open(run.out / 'launch.log', os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    os.dup2(fd, 1)
-    os.dup2(fd, 2)
-    sys.stdout = os.fdopen(1, 'w', buffering=1)
-    sys.stderr = os.fdopen(2, 'w', buffering=1)
-    from .launcher import Launcher
-    # its pace is not this machine's pace of one run alone: not remembered for the next run's estimate
-    code = Launcher(run.cfg, run.out, quiet=quiet, progress_interval=10.0, keep_pace=not own_domain).run()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+class _Lane:
+    """A run's launcher in a child process (``python -m cbf_transport_launch.lanes RUN.pickle``):
+    a fresh interpreter, not a fork (a fork of a process with threads can deadlock)."""
+
+    def __init__(self, run: Run, own_domain: bool, quiet: bool):
+        self.run, self.t0 = run, time.monotonic()
+        run.out.mkdir(parents=True, exist_ok=True)
+        spec = run.out / 'launch.pickle'
+        spec.write_bytes(pickle.dumps({'cfg': run.cfg, 'out': str(run.out), 'quiet': quiet,
+                                       'keep_pace': not own_domain}))
+        env = dict(os.environ)
+        if own_domain:
+            env.pop('ROS_DOMAIN_ID', None)
+        with open(run.out / 'launch.log', 'wb') as log:
+            self.proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_launch.lanes', str(spec)],
+                                         env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                         preexec_fn=die_with_parent(signal.SIGTERM))
+        self.pidfd = os.pidfd_open(self.proc.pid)
+
+    def fileno(self) -> int:        # readable when the child has exited (multiprocessing.connection.wait)
+        return self.pidfd
+
+    def finish(self) -> int:
+        code = self.proc.wait()
+        os.close(self.pidfd)
+        (self.run.out / 'launch.pickle').unlink(missing_ok=True)
+        return code if code >= 0 else EXIT_INTERRUPTED
+
+
+def _child(spec: Path) -> int:
+    job = pickle.loads(spec.read_bytes())
+    from cbf_transport_common.validation import ConfigError
+
+    from .launcher import EXIT_CONFIG, Launcher
+    try:
+        # a run beside others is not this machine's pace of one run alone: not kept for the estimate
+        return Launcher(job['cfg'], Path(job['out']), quiet=job['quiet'], progress_interval=10.0,
+                        keep_pace=job['keep_pace']).run()
+    except ConfigError as exc:
+        print(f'[launch] config error: {exc}', flush=True)
+        return EXIT_CONFIG
 
 
 def _relay(run: Run, offsets: dict, tag: str, verbose: bool) -> None:
@@ -89,45 +113,38 @@ def run_lanes(runs: list[Run], lanes: int = 2, tag: str = 'lanes', stop_on_failu
     node's log too), not only progress, warnings and errors."""
     if lanes < 1:
         raise ValueError(f'lanes = {lanes}: give at least 1')
-    ctx = mp.get_context('fork')            # the parent holds no ROS context; a fork starts in ms
     todo = list(runs)
-    running: dict = {}                      # sentinel -> (run, process, t0)
+    running: list[_Lane] = []
     codes: dict[str, int] = {}
     offsets: dict[str, int] = {}            # run name -> bytes of its launch.log already read
     stop = {'signal': None}
 
     def on_signal(signum, _frame):
         stop['signal'] = signum
-        for _run, proc, _t in running.values():
-            if proc.is_alive():
-                os.kill(proc.pid, signum)
+        for lane in running:
+            if lane.proc.poll() is None:
+                lane.proc.send_signal(signum)
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     t_all = time.monotonic()
     try:
         while todo or running:
             while todo and len(running) < lanes and stop['signal'] is None:
                 run = todo.pop(0)
-                proc = ctx.Process(target=_child, args=(run, lanes > 1, die_with_parent(signal.SIGTERM), not verbose),
-                                   name=run.name)
-                proc.start()
-                running[proc.sentinel] = (run, proc, time.monotonic())
+                running.append(_Lane(run, lanes > 1, not verbose))
                 print(f'[{tag}] started {run.name} ({len(codes) + len(running)}/{len(runs)}; output in '
                       f'{run.out / "launch.log"})', flush=True)
             if not running:
                 break
-            ready = wait(list(running), timeout=1.0)
-            for run, _proc, _t in running.values():
-                _relay(run, offsets, tag, verbose)
-            for s in ready:
-                run, proc, t0 = running.pop(s)
-                proc.join()
-                _relay(run, offsets, tag, verbose)
-                code = proc.exitcode if proc.exitcode is not None and proc.exitcode >= 0 else EXIT_INTERRUPTED
-                codes[run.name] = code
-                print(f'[{tag}] {run.name}: exit {code} after {time.monotonic() - t0:.0f} s', flush=True)
+            ended = wait(running, timeout=1.0)
+            for lane in running:
+                _relay(lane.run, offsets, tag, verbose)
+            for lane in ended:
+                running.remove(lane)
+                code = codes[lane.run.name] = lane.finish()
+                print(f'[{tag}] {lane.run.name}: exit {code} after {time.monotonic() - lane.t0:.0f} s', flush=True)
                 if code != 0 and stop['signal'] is None:
-                    print(f'[{tag}] {run.name} failed; the end of {run.out / "launch.log"}:\n'
-                          + tail(run.out / 'launch.log'), file=sys.stderr, flush=True)
+                    print(f'[{tag}] {lane.run.name} failed; the end of {lane.run.out / "launch.log"}:\n'
+                          + tail(lane.run.out / 'launch.log'), file=sys.stderr, flush=True)
                     if stop_on_failure:
                         todo.clear()
     finally:
@@ -137,3 +154,7 @@ def run_lanes(runs: list[Run], lanes: int = 2, tag: str = 'lanes', stop_on_failu
         print(f'[{tag}] {len(codes)} runs in {time.monotonic() - t_all:.0f} s of wall time, '
               f'{min(lanes, len(runs))} at a time', flush=True)
     return codes
+
+
+if __name__ == '__main__':
+    sys.exit(_child(Path(sys.argv[1])))

@@ -264,12 +264,9 @@ class Launcher:
                 nd.start(env, self.quiet)
             prog = nd.cmd[3] if nd.cmd[:2] == ['nice', '-n'] else nd.cmd[0]
             _say(f'started {nd.name} (pid {nd.proc.pid}): {prog}')
-            if nd.name == 'recorder':
-                # the recorder must be subscribed before anything is published
-                if not self._wait(ex, lambda: ('recorder', '/') in node.get_node_names_and_namespaces()
-                                  or self._dead(), self.cfg.run.discovery_timeout, 'the recorder'):
-                    return EXIT_INTERRUPTED if self.interrupted else EXIT_FAILED
-        names = {('simulator', '/'), ('allocator', '/')} | {
+        # all at once: no publisher sends its first message before the recorder's subscription
+        # is matched too (graph.expected_subscribers), so the recorder needs no head start
+        names = {('simulator', '/'), ('allocator', '/')} | ({('recorder', '/')} if self.cfg.run.record else set()) | {
             ('uav_controller', f'/uav{i}') for i in range(1, self.cfg.system.n + 1)}
         if self.cfg.launch.visualizer:
             names.add(('visualizer', '/'))
