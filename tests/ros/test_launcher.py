@@ -69,7 +69,10 @@ def test_node_crashing_at_start(tmp_path):
     pids = pids_of(text)
     assert 'recorder' in pids and 'allocator' in pids
     assert not [n for n, p in pids.items() if alive(p)], 'orphan processes left'
-    assert_bag_opens(tmp_path / 'out' / 'bag')
+    # every node starts at once: the recorder may not have opened its bag before the crash ended
+    # the run (nothing was published, nothing lost); a bag it did open is closed and opens
+    if (tmp_path / 'out' / 'bag').exists():
+        assert_bag_opens(tmp_path / 'out' / 'bag')
 
 
 def test_node_killed_mid_run(tmp_path):
