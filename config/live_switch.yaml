@@ -17,3 +17,7 @@ run:
 trajectory:
   type: paper_sine
   start: smooth           # ours: speed and yaw blended in over 4 s
+
+simulator:
+  control_rate: 100.0     # ours: the live demo runs in real time with the recorder: 200 Hz asks 250 lockstep steps/s of the preflight, at the limit of two cores (171-222 measured in CI)
+  substeps: 10            # ours: RK4 steps per control period (still 1 ms)

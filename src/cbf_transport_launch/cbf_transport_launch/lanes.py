@@ -49,10 +49,8 @@ class _Lane:
         run.out.mkdir(parents=True, exist_ok=True)
         spec = run.out / 'launch.pickle'
         spec.write_bytes(pickle.dumps({'cfg': run.cfg, 'out': str(run.out), 'quiet': quiet,
-                                       'keep_pace': not own_domain}))
+                                       'keep_pace': not own_domain, 'own_domain': own_domain}))
         env = dict(os.environ)
-        if own_domain:
-            env.pop('ROS_DOMAIN_ID', None)
         with open(run.out / 'launch.log', 'wb') as log:
             self.proc = subprocess.Popen([sys.executable, '-u', '-m', 'cbf_transport_launch.lanes', str(spec)],
                                          env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
@@ -77,7 +75,7 @@ def _child(spec: Path) -> int:
     try:
         # a run beside others is not this machine's pace of one run alone: not kept for the estimate
         return Launcher(job['cfg'], Path(job['out']), quiet=job['quiet'], progress_interval=10.0,
-                        keep_pace=job['keep_pace']).run()
+                        keep_pace=job['keep_pace'], own_domain=job['own_domain']).run()
     except ConfigError as exc:
         print(f'[launch] config error: {exc}', flush=True)
         return EXIT_CONFIG

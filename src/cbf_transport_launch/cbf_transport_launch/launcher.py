@@ -59,8 +59,11 @@ EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
 class Launcher:
     def __init__(self, cfg: ScenarioConfig, out_dir: Path, *, bag_path: Path | None = None,
                  quiet: bool = False, progress_interval: float = 2.0, host_for=None,
-                 realtime_priority: bool | None = None, keep_pace: bool = True):
+                 realtime_priority: bool | None = None, keep_pace: bool = True, own_domain: bool = False):
         self.cfg = cfg
+        # a domain reserved for this run even when ROS_DOMAIN_ID is set (a preflight, a run of a
+        # batch: nothing else of the user's domain may hear it or be heard)
+        self.own_domain = own_domain
         self.keep_pace = keep_pace      # a lockstep run's pace is this graph's next estimate
         # the control loop's scheduling class: as launch.priority says for a real-time run
         if realtime_priority is None:
@@ -203,7 +206,8 @@ class Launcher:
         steps = int(round(self.cfg.run.duration * sim.control_rate))
         if sim.mode == 'lockstep':
             _say(f'lockstep at {sim.control_rate:g} Hz for {self.cfg.run.duration:g} s: {expected_wall(key, steps)}')
-        with reserve_domain_id() as dom:
+        env_for_id = {k: v for k, v in os.environ.items() if not (self.own_domain and k == 'ROS_DOMAIN_ID')}
+        with reserve_domain_id(env_for_id) as dom:
             env = local_discovery(dict(os.environ, ROS_DOMAIN_ID=str(dom.domain_id), PYTHONUNBUFFERED='1',
                                        RCUTILS_COLORIZED_OUTPUT='0'))
             _say(f'ROS_DOMAIN_ID={dom.domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE='
@@ -411,7 +415,7 @@ def preflight_pace(cfg, out: Path, quiet: bool = True) -> float | None:
     over = {'simulator': {'mode': 'lockstep'}, 'run': {'duration': cfg.launch.preflight_duration},
             'faults': {'kill': [], 'link_delay': 0.0, 'link_drop': 0.0}, 'launch': {'preflight': 'off'}}
     check = load_config(cfg.path, merge(cfg.data, over))     # cfg.data: file + overrides
-    launch = Launcher(check, out, quiet=quiet, progress_interval=1e9, realtime_priority=True)
+    launch = Launcher(check, out, quiet=quiet, progress_interval=1e9, realtime_priority=True, own_domain=True)
     code = launch.run()
     if code == EXIT_INTERRUPTED:
         return EXIT_INTERRUPTED
