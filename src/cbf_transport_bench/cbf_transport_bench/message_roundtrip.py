@@ -114,9 +114,15 @@ def run(domain_id: int, timeout: float = 30.0) -> dict:
             if child.poll() is not None:
                 raise RuntimeError(f'the echo process exited with status {child.returncode}')
             ex.spin_once(timeout_sec=0.05)
-        for t in TYPES:
-            pubs[t].publish(sent[t])
+        # the echo's publisher may not have matched our subscription yet when it echoes (a graph
+        # listing is not a matched endpoint): send again what has not come back, every 0.5 s
+        resend = 0.0
         while time.monotonic() < deadline and len(got) < len(TYPES):
+            if time.monotonic() >= resend:
+                resend = time.monotonic() + 0.5
+                for t in TYPES:
+                    if t not in got:
+                        pubs[t].publish(sent[t])
             ex.spin_once(timeout_sec=0.05)
     finally:
         child.terminate()
