@@ -1,7 +1,12 @@
-"""Session-wide guards: no test starts ROS outside loopback discovery."""
+"""Session-wide guards: no test starts ROS outside loopback discovery; the workers share the
+machine (tests/machine.py: a test marked ``realtime`` runs alone)."""
 
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
+import machine
 import pytest
 
 # Set before anything imports rclpy: every ROS participant of the tests (this process and its
@@ -12,6 +17,54 @@ if _range != 'LOCALHOST':
                             'LOCALHOST discovery; unset it')
 # Each ROS test reserves its own domain (tests/rosutil.py); nothing uses the shared default.
 os.environ.pop('ROS_DOMAIN_ID', None)
+
+_MACHINE_DIR = 'CBF_TEST_MACHINE_DIR'
+
+
+def pytest_configure(config):
+    # the first process of the run (the controller under xdist) makes the lock folder; the
+    # workers it starts afterwards inherit the variable
+    if not hasattr(config, 'workerinput') and _MACHINE_DIR not in os.environ:
+        os.environ[_MACHINE_DIR] = tempfile.mkdtemp(prefix='cbf-test-machine-')
+        config._cbf_machine_dir = os.environ[_MACHINE_DIR]
+    machine.set_dir(Path(os.environ[_MACHINE_DIR]))
+
+
+def pytest_unconfigure(config):
+    made = getattr(config, '_cbf_machine_dir', None)
+    if made:
+        shutil.rmtree(made, ignore_errors=True)
+        os.environ.pop(_MACHINE_DIR, None)
+
+
+_SUMMARY: list = []        # lines the xdist workers sent (``workeroutput['summary_lines']``)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    _SUMMARY.extend(getattr(node, 'workeroutput', {}).get('summary_lines', []))
+
+
+def pytest_terminal_summary(terminalreporter):
+    for line in _SUMMARY:
+        terminalreporter.write_line(line)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest module first (the doc test: every command of the docs, in a clone of its own),
+    so that the other worker runs the rest of the suite beside it, not after it."""
+    items.sort(key=lambda item: not getattr(getattr(item, 'module', None), 'HOLDS_THE_MACHINE_ITSELF', False))
+
+
+@pytest.hookimpl(wrapper=True, tryfirst=True)    # outside pytest-timeout's: a wait is no test time
+def pytest_runtest_protocol(item, nextitem):
+    """Each test holds the machine through its set-up, call and tear-down (module fixtures
+    included): exclusively when marked ``realtime``, shared otherwise. A module that holds it
+    itself, part by part (``HOLDS_THE_MACHINE_ITSELF``: the doc test, block by block), is left to."""
+    if getattr(getattr(item, 'module', None), 'HOLDS_THE_MACHINE_ITSELF', False):
+        return (yield)
+    with machine.hold(exclusive=item.get_closest_marker('realtime') is not None):
+        return (yield)
 
 
 @pytest.fixture

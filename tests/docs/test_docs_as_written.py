@@ -23,6 +23,7 @@ import sys
 import time
 from pathlib import Path
 
+import machine
 import pytest
 from doccmds import SKIP_MARK, blocks, output_matches
 
@@ -31,8 +32,12 @@ SHORT = '3'          # CBF_MAX_DURATION of every run [plant s]
 DOCS = ['README.md', *sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'docs').glob('*.md')),
         *sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'src').glob('*/README.md'))]
 
-# the README's commands take about ten minutes on this machine: more than the suite's 600 s a test
-pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(2400)]
+# the docs' commands take about twenty minutes on this machine: more than the suite's 600 s a test
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(3600)]
+# the module holds the machine block by block (tests/machine.py): a block that runs in real time
+# or measures time has it alone, the others share it with the rest of the suite
+HOLDS_THE_MACHINE_ITSELF = True
+REALTIME = re.compile(r'--realtime|cbf_link_faults|ros2_ws/cbf bench|cbf_viz_bench|cbf_mujoco_bench')
 
 
 def _user_env(clone: Path) -> dict:
@@ -57,8 +62,9 @@ def clone(tmp_path_factory):
     assert subprocess.run(['git', '-C', str(dest), 'rev-parse', 'HEAD'], capture_output=True,
                           text=True).stdout == head
     assert not (dest / 'ros2_ws' / 'install').exists() and not (dest / 'ros2_ws' / 'build').exists()
-    setup = subprocess.run(['bash', 'ros2_ws/setup.sh'], cwd=dest, env=_user_env(dest), capture_output=True,
-                           text=True, timeout=1200)
+    with machine.hold(exclusive=False):
+        setup = subprocess.run(['bash', 'ros2_ws/setup.sh'], cwd=dest, env=_user_env(dest), capture_output=True,
+                               text=True, timeout=1200)
     assert setup.returncode == 0, setup.stderr[-4000:]
     assert 'building the workspace' in setup.stderr and 'compiling' in setup.stderr, setup.stderr[-2000:]
     yield dest
@@ -71,28 +77,34 @@ TIMES: list = []        # (seconds, first command) of every block run: printed a
 def run_block(clone: Path, commands: list[str], timeout: float = 900) -> subprocess.CompletedProcess:
     """The block as one bash script: stops at the first failing line and names it."""
     script = 'set -o pipefail\ntrap \'echo "[doc test] FAILED: $BASH_COMMAND" >&2\' ERR\nset -e\n' + '\n'.join(commands) + '\n'
-    t0 = time.monotonic()
-    try:
-        return subprocess.run(['bash', '-c', script], cwd=clone, env=_user_env(clone), capture_output=True,
-                              text=True, timeout=timeout, start_new_session=True)
-    finally:
-        TIMES.append((time.monotonic() - t0, commands[0] if commands else ''))
+    with machine.hold(exclusive=any(REALTIME.search(c) for c in commands)):
+        t0 = time.monotonic()
+        try:
+            return subprocess.run(['bash', '-c', script], cwd=clone, env=_user_env(clone), capture_output=True,
+                                  text=True, timeout=timeout, start_new_session=True)
+        finally:
+            TIMES.append((time.monotonic() - t0, commands[0] if commands else ''))
 
 
 @pytest.fixture(scope='module', autouse=True)
 def _print_times(request):
-    """Where the module's time went (the slowest blocks), on pytest's terminal."""
+    """Where the module's time went (the slowest blocks), on pytest's terminal (from an xdist
+    worker through its output to the controller: tests/conftest.py prints it in the summary)."""
     t0 = time.monotonic()
     yield
+    lines = [f'[doc test] {len(TIMES)} blocks in {sum(t for t, _ in TIMES):.0f} s (module '
+             f'{time.monotonic() - t0:.0f} s with the clone\'s set-up); the slowest:',
+             *(f'  {t:6.1f} s  {c[:110]}' for t, c in sorted(TIMES, reverse=True)[:15])]
+    if hasattr(request.config, 'workeroutput'):
+        request.config.workeroutput['summary_lines'] = lines
+        return
     tr = request.config.pluginmanager.getplugin('terminalreporter')
     capman = request.config.pluginmanager.getplugin('capturemanager')
     if tr is None or capman is None:
         return
     with capman.global_and_fixture_disabled():      # a teardown's output is captured otherwise
-        tr.write_line(f'[doc test] {len(TIMES)} blocks in {sum(t for t, _ in TIMES):.0f} s (module '
-                      f'{time.monotonic() - t0:.0f} s with the clone\'s set-up); the slowest:')
-        for t, c in sorted(TIMES, reverse=True)[:15]:
-            tr.write_line(f'  {t:6.1f} s  {c[:110]}')
+        for line in lines:
+            tr.write_line(line)
 
 
 _RAN: dict = {}

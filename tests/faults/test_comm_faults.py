@@ -18,6 +18,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REALTIME = {'mode': 'realtime', 'command_timeout': 2.0, 'control_rate': 50.0, 'substeps': 20}
 
 
+@pytest.mark.realtime
 def test_lossy_delayed_link_in_real_time(tmp_path):
     cfg = scenario(tmp_path, run={'duration': 3.0}, trajectory={'start': 'smooth'},
                    simulator=REALTIME,
@@ -43,6 +44,7 @@ def test_link_faults_need_real_time(tmp_path):
         load_config(scenario(tmp_path, faults={'link_drop': 0.1}))
 
 
+@pytest.mark.realtime
 def test_real_time_starts_after_every_uav_answered_t0_with_a_command(tmp_path):
     """Real time begins with one lockstep step: the plant's clock runs only once every UAV has
     answered t = 0, and the UAVs answer it with a real allocator command (not the safe hold

@@ -20,6 +20,7 @@ def test_decide_names_the_highest_rate_the_pace_holds():
 
 @pytest.mark.ros
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_a_rate_this_machine_cannot_hold_is_refused_before_the_run(tmp_path):
     # a margin no machine meets: the graph would need 10x the rate in lockstep
     cfg = scenario(tmp_path, run={'duration': 5.0, 'record': False}, simulator={'mode': 'realtime'},
@@ -35,6 +36,7 @@ def test_a_rate_this_machine_cannot_hold_is_refused_before_the_run(tmp_path):
 
 @pytest.mark.ros
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_a_rate_this_machine_holds_passes_and_the_run_starts(tmp_path):
     cfg = scenario(tmp_path, run={'duration': 1.0, 'record': False},
                    simulator={'mode': 'realtime', 'control_rate': 20.0, 'substeps': 50},
