@@ -6,6 +6,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 HOLDER = '''
 import sys, time
 from pathlib import Path
@@ -46,10 +48,22 @@ def _blocked_on_a_lock(pid: int) -> bool:
                if '->' in line and len(line.split()) > 5)
 
 
-def test_an_exclusive_holder_keeps_a_shared_taker_out_until_it_lets_go(tmp_path):
+@pytest.fixture
+def children():
+    procs = []
+    yield procs
+    for p in procs:             # a failed case leaves no holder behind
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def test_an_exclusive_holder_keeps_a_shared_taker_out_until_it_lets_go(tmp_path, children):
     a, a_log = _holder(tmp_path, 'a', exclusive=True, hold=True)
+    children.append(a)
     _wait('the exclusive holder to be in', lambda: a_log.exists() and a_log.read_text().startswith('in'))
     b, b_log = _holder(tmp_path, 'b', exclusive=False, hold=False)
+    children.append(b)
     _wait('the shared taker to wait on the lock',
           lambda: _blocked_on_a_lock(b.pid) or b_log.exists() and b_log.read_text().startswith('in'))
     (tmp_path / 'release').touch()

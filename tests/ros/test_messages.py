@@ -66,9 +66,12 @@ def test_a_session_with_another_discovery_range_is_refused(tmp_path):
     import sys
     from pathlib import Path
     tests = Path(__file__).resolve().parents[1]
-    shutil.copy(tests / 'conftest.py', tmp_path / 'conftest.py')
+    for name in ('conftest.py', 'machine.py'):
+        shutil.copy(tests / name, tmp_path / name)
     (tmp_path / 'test_nothing.py').write_text('def test_nothing():\n    pass\n')
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET')
+    # a session of its own: not this suite's machine lock (its test would wait for this one)
+    env = {k: v for k, v in os.environ.items() if k != 'CBF_TEST_MACHINE_DIR'}
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
     r = subprocess.run([sys.executable, '-m', 'pytest', '-q', '-p', 'no:cacheprovider', '--rootdir', str(tmp_path),
                         '-c', '/dev/null', str(tmp_path)], env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and 'only run with LOCALHOST discovery' in r.stdout + r.stderr, r.stdout + r.stderr
