@@ -200,8 +200,12 @@ def test_every_user_command_answers_help(clone):
     assert listing.returncode == 0, listing.stderr
     names = re.findall(r'^\s+(cbf_\w+)\s', listing.stdout, re.M)
     assert len(names) >= 18 and 'cbf_paper' in names and 'cbf_launch' in names, listing.stdout
-    r = run_block(clone, [f'ros2_ws/cbf run {n} --help > /dev/null' for n in names], timeout=600)
+    # two at a time (each is mostly its imports: about 2.5 s of CPU), each named when it fails
+    r = run_block(clone, [f"printf '%s\\n' {' '.join(names)} | xargs -P 2 -I NAME bash -c "
+                          "'ros2_ws/cbf run NAME --help > /dev/null || { echo \"NAME --help failed\" >&2; exit 1; }'"],
+                  timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
+    assert '--help failed' not in r.stderr
 
 
 def test_a_name_that_exists_nowhere_lists_the_commands(clone):
