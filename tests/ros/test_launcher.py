@@ -26,7 +26,7 @@ def start_launcher(tmp_path, *args, config: dict | None = None):
 
 
 def pids_of(log_text: str) -> dict:
-    return {m.group(1): int(m.group(2)) for m in re.finditer(r'started (\S+) \(pid (\d+)\)', log_text)}
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r'started (\S+) \(pid (\d+)[,)]', log_text)}
 
 
 def alive(pid: int) -> bool:

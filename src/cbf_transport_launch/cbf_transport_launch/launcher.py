@@ -87,6 +87,7 @@ class Launcher:
         self.killed: set[str] = set()
         self.too_few_since: float | None = None
         self.too_few_left = 0
+        self.zygote = None
 
     def kill_at(self, name: str) -> float:
         """The plant time at which node ``name`` crashes on purpose (``faults.kill``; -1: never)."""
@@ -212,6 +213,8 @@ class Launcher:
                                        RCUTILS_COLORIZED_OUTPUT='0'))
             _say(f'ROS_DOMAIN_ID={dom.domain_id} ROS_AUTOMATIC_DISCOVERY_RANGE='
                  f'{env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}; output in {self.out}')
+            # launch.start: fork -- one process imports every node's modules while this one sets up
+            self.zygote = self._start_zygote(env)
             import rclpy
             ctx = rclpy.Context()
             rclpy.init(context=ctx, domain_id=dom.domain_id)
@@ -231,10 +234,21 @@ class Launcher:
                 signal.signal(signal.SIGINT, old)
                 signal.signal(signal.SIGTERM, old_term)
                 self._shutdown()
+                if self.zygote is not None:
+                    self.zygote.close()
                 ex.shutdown()
                 node.destroy_node()
                 rclpy.try_shutdown(context=ctx)
         return self._report(code)
+
+    def _start_zygote(self, env: dict):
+        """The zygote that forks the nodes (``launch.start: fork``; None: every node is exec'd)."""
+        if self.cfg.launch.start != 'fork' or self.host_for is not None:
+            return None
+        from .zygote import Zygote, python_script
+        progs = list(dict.fromkeys(c[3] if c[:2] == ['nice', '-n'] else c[0] for c in (nd.cmd for nd in self.nodes)))
+        progs = [p for p in progs if python_script(p)]
+        return Zygote(progs, env) if progs else None
 
     def _on_status(self, m) -> None:
         self.status = m
@@ -265,9 +279,10 @@ class Launcher:
                 nd.cmd = [*prefix, *nd.cmd]
                 nd.start(dict(env, **extra), self.quiet)
             else:
-                nd.start(env, self.quiet)
+                nd.start(env, self.quiet, self.zygote)
             prog = nd.cmd[3] if nd.cmd[:2] == ['nice', '-n'] else nd.cmd[0]
-            _say(f'started {nd.name} (pid {nd.proc.pid}): {prog}')
+            how = 'forked' if getattr(nd.proc, 'forked', False) else 'exec'
+            _say(f'started {nd.name} (pid {nd.proc.pid}, {how}): {prog}')
         # all at once: no publisher sends its first message before the recorder's subscription
         # is matched too (graph.expected_subscribers), so the recorder needs no head start
         names = {('simulator', '/'), ('allocator', '/')} | ({('recorder', '/')} if self.cfg.run.record else set()) | {

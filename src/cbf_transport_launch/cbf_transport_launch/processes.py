@@ -56,14 +56,19 @@ class ManagedNode:
     expected_exit: bool = False
     lines: list[str] = field(default_factory=list)
 
-    def start(self, env: dict, quiet: bool) -> None:
+    def start(self, env: dict, quiet: bool, zygote=None) -> None:
+        """Start the node: forked by ``zygote`` (a :class:`~.zygote.Zygote`) when it can fork this
+        command in this environment, otherwise its program on its own."""
         self.log = open(self.log_path, 'w')
         # its own session (Ctrl-C reaches the launcher, which stops the nodes in order), and
         # SIGTERM from the kernel if the launcher dies without stopping it
-        self.proc = subprocess.Popen(self.cmd, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     start_new_session=True, text=True, bufsize=1,
-                                     preexec_fn=die_with_parent(signal.SIGTERM))
+        if zygote is not None and zygote.can_fork(self.cmd, env):
+            self.proc = zygote.spawn(self.cmd)
+        else:
+            self.proc = subprocess.Popen(self.cmd, env=env, stdout=subprocess.PIPE,
+                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                         start_new_session=True, text=True, bufsize=1,
+                                         preexec_fn=die_with_parent(signal.SIGTERM))
         self.thread = threading.Thread(target=self._pump, args=(quiet,), daemon=True)
         self.thread.start()
 
@@ -95,6 +100,8 @@ class ManagedNode:
     def finish(self) -> None:
         if self.thread is not None:
             self.thread.join(timeout=5)
+        if self.proc is not None and self.proc.stdout is not None and not (self.thread and self.thread.is_alive()):
+            self.proc.stdout.close()
         if getattr(self, 'log', None):
             self.log.close()
 

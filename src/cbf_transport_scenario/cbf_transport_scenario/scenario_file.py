@@ -128,6 +128,12 @@ class LaunchParams(Schema):
       (``preflight.py``); ``off`` skips the measurement. A rate is refused only when each of
       ``preflight_tries`` measurements falls short: one run can be slowed by a start-up or a
       passing load on the machine (a client started beside the launcher, say).
+
+    ``start``: ``fork`` (the default) starts the workspace's nodes from one process that has
+    imported them all (``cbf_transport_launch/zygote.py``): a launch of the paper's graph then
+    spends about half the CPU and starts its plant seconds sooner; ``exec`` starts each node's
+    program on its own, as ``ros2 run`` does. A node behind a command prefix (``--hosts``) or with
+    a ``command`` of its own is always exec'd.
     """
 
     plant: NodeSpec = section(NodeSpec, package='cbf_transport_sim', executable='simulator_node')
@@ -143,6 +149,9 @@ class LaunchParams(Schema):
     preflight_duration: float = spec(2.0, lo=0.1, hi=60.0, what='plant seconds of the lockstep measurement')
     preflight_tries: int = spec(2, lo=1, hi=5, what=(
         'lockstep measurements before a rate is refused (the best counts)'))
+    start: str = spec('fork', choices=('fork', 'exec'), what=(
+        "how the workspace's nodes are started: fork = from one process that has imported them all "
+        '(a node starts in milliseconds, not a second of CPU); exec = each its own program, as ros2 run does'))
     visualizer: bool = spec(False, what=(
         'start visualizer_node: the 3D scene on /viz/markers, recorded with the run (cbf_launch --viz)'))
     command_layout: str = spec('per_uav', choices=COMMAND_LAYOUTS, what=(
