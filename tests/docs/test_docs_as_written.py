@@ -10,6 +10,11 @@ documented way to make every run short). A block fails the test when a command e
 or when the output the doc shows for it is not in what it printed. The main job is checked
 further: ``ros2_ws/cbf paper`` ends with the folder it names holding both bags, the figures, the
 metrics and the animation, the run with the CBF inside its cones and the one without leaving them.
+
+The blocks run in ``LANES`` lanes at once (threads, each starting one block's ``bash`` at a time),
+the rest of the suite beside them. Blocks that share a folder under ``out/`` (one reads what the
+other wrote) or a command line (a later doc repeating an earlier one's, which is not run twice)
+form one group, run in reading order by one lane; the longest groups are started first.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import shutil
 import subprocess
 import sys
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import machine
@@ -38,6 +44,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(3600)]
 # or measures time has it alone, the others share it with the rest of the suite
 HOLDS_THE_MACHINE_ITSELF = True
 REALTIME = re.compile(r'--realtime|cbf_link_faults|ros2_ws/cbf bench|cbf_viz_bench|cbf_mujoco_bench')
+LANES = 2
+# the groups that take longest (a few minutes each on two cores) start first, so that the lanes
+# end together: the two plants compared, the fault runs with the real-time link faults, the results matrix
+LONGEST_FIRST = ('cbf_compare_plants', 'cbf_link_faults', 'cbf_results')
 
 
 def _user_env(clone: Path) -> dict:
@@ -107,7 +117,6 @@ def _print_times(request):
             tr.write_line(line)
 
 
-_RAN: dict = {}
 _DONE: dict = {}        # a workspace command line, comment stripped -> the output of the passed block it ran in
 
 
@@ -135,17 +144,90 @@ def _run_doc_block(clone: Path, commands: list[str]) -> subprocess.CompletedProc
     return r
 
 
-def ran(clone: Path, doc: str) -> list:
-    """The doc's blocks, run in order (once per module): [(block, completed process or None)]."""
-    if doc not in _RAN:
-        _RAN[doc] = [(b, _run_doc_block(clone, b.commands) if b.commands else None) for b in blocks(clone / doc)]
-    return _RAN[doc]
+def _groups(items: list) -> list[list]:
+    """``items`` ([(doc, block)] in reading order) in groups that must run in order, one after
+    the other: blocks that name the same folder under ``out/``, or the same workspace command."""
+    parent = list(range(len(items)))
+
+    def root(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+    first: dict = {}
+    for i, (_, b) in enumerate(items):
+        keys = {f'out/{m}' for c in b.commands for m in re.findall(r'\bout/([\w.-]+)', c)}
+        keys |= {_key(c) for c in b.commands if c.startswith('ros2_ws/cbf ')}
+        for k in keys:
+            parent[root(i)] = root(first.setdefault(k, i))
+    groups: dict = {}
+    for i, item in enumerate(items):
+        groups.setdefault(root(i), []).append(item)
+    return sorted(groups.values(), key=lambda g: not any(w in c for _, b in g for c in b.commands
+                                                         for w in LONGEST_FIRST))
+
+
+class Lanes:
+    """Every block of ``docs``, submitted at once to ``LANES`` threads group by group
+    (:func:`_groups`); :meth:`ran` waits for one doc's results."""
+
+    def __init__(self, clone: Path, docs: list[str]):
+        self.pool = ThreadPoolExecutor(LANES, thread_name_prefix='doc-lane')
+        self.futures: dict = {}             # doc -> [(block, Future or None)]
+        self.extra: dict = {}               # test name -> Future of its commands' run (EXTRA)
+        items = []
+        for doc in docs:
+            self.futures[doc] = []
+            for b in blocks(clone / doc):
+                f = Future() if b.commands else None
+                self.futures[doc].append((b, f))
+                if f is not None:
+                    items.append((f, b))
+        for group in _groups(items):
+            self.pool.submit(self._run_group, clone, group)
+
+    @staticmethod
+    def _run_group(clone: Path, group: list) -> None:
+        for f, b in group:
+            try:
+                f.set_result(_run_doc_block(clone, b.commands))
+            except BaseException as exc:        # the test that waits for it says what
+                f.set_exception(exc)
+
+    def ran(self, doc: str) -> list:
+        """The doc's blocks with what running them gave: [(block, completed process or None)]."""
+        return [(b, None if f is None else f.result()) for b, f in self.futures[doc]]
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True)
+
+
+@pytest.fixture(scope='module')
+def lanes(clone, request):
+    """The blocks of the docs the selected tests check, running from the start of the module."""
+    mine = [it for it in request.session.items if it.module is request.module]
+    wanted = {it.callspec.params['doc'] for it in mine if hasattr(it, 'callspec') and 'doc' in it.callspec.params}
+    if any(it.originalname == 'test_the_readme_runs_the_main_job_and_every_block_is_run_or_marked'
+           or it.originalname == 'test_the_main_job_leaves_bags_figures_metrics_and_the_animation' for it in mine):
+        wanted.add('README.md')
+    ln = Lanes(clone, [d for d in DOCS if d in wanted])
+    # the other tests' commands fill the lanes after the docs' blocks
+    names = {it.originalname for it in mine}
+    for test, job in EXTRA.items():
+        if test in names:
+            ln.extra[test] = ln.pool.submit(job, clone)
+    yield ln
+    ln.close()
+
+
+def ran(lanes: Lanes, doc: str) -> list:
+    return lanes.ran(doc)
 
 
 @pytest.mark.parametrize('doc', DOCS)
-def test_every_command_of_the_doc_runs_as_written(clone, doc):
+def test_every_command_of_the_doc_runs_as_written(lanes, doc):
     failed = []
-    for b, r in ran(clone, doc):
+    for b, r in ran(lanes, doc):
         if r is None:
             continue
         text = r.stdout + r.stderr
@@ -162,8 +244,8 @@ def test_every_command_of_the_doc_runs_as_written(clone, doc):
     assert not failed, '\n\n'.join(failed)
 
 
-def test_the_readme_runs_the_main_job_and_every_block_is_run_or_marked(clone):
-    readme = ran(clone, 'README.md')
+def test_the_readme_runs_the_main_job_and_every_block_is_run_or_marked(lanes):
+    readme = ran(lanes, 'README.md')
     cmds = [c for b, _ in readme for c in b.commands]
     assert 'ros2_ws/cbf paper' in ' '.join(cmds)
     skipped = [c for b, _ in readme for c in b.skipped]
@@ -171,8 +253,8 @@ def test_the_readme_runs_the_main_job_and_every_block_is_run_or_marked(clone):
     assert len(cmds) >= 15, cmds
 
 
-def test_the_main_job_leaves_bags_figures_metrics_and_the_animation(clone):
-    (b, r), = [(b, r) for b, r in ran(clone, 'README.md') if any(c.startswith('ros2_ws/cbf paper') for c in b.commands)]
+def test_the_main_job_leaves_bags_figures_metrics_and_the_animation(clone, lanes):
+    (b, r), = [(b, r) for b, r in ran(lanes, 'README.md') if any(c.startswith('ros2_ws/cbf paper') for c in b.commands)]
     folder = re.search(r'Everything is in (\S+):', r.stdout)
     assert folder, r.stdout[-2000:]
     out = Path(folder.group(1))
@@ -195,15 +277,29 @@ def test_the_main_job_leaves_bags_figures_metrics_and_the_animation(clone):
         assert '/viz/markers' in (out / run / 'bag' / 'metadata.yaml').read_text()
 
 
-def test_every_user_command_answers_help(clone):
+def _help(clone: Path) -> tuple:
     listing = run_block(clone, ['ros2_ws/cbf run'])
-    assert listing.returncode == 0, listing.stderr
     names = re.findall(r'^\s+(cbf_\w+)\s', listing.stdout, re.M)
-    assert len(names) >= 18 and 'cbf_paper' in names and 'cbf_launch' in names, listing.stdout
     # two at a time (each is mostly its imports: about 2.5 s of CPU), each named when it fails
     r = run_block(clone, [f"printf '%s\\n' {' '.join(names)} | xargs -P 2 -I NAME bash -c "
                           "'ros2_ws/cbf run NAME --help > /dev/null || { echo \"NAME --help failed\" >&2; exit 1; }'"],
                   timeout=600)
+    return listing, names, r
+
+
+def _twice(clone: Path) -> subprocess.CompletedProcess:
+    return run_block(clone, ['ros2_ws/cbf run cbf_launch --no-record --duration 0.5 --out out/twice',
+                             'ros2_ws/cbf run cbf_launch --duration 0.5 --out out/twice',
+                             'ros2_ws/cbf run cbf_launch --duration 0.5 --out out/twice'])
+
+
+EXTRA = {'test_every_user_command_answers_help': _help, 'test_commands_run_twice_into_the_same_folder': _twice}
+
+
+def test_every_user_command_answers_help(lanes):
+    listing, names, r = lanes.extra['test_every_user_command_answers_help'].result()
+    assert listing.returncode == 0, listing.stderr
+    assert len(names) >= 18 and 'cbf_paper' in names and 'cbf_launch' in names, listing.stdout
     assert r.returncode == 0, r.stdout + r.stderr
     assert '--help failed' not in r.stderr
 
@@ -214,10 +310,8 @@ def test_a_name_that_exists_nowhere_lists_the_commands(clone):
     assert "no command 'cbf_no_such_command'" in r.stderr and 'cbf_launch' in r.stderr and 'cbf_paper' in r.stderr
 
 
-def test_commands_run_twice_into_the_same_folder(clone):
-    r = run_block(clone, ['ros2_ws/cbf run cbf_launch --no-record --duration 0.5 --out out/twice',
-                          'ros2_ws/cbf run cbf_launch --duration 0.5 --out out/twice',
-                          'ros2_ws/cbf run cbf_launch --duration 0.5 --out out/twice'])
+def test_commands_run_twice_into_the_same_folder(clone, lanes):
+    r = lanes.extra['test_commands_run_twice_into_the_same_folder'].result()
     assert r.returncode == 0, r.stderr[-3000:]
     assert (clone / 'out' / 'twice' / 'bag').is_dir() and (clone / 'out' / 'twice.previous' / 'bag').is_dir()
     assert 'moved it to' in r.stderr
