@@ -46,14 +46,22 @@ def pytest_testnodedown(node, error):
 
 
 def pytest_terminal_summary(terminalreporter):
-    for line in _SUMMARY:
+    lines = list(_SUMMARY)
+    if not hasattr(terminalreporter.config, 'workerinput') and _MACHINE_DIR in os.environ:
+        lines += machine.summary(Path(os.environ[_MACHINE_DIR]))
+    for line in lines:
         terminalreporter.write_line(line)
 
 
 def pytest_collection_modifyitems(config, items):
     """The longest module first (the doc test: every command of the docs, in a clone of its own),
-    so that the other worker runs the rest of the suite beside it, not after it."""
-    items.sort(key=lambda item: not getattr(getattr(item, 'module', None), 'HOLDS_THE_MACHINE_ITSELF', False))
+    then the modules with a test marked ``slow``, then the rest (each module's tests in their own
+    order): the workers take a file at a time, and short files last keep them ending together."""
+    def rank(item):
+        mod = getattr(item, 'module', None)
+        return 0 if getattr(mod, 'HOLDS_THE_MACHINE_ITSELF', False) else 1 if mod in slow else 2
+    slow = {getattr(it, 'module', None) for it in items if it.get_closest_marker('slow') is not None}
+    items.sort(key=rank)
 
 
 @pytest.hookimpl(wrapper=True, tryfirst=True)    # outside pytest-timeout's: a wait is no test time
@@ -63,7 +71,7 @@ def pytest_runtest_protocol(item, nextitem):
     itself, part by part (``HOLDS_THE_MACHINE_ITSELF``: the doc test, block by block), is left to."""
     if getattr(getattr(item, 'module', None), 'HOLDS_THE_MACHINE_ITSELF', False):
         return (yield)
-    with machine.hold(exclusive=item.get_closest_marker('realtime') is not None):
+    with machine.hold(exclusive=item.get_closest_marker('realtime') is not None, what=item.nodeid):
         return (yield)
 
 

@@ -82,3 +82,18 @@ def test_shared_holders_run_together(tmp_path):
         (tmp_path / 'release').touch()
         assert a.wait(20) == 0 and b.wait(20) == 0
     assert _times(b_log)['in'] < _times(a_log)['out']
+
+
+def test_the_summary_names_the_exclusive_holds_and_the_waits_for_them(tmp_path):
+    import machine
+    folder = tmp_path / 'locks'
+    (folder).mkdir()
+    (folder / 'holds.log').write_text('s 100.000 100.000 130.000 tests/a.py::test_long\n'
+                                      'x 110.000 130.000 150.000 tests/b.py::test_realtime\n'
+                                      's 120.000 150.000 151.000 tests/c.py::test_short\n')
+    first, *waits = machine.summary(folder)
+    assert first.startswith('[machine] 1 exclusive holds, 20 s in all (the longest 20 s: tests/b.py::test_realtime)')
+    assert 'takers waited 50 s in all, exclusive ones 20 s' in first
+    assert waits[0].split() == ['waited', '30.0', 's', '(shared):', 'tests/c.py::test_short']
+    (folder / 'holds.log').write_text('s 1.0 1.0 2.0 tests/a.py::test_x\n')
+    assert machine.summary(folder) == []          # nothing held exclusively: nothing to say

@@ -87,7 +87,7 @@ TIMES: list = []        # (seconds, first command) of every block run: printed a
 def run_block(clone: Path, commands: list[str], timeout: float = 900) -> subprocess.CompletedProcess:
     """The block as one bash script: stops at the first failing line and names it."""
     script = 'set -o pipefail\ntrap \'echo "[doc test] FAILED: $BASH_COMMAND" >&2\' ERR\nset -e\n' + '\n'.join(commands) + '\n'
-    with machine.hold(exclusive=any(REALTIME.search(c) for c in commands)):
+    with machine.hold(exclusive=any(REALTIME.search(c) for c in commands), what=commands[0] if commands else ''):
         t0 = time.monotonic()
         try:
             return subprocess.run(['bash', '-c', script], cwd=clone, env=_user_env(clone), capture_output=True,
