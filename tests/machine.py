@@ -1,9 +1,9 @@
 """The suite's test workers share one machine: what measures time takes it alone.
 
 ``ros2_ws/cbf test`` runs the tests in parallel workers (pytest-xdist, ``-n`` in pytest.ini). A
-real-time run (the launcher's preflight measures whether the machine holds the rate), a benchmark
-or a timing check is only right on a machine nothing else loads, so such a test (marked
-``realtime``) holds the machine exclusively, and every other test holds it shared: a readers-writer
+real-time run (the launcher's preflight measures whether the machine holds the rate) or a timing
+check is only right on a machine nothing else loads, so such a test (marked ``realtime``) holds
+the machine exclusively, and every other test holds it shared: a readers-writer
 lock on a file that the workers of one pytest run share (``fcntl.flock``). A turnstile (a second
 lock every taker passes) keeps a waiting exclusive taker from being starved by a stream of shared
 ones: once it waits, no new shared taker gets in, and it runs as soon as the tests already running

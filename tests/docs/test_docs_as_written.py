@@ -40,10 +40,14 @@ DOCS = ['README.md', *sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'docs').g
 
 # the docs' commands take about twenty minutes on this machine: more than the suite's 600 s a test
 pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.timeout(3600)]
-# the module holds the machine block by block (tests/machine.py): a block that runs in real time
-# or measures time has it alone, the others share it with the rest of the suite
+# the module holds the machine command by command (tests/machine.py): a command with real-time
+# runs has it alone (under load one could be refused or lose a UAV), the others share it with the
+# rest of the suite (a benchmark's figures, which the docs mark machine-dependent, are not checked)
 HOLDS_THE_MACHINE_ITSELF = True
-REALTIME = re.compile(r'--realtime|cbf_link_faults|ros2_ws/cbf bench|cbf_viz_bench|cbf_mujoco_bench')
+REALTIME = re.compile(r'--realtime|cbf_link_faults|ros2_ws/cbf bench')
+# a line that leaves state to the next (a variable, a folder, a background job): such a block
+# runs as one script, holding the machine for all of it
+STATEFUL = re.compile(r'^(export|cd|wait|set|source|\.)\b|^[A-Za-z_]\w*=\S*$|&\s*$')
 LANES = 2
 # the groups that take longest (a few minutes each on two cores) start first, so that the lanes
 # end together: the two plants compared, the fault runs with the real-time link faults, the results matrix
@@ -84,10 +88,26 @@ def clone(tmp_path_factory):
 TIMES: list = []        # (seconds, first command) of every block run: printed at the end of the module
 
 
-def run_block(clone: Path, commands: list[str], timeout: float = 900) -> subprocess.CompletedProcess:
-    """The block as one bash script: stops at the first failing line and names it."""
+def run_block(clone: Path, commands: list[str], timeout: float = 900,
+              exclusive: bool | None = None) -> subprocess.CompletedProcess:
+    """The block's lines in bash, stopping at the first that fails (named on stderr). Lines that
+    leave no state to the next (``STATEFUL``) run one script each, each holding the machine as it
+    needs (``REALTIME``: alone); otherwise the block is one script. ``exclusive`` overrides."""
+    parts = [commands] if any(STATEFUL.search(c) for c in commands) else [[c] for c in commands] or [[]]
+    out, err, code = [], [], 0
+    for part in parts:
+        r = _run_script(clone, part, timeout, any(REALTIME.search(c) for c in part) if exclusive is None else exclusive)
+        out.append(r.stdout)
+        err.append(r.stderr)
+        code = r.returncode
+        if code != 0:
+            break
+    return subprocess.CompletedProcess(commands, code, ''.join(out), ''.join(err))
+
+
+def _run_script(clone: Path, commands: list[str], timeout: float, exclusive: bool) -> subprocess.CompletedProcess:
     script = 'set -o pipefail\ntrap \'echo "[doc test] FAILED: $BASH_COMMAND" >&2\' ERR\nset -e\n' + '\n'.join(commands) + '\n'
-    with machine.hold(exclusive=any(REALTIME.search(c) for c in commands), what=commands[0] if commands else ''):
+    with machine.hold(exclusive=exclusive, what=commands[0] if commands else ''):
         t0 = time.monotonic()
         try:
             return subprocess.run(['bash', '-c', script], cwd=clone, env=_user_env(clone), capture_output=True,
@@ -283,7 +303,7 @@ def _help(clone: Path) -> tuple:
     # two at a time (each is mostly its imports: about 2.5 s of CPU), each named when it fails
     r = run_block(clone, [f"printf '%s\\n' {' '.join(names)} | xargs -P 2 -I NAME bash -c "
                           "'ros2_ws/cbf run NAME --help > /dev/null || { echo \"NAME --help failed\" >&2; exit 1; }'"],
-                  timeout=600)
+                  timeout=600, exclusive=False)
     return listing, names, r
 
 

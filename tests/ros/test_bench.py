@@ -1,6 +1,7 @@
 """The bench's measurement pipeline works end to end (not its speed: that is what the bench
 prints): one short lockstep run per variant gives a pace, hop latencies measured where the
-messages arrive, CPU per node, and every target line."""
+messages arrive, CPU per node, and every target line. Lockstep only, and no figure is compared
+with a target, so the test shares the machine with the others."""
 
 import json
 import subprocess
@@ -8,7 +9,7 @@ import sys
 
 import pytest
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.realtime]
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def test_bench_measures_the_graph(ros, tmp_path):

@@ -53,6 +53,7 @@ def test_a_child_is_set_up_as_a_fresh_process(tmp_path, env):
         print('argv', sys.argv[1:])
         print('env', os.environ['ZYGOTE_TEST'], 'cwd', os.getcwd())
         print('own session', os.getsid(0) == os.getpid(), 'nice', os.nice(0))
+        print('name', open('/proc/self/comm').read().strip())
         print('on stderr too', file=sys.stderr)
         sys.exit(3)
     ''')
@@ -68,6 +69,7 @@ def test_a_child_is_set_up_as_a_fresh_process(tmp_path, env):
     base = os.nice(0)
     assert f'own session True nice {base + 5}' in out
     assert 'on stderr too' in out
+    assert 'name child.py' in out              # as ps and pgrep show it
 
 
 def test_a_death_by_signal_is_reported_as_popen_reports_it(tmp_path, env):

@@ -234,6 +234,16 @@ def _entry_point(script: str):
     return None
 
 
+def _set_name(name: str) -> None:
+    """The process's name as ``ps -o comm``, ``top`` and ``pgrep`` show it (its command line
+    stays the zygote's)."""
+    try:
+        import ctypes
+        ctypes.CDLL(None).prctl(15, name.encode()[:15], 0, 0, 0)      # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
+
+
 def _run_child(req: dict, fd: int, mains: dict, close: list[int], pdeath) -> None:
     """In the forked child: become the node's process and run it; never returns."""
     code = 1
@@ -259,6 +269,7 @@ def _run_child(req: dict, fd: int, mains: dict, close: list[int], pdeath) -> Non
             os.nice(req['nice'])
         argv = req['argv']
         sys.argv = list(argv)
+        _set_name(os.path.basename(argv[0]))
         main = mains.get(argv[0])
         if main is not None:
             code = main()
