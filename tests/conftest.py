@@ -55,12 +55,17 @@ def pytest_terminal_summary(terminalreporter):
 
 def pytest_collection_modifyitems(config, items):
     """The longest module first (the doc test: every command of the docs, in a clone of its own),
-    then the modules with a test marked ``slow``, then the rest (each module's tests in their own
-    order): the workers take a file at a time, and short files last keep them ending together."""
+    then the modules with a test marked ``slow``, then the rest, and last the modules with a test
+    marked ``realtime`` (each module's tests in their own order). The workers take a file at a
+    time: short files late keep them ending together, and a test that needs the machine alone waits
+    least at the end, when what runs beside it is short, not beside the doc test's long blocks."""
     def rank(item):
         mod = getattr(item, 'module', None)
-        return 0 if getattr(mod, 'HOLDS_THE_MACHINE_ITSELF', False) else 1 if mod in slow else 2
-    slow = {getattr(it, 'module', None) for it in items if it.get_closest_marker('slow') is not None}
+        if getattr(mod, 'HOLDS_THE_MACHINE_ITSELF', False):
+            return 0
+        return 3 if mod in marked['realtime'] else 1 if mod in marked['slow'] else 2
+    marked = {m: {getattr(it, 'module', None) for it in items if it.get_closest_marker(m) is not None}
+              for m in ('slow', 'realtime')}
     items.sort(key=rank)
 
 
