@@ -1,8 +1,15 @@
 """Every number the docs print in a result block is the number the code gives now (``cbf_docs``):
 the README's headline table, the results matrix, the collision study, the paths, the live switch,
 the fault, the lab profile, the two plants. A change to the controllers, the plant or a scenario
-file that moves a printed digit fails here until the docs are rewritten (``cbf_docs --write``)."""
+file that moves a printed digit fails here until the docs are rewritten (``cbf_docs --write``).
 
+Then what the lab-profile table claims (config/paper_lab.yaml: motion capture at 120 Hz, 10 ms
+late, 1 mm and 0.5 deg of noise, 1 % of the frames lost; a 30 ms motor lag; the estimator; the
+measurement-robust margin), on the same in-process runs (``doc_results.run`` keeps them: here,
+after the check, nothing is flown twice) -- the graph gives the same numbers
+(tests/estimation/test_estimator_graph.py)."""
+
+import numpy as np
 import pytest
 
 from cbf_transport_jobs import doc_results
@@ -37,3 +44,32 @@ def test_a_changed_digit_is_caught(tmp_path, monkeypatch):
 
 def _current(text: str, name: str) -> str:
     return next(m.group(3) for m in doc_results.BLOCK.finditer(text) if m.group(2) == name)
+
+
+LAB = 'paper_lab.yaml'
+NOISY = {'sensors': {'position_noise': 0.003, 'attitude_noise': 0.026}}     # three times the lab's noise
+
+
+def test_the_lab_profile_flies_the_paper_scenario_inside_the_cones():
+    res, m, _ = doc_results.run(LAB)
+    assert not m['lost'] and m['slack_steps'] == 0 and m['min_D'] > 0.0
+    assert m['min_h'] >= 0.0, m['min_h']
+    assert m['position_rms'] < 0.03, m['position_rms']
+    e = m['estimation']                                   # the estimate against the truth, every step
+    assert e['x_L']['rms'] < 0.002 and e['R_L_deg']['rms'] < 1.0 and e['q']['rms'] < 0.01, e
+    assert 0.0 < e['omega']['rms'] < 0.1
+    assert e['q_within_bound'] > 0.95 and e['omega_within_bound'] > 0.95
+    # the controllers flew on the estimate, not on the truth
+    assert not np.allclose(res.extra['estimate']['q'], res.q)
+
+
+def test_without_the_cbf_the_same_estimates_leave_the_cones():
+    _, m, _ = doc_results.run(LAB, controller={'cbf': {'enabled': False}})
+    assert m['min_h'] < -0.05
+
+
+def test_the_robust_margin_keeps_the_cone_where_the_papers_cbf_on_the_same_estimates_leaves_it():
+    _, paper, _ = doc_results.run(LAB, **NOISY, controller={'cbf': {'robust': {'enabled': False}}})
+    _, robust, _ = doc_results.run(LAB, **NOISY)
+    assert paper['min_h'] < 0.0 <= robust['min_h'], (paper['min_h'], robust['min_h'])
+    assert robust['slack_steps'] == 0 and robust['min_D'] > 0.0
